@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from sim.comms import CommunicationMap, RadioModel, clear_memory_cache
-from sim.world import Box, World, obstacle_mask
 from tests.sim.test_comms import box_counter
+
+from rmipp.sim.physics.comms import CommunicationMap, RadioModel, clear_memory_cache
+from rmipp.sim.physics.world import Box, World, obstacle_mask
 
 SIDE = 25
 BOXES = (

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from resilience.consensus import ByzantineAttacker, StubbornAttacker, run_consensus, wmsr_step
+from rmipp.resilience.consensus import ByzantineAttacker, StubbornAttacker, run_consensus, wmsr_step
 
 ROUNDS = 100
 

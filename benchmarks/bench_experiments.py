@@ -19,9 +19,9 @@ from pathlib import Path
 
 import pytest
 
-from sim.experiments import run_experiment
-from sim.mission import run_mission
-from sim.scenario import load_scenario, with_overrides
+from rmipp.sim.experiments.runner import run_experiment
+from rmipp.sim.mission.loop import run_mission
+from rmipp.sim.mission.scenario import load_scenario, with_overrides
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"

@@ -18,7 +18,7 @@ import warnings
 import numpy as np
 import pytest
 
-from planning.gp import (
+from rmipp.planning.gp import (
     DEFAULT_BOUNDS,
     Hyperparameters,
     fit_hyperparameters,

@@ -17,8 +17,8 @@ import time
 import numpy as np
 import pytest
 
-from planning.gp import se_kernel
-from planning.information import greedy_mi, lazy_greedy_mi, naive_greedy_mi
+from rmipp.planning.gp import se_kernel
+from rmipp.planning.information import greedy_mi, lazy_greedy_mi, naive_greedy_mi
 
 SIDE = 25
 NAIVE_CANDIDATES = 12

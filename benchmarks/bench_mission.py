@@ -14,10 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from sim.mission import run_mission
-from sim.observer import NullObserver
-from sim.recording import RerunRecorder
-from sim.scenario import load_scenario, with_overrides
+from rmipp.sim.mission.loop import run_mission
+from rmipp.sim.mission.observer import NullObserver
+from rmipp.sim.mission.recording import RerunRecorder
+from rmipp.sim.mission.scenario import load_scenario, with_overrides
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 CASES = [

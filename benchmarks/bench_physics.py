@@ -11,10 +11,10 @@ import time
 
 import numpy as np
 
-from sim.control import PursuitParams, drive
-from sim.localization import PoseEstimator
-from sim.robot import KinematicWorld, OdometryNoise, make_robot
-from sim.world import Box, World
+from rmipp.sim.physics.control import PursuitParams, drive
+from rmipp.sim.physics.localization import PoseEstimator
+from rmipp.sim.physics.robot import KinematicWorld, OdometryNoise, make_robot
+from rmipp.sim.physics.world import Box, World
 
 N_ROBOTS = 7
 N_OBSTACLES = 20

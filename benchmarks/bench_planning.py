@@ -15,10 +15,10 @@ import contextlib
 import numpy as np
 import pytest
 
-from planning.gp import se_kernel
-from planning.grid import Grid
-from planning.meetings import select_meetings
-from planning.paths import plan_team
+from rmipp.planning.gp import se_kernel
+from rmipp.planning.grid import Grid
+from rmipp.planning.meetings import select_meetings
+from rmipp.planning.paths import plan_team
 
 SIDE = 25
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.observer import NullObserver
-from sim.recording import RerunRecorder
+from rmipp.sim.mission.observer import NullObserver
+from rmipp.sim.mission.recording import RerunRecorder
 
 N, AREAS, POSES, SIDE, ROUNDS, ITERATIONS = 7, 3, 2000, 25, 30, 50
 

@@ -22,9 +22,9 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-from resilience.probability import RobustnessDiagram, _pattern, probability_rs_robust
-from resilience.robustness import is_rs_robust
-from sim.commands.robustness import random_meeting
+from rmipp.resilience.probability import RobustnessDiagram, _pattern, probability_rs_robust
+from rmipp.resilience.robustness import is_rs_robust
+from rmipp.sim.commands.robustness import random_meeting
 
 CASES = [(n, rs) for n in (4, 5, 6, 7) for rs in ((2, 2), (3, 3))]
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sim.threads import limit_loaded_blas, set_single_thread_environment
+from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
 
 set_single_thread_environment()
 limit_loaded_blas()

@@ -32,8 +32,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 
-from planning.grid import Grid
-from resilience.probability import expected_rounds, probability_rs_robust
+from rmipp.planning.grid import Grid
+from rmipp.resilience.probability import expected_rounds, probability_rs_robust
 
 __all__ = [
     "AreaMeeting",

@@ -26,8 +26,8 @@ import networkx as nx
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planning.grid import Grid
-from planning.information import information_gains
+from rmipp.planning.grid import Grid
+from rmipp.planning.information import information_gains
 
 __all__ = [
     "EdgeCosts",

@@ -33,7 +33,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from resilience.robustness import MAX_NODES, is_rs_robust
+from rmipp.resilience.robustness import MAX_NODES, is_rs_robust
 
 __all__ = [
     "RULES",

@@ -30,7 +30,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from resilience.robustness import (
+from rmipp.resilience.robustness import (
     MAX_NODES,
     disjoint_subset_pairs,
     is_rs_robust,

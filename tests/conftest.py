@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from sim.threads import limit_loaded_blas, set_single_thread_environment
+from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
 
 set_single_thread_environment()
 os.environ.setdefault("CI", "1")  # the rerun CLI writes no analytics file

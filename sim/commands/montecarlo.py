@@ -13,9 +13,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from sim.experiments import RULES, ExperimentResult, run_experiment
-from sim.scenario import Scenario, load_scenario, with_overrides
-from sim.tables import (
+from rmipp.sim.experiments.runner import RULES, ExperimentResult, run_experiment
+from rmipp.sim.experiments.tables import (
     load_paper_values,
     markdown_table,
     markdown_table_one,
@@ -24,6 +23,7 @@ from sim.tables import (
     table_one,
     table_two,
 )
+from rmipp.sim.mission.scenario import Scenario, load_scenario, with_overrides
 
 __all__ = [
     "HELP",

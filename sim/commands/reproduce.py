@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+from importlib import resources
 from pathlib import Path
 
-from sim.commands.montecarlo import add_experiment_arguments, experiment_options
-from sim.experiments import run_experiment
-from sim.figures import fig6_data, plot_fig6, plot_table_one, plot_table_two
-from sim.scenario import Scenario, list_scenarios, load_scenario, with_overrides
-from sim.tables import (
+from rmipp.sim.commands.montecarlo import add_experiment_arguments, experiment_options
+from rmipp.sim.experiments.figures import fig6_data, plot_fig6, plot_table_one, plot_table_two
+from rmipp.sim.experiments.runner import run_experiment
+from rmipp.sim.experiments.tables import (
     load_paper_values,
     markdown_table_one,
     markdown_table_two,
@@ -33,6 +33,7 @@ from sim.tables import (
     table_two_csv,
     write_csv,
 )
+from rmipp.sim.mission.scenario import Scenario, list_scenarios, load_scenario, with_overrides
 
 __all__ = [
     "DEFAULT_RUNS",
@@ -54,8 +55,8 @@ DEFAULT_RUNS = 20
 
 
 def default_scenarios() -> Path:
-    """The repository's ``scenarios/`` directory."""
-    return Path(__file__).resolve().parents[2] / "scenarios"
+    """The shipped scenarios' directory (package data of :mod:`rmipp.scenarios`)."""
+    return Path(str(resources.files("rmipp.scenarios")))
 
 
 def paper_scenarios(directory: str | Path) -> list[Path]:

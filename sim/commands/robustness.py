@@ -15,14 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
-from resilience.probability import (
+from rmipp.resilience.probability import (
     DiagramTooLarge,
     expected_rounds,
     link_sensitivity,
     probability_rs_robust,
     validate_probabilities,
 )
-from resilience.robustness import is_rs_robust, violating_pair
+from rmipp.resilience.robustness import is_rs_robust, violating_pair
 
 __all__ = ["HELP", "NAME", "add_arguments", "load_matrix", "random_meeting", "run"]
 

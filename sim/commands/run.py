@@ -83,10 +83,10 @@ def format_summary(result) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sim.mission import run_mission
-    from sim.observer import NullObserver
-    from sim.results import write_json
-    from sim.scenario import load_scenario, with_overrides
+    from rmipp.sim.mission.loop import run_mission
+    from rmipp.sim.mission.observer import NullObserver
+    from rmipp.sim.mission.results import write_json
+    from rmipp.sim.mission.scenario import load_scenario, with_overrides
 
     scenario = load_scenario(args.scenario)
     if args.backend is not None:
@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"[{time.perf_counter() - started:7.1f}s] {text}", file=sys.stderr, flush=True)
 
     if record:
-        from sim.recording import RerunRecorder
+        from rmipp.sim.mission.recording import RerunRecorder
 
         out.parent.mkdir(parents=True, exist_ok=True)
         observer = RerunRecorder(out, recording_id=f"{scenario.name}-{seed}-{args.rule or ''}")

@@ -19,11 +19,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sim.commands.montecarlo import add_experiment_arguments, experiment_options
-from sim.experiments import run_experiment
-from sim.figures import plot_sweep
-from sim.scenario import Scenario, ScenarioError, load_scenario, with_overrides
-from sim.tables import markdown_table, paired_difference, per_run_metrics, rule_summary, write_csv
+from rmipp.sim.commands.montecarlo import add_experiment_arguments, experiment_options
+from rmipp.sim.experiments.figures import plot_sweep
+from rmipp.sim.experiments.runner import run_experiment
+from rmipp.sim.experiments.tables import (
+    markdown_table,
+    paired_difference,
+    per_run_metrics,
+    rule_summary,
+    write_csv,
+)
+from rmipp.sim.mission.scenario import Scenario, ScenarioError, load_scenario, with_overrides
 
 __all__ = [
     "HELP",

@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from sim.scenario import Scenario, ScenarioError, list_scenarios, load_scenario
+from rmipp.sim.mission.scenario import Scenario, ScenarioError, list_scenarios, load_scenario
 
 __all__ = ["HELP", "NAME", "add_arguments", "check_file", "run", "summary"]
 

@@ -21,11 +21,11 @@ from pathlib import Path
 import pytest
 from rerun.chunk import RrdReader
 
-from sim import cli
-from sim.mission import run_mission
-from sim.results import MissionResult
-from sim.scenario import list_scenarios, load_scenario, with_overrides
-from tests.sim.test_scenario import MALFORMED, MALFORMED_CASES, SCENARIOS
+from rmipp.sim.commands import cli
+from rmipp.sim.mission.loop import run_mission
+from rmipp.sim.mission.results import MissionResult
+from rmipp.sim.mission.scenario import list_scenarios, load_scenario, with_overrides
+from tests.sim.mission.test_scenario import MALFORMED, MALFORMED_CASES, SCENARIOS
 
 QUICKSTART = SCENARIOS / "quickstart.toml"
 
@@ -36,7 +36,7 @@ def quickstart_run(tmp_path_factory) -> tuple[Path, Path, str]:
     out = tmp_path_factory.mktemp("quickstart")
     rrd, result = out / "quickstart.rrd", out / "quickstart.json"
     code = subprocess.run(
-        [sys.executable, "-m", "sim.cli", "run", str(QUICKSTART), "--out", str(rrd),
+        [sys.executable, "-m", "rmipp", "run", str(QUICKSTART), "--out", str(rrd),
          "--json", str(result)],
         capture_output=True, text=True, check=False, env={**os.environ, "CI": "1"},
     )

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import pytest
 
-from sim.mission import run_mission
-from sim.results import _finite_or_none
-from sim.scenario import load_scenario, with_overrides
+from rmipp.sim.mission.loop import run_mission
+from rmipp.sim.mission.results import _finite_or_none
+from rmipp.sim.mission.scenario import load_scenario, with_overrides
 
 ROOT = Path(__file__).resolve().parents[2]
 PINNED = Path(__file__).resolve().parent / "pinned"

@@ -8,9 +8,9 @@ from pathlib import Path
 import matplotlib.image
 import pytest
 
-import sim.cli
-from sim.commands.sweep import grid_points, parse_param, parse_value, point_directory
-from sim.tables import parse_markdown_tables, read_csv
+from rmipp.sim.commands import cli as rmipp_cli
+from rmipp.sim.commands.sweep import grid_points, parse_param, parse_value, point_directory
+from rmipp.sim.experiments.tables import parse_markdown_tables, read_csv
 
 ROOT = Path(__file__).resolve().parents[2]
 QUICKSTART = (ROOT / "scenarios" / "quickstart.toml").read_text()
@@ -20,9 +20,9 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 @pytest.fixture
 def cli(monkeypatch, tmp_path_factory):
-    assert {"montecarlo", "reproduce", "sweep"} <= set(sim.cli.COMMANDS)
+    assert {"montecarlo", "reproduce", "sweep"} <= set(rmipp_cli.COMMANDS)
     monkeypatch.setenv("RMIPP_CACHE", str(tmp_path_factory.mktemp("cache")))
-    return sim.cli.main
+    return rmipp_cli.main
 
 
 def small_copy(name: str, n: int) -> str:
@@ -186,8 +186,8 @@ def test_fig6_initial_map_matches_an_independent_computation(tmp_path, monkeypat
     """The mission's first map equals the prior GP conditioned on the pilot readings alone."""
     import numpy as np
 
-    from sim.figures import fig6_data, initial_knowledge, plot_fig6
-    from sim.scenario import load_scenario, with_overrides
+    from rmipp.sim.experiments.figures import fig6_data, initial_knowledge, plot_fig6
+    from rmipp.sim.mission.scenario import load_scenario, with_overrides
 
     monkeypatch.setenv("RMIPP_CACHE", str(tmp_path / "cache"))
     sc = with_overrides(load_scenario(ROOT / "scenarios" / "quickstart.toml"), FAST_BACKEND)

@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planning.gp import (
+from rmipp.planning.gp import (
     DEFAULT_BOUNDS,
     FitResult,
     Hyperparameters,
@@ -325,7 +325,7 @@ def test_fit_respects_bounds_and_clips_warm_start():
 )
 def test_fit_falls_back_with_a_warning(caplog, x, y, reason):
     prior = Hyperparameters(1.2, 3.4, 0.05)
-    with caplog.at_level(logging.WARNING, logger="planning.gp"):
+    with caplog.at_level(logging.WARNING, logger="rmipp.planning.gp"):
         fit = fit_hyperparameters(x, y, initial=prior, seed=0)
     assert fit.fallback
     assert not fit.converged

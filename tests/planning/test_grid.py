@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planning.grid import Grid, block_shape
+from rmipp.planning.grid import Grid, block_shape
 
 
 def random_grid(seed: int, nx_: int = 9, ny: int = 7, density: float = 0.25) -> Grid:

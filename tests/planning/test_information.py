@@ -14,7 +14,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from planning.information import (
+from rmipp.planning.information import (
     Selection,
     greedy_mi,
     information_gains,

@@ -6,15 +6,15 @@ import itertools
 import numpy as np
 import pytest
 
-from planning.grid import Grid
-from planning.meetings import (
+from rmipp.planning.grid import Grid
+from rmipp.planning.meetings import (
     MeetingError,
     assign_goals,
     evaluate_subarea,
     link_matrix,
     select_meetings,
 )
-from resilience.probability import probability_rs_robust
+from rmipp.resilience.probability import probability_rs_robust
 
 HOT = np.array([1.0, 4.5])  # inside subarea 2 (upper-left block) of area 0 below
 

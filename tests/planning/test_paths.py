@@ -8,10 +8,10 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from planning.gp import se_kernel
-from planning.grid import Grid
-from planning.information import information_gains
-from planning.paths import (
+from rmipp.planning.gp import se_kernel
+from rmipp.planning.grid import Grid
+from rmipp.planning.information import information_gains
+from rmipp.planning.paths import (
     EdgeCosts,
     PlanFlag,
     UnreachableError,

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from resilience.consensus import (
+from rmipp.resilience.consensus import (
     ByzantineAttacker,
     PaperAttacker,
     StubbornAttacker,
@@ -18,7 +18,7 @@ from resilience.consensus import (
     run_consensus,
     wmsr_step,
 )
-from resilience.robustness import is_rs_robust
+from rmipp.resilience.robustness import is_rs_robust
 
 EPS = 1e-9  # slack for floating-point averages at the hull boundary
 

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from resilience.probability import (
+from rmipp.resilience.probability import (
     DEFAULT_MAX_UNCERTAIN,
     RobustnessDiagram,
     diagram_for,

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from resilience.robustness import (
+from rmipp.resilience.robustness import (
     disjoint_subset_pairs,
     is_rs_robust,
     max_robustness,

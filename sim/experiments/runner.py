@@ -1,0 +1,542 @@
+"""Monte Carlo experiments: many seeded missions, resilient and non-resilient, on any executor.
+
+An experiment runs ``runs`` seeds ``seed_start, seed_start + 1, ...`` of one scenario; every seed
+is a new random field, new initial knowledge and new injections (paper section V: "we generate
+1000 random GPs ... run our resilient and non-resilient MIPP for each random GP"), and each seed is
+run with every rule (``wmsr``: resilient R, ``linear``: non-resilient NR), so the two are paired.
+
+Everything an experiment produces lives in one directory:
+
+``manifest.json``
+    The scenario (as :func:`sim.scenario.scenario_to_dict` gives it) and the settings. A resumed
+    experiment must have the same scenario.
+``results.jsonl``
+    One JSON line per finished (seed, rule): ``key``, ``scenario``, ``seed``, ``rule``,
+    ``status`` (``ok`` | ``error``) and the ``record`` (:meth:`MissionResult.numbers`) or the
+    ``error`` text and ``traceback``. Lines are appended as runs finish (flushed and fsync'ed, so
+    an interrupted experiment loses nothing) and, when every run is done, rewritten in canonical
+    order (by seed, then rule) through an atomic rename. A line torn by a crash is dropped on
+    resume. The file holds no wall-clock number: the same scenario and seeds give the same bytes,
+    interrupted or not, on any executor.
+``timings.jsonl``
+    Wall-clock seconds per run and mission stage (append-only, not deterministic).
+
+Executors: ``workers=1`` runs in this process; ``workers > 1`` uses a local process pool
+(``spawn`` context: a PyBullet client must never be inherited through ``fork``); ``scheduler``
+sends the same tasks to a Dask distributed cluster (the ``cluster`` extra). A task is the
+picklable function :func:`execute` of (task function, scenario dict, seed, rule).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import logging
+import math
+import multiprocessing
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from contextlib import closing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from rmipp.sim.mission.scenario import Scenario, parse_scenario, scenario_to_dict
+from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
+
+__all__ = [
+    "MANIFEST",
+    "RESULTS",
+    "RULES",
+    "TIMINGS",
+    "ExperimentResult",
+    "Progress",
+    "execute",
+    "jsonable",
+    "line_key",
+    "read_results",
+    "run_experiment",
+    "run_task",
+]
+
+log = logging.getLogger(__name__)
+
+#: Consensus rules of an experiment: resilient (R) and non-resilient (NR) MIPP.
+RULES: tuple[str, ...] = ("wmsr", "linear")
+
+MANIFEST = "manifest.json"
+RESULTS = "results.jsonl"
+TIMINGS = "timings.jsonl"
+
+#: Manifest format version.
+FORMAT = 1
+
+TaskFunction = Callable[[Mapping[str, Any], int, str], tuple[dict[str, Any], dict[str, float]]]
+
+
+# ------------------------------------------------------------------------------ tasks
+def jsonable(obj: Any) -> Any:
+    """``obj`` with NaN as ``None`` and infinities as ``"inf"`` / ``"-inf"`` (strict JSON)."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [jsonable(v) for v in obj]
+    return obj
+
+
+def run_task(
+    scenario: Mapping[str, Any], seed: int, rule: str
+) -> tuple[dict[str, Any], dict[str, float]]:
+    """Run one mission: ``(MissionResult.numbers(), timings)``.
+
+    The scenario arrives as plain data (picklable, identical on every executor). Maps are not
+    logged (no observer looks at them; the numbers do not depend on it).
+    """
+    from rmipp.sim.mission.loop import run_mission  # heavy imports stay in the worker
+    from rmipp.sim.mission.scenario import with_overrides
+
+    sc = parse_scenario(scenario, source=f"<experiment {scenario.get('name', '?')}>")
+    if sc.recording.maps_every_area:
+        sc = with_overrides(sc, {"recording.maps_every_area": False})
+    result = run_mission(sc, seed=seed, rule=rule)
+    return result.numbers(), dict(result.timings)
+
+
+def line_key(seed: int, rule: str) -> str:
+    """The key of a (seed, rule) run in the results file."""
+    return f"{int(seed)}/{rule}"
+
+
+def execute(
+    task: TaskFunction, scenario: Mapping[str, Any], seed: int, rule: str
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Run ``task`` and turn its outcome, or its exception, into a results line.
+
+    Returns ``(line, timing)``: the deterministic results line and the wall-clock record.
+    """
+    set_single_thread_environment()
+    start = time.perf_counter()
+    line: dict[str, Any] = {
+        "key": line_key(seed, rule),
+        "scenario": scenario.get("name"),
+        "seed": int(seed),
+        "rule": rule,
+    }
+    stages: dict[str, float] = {}
+    try:
+        record, stages = task(scenario, seed, rule)
+        line |= {"status": "ok", "record": jsonable(record)}
+    except Exception as exc:  # a failing run is recorded and the experiment goes on
+        line |= {
+            "status": "error",
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": "".join(traceback.format_exception(exc)),
+        }
+    timing = {
+        "key": line["key"],
+        "seconds": time.perf_counter() - start,
+        "stages": stages,
+        "pid": os.getpid(),
+    }
+    return line, timing
+
+
+def _dumps(obj: Mapping[str, Any]) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+# ------------------------------------------------------------------------------ files
+def read_results(path: str | Path, *, repair: bool = False) -> list[dict[str, Any]]:
+    """The lines of a results file; a torn last line (crash mid-write) is dropped.
+
+    With ``repair`` the file is also truncated after its last complete line so that appending
+    can continue. A damaged line that is not the last raises ValueError.
+    """
+    path = Path(path)
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    lines: list[dict[str, Any]] = []
+    good_end = 0
+    pos = 0
+    while pos < len(data):
+        nl = data.find(b"\n", pos)
+        end = len(data) if nl < 0 else nl + 1
+        chunk = data[pos:end]
+        last = end >= len(data)
+        try:
+            if nl < 0:
+                raise ValueError("no newline")
+            obj = json.loads(chunk)
+            if not isinstance(obj, dict) or "key" not in obj or "status" not in obj:
+                raise ValueError("not a results line")
+        except ValueError as exc:
+            if not last:
+                raise ValueError(
+                    f"{path}: line {len(lines) + 1} is damaged ({exc}); expected one JSON "
+                    "object per line"
+                ) from None
+            log.warning("%s: dropping a torn last line (%d bytes)", path, len(chunk))
+            break
+        lines.append(obj)
+        good_end = end
+        pos = end
+    if repair and good_end < len(data):
+        with path.open("r+b") as fh:
+            fh.truncate(good_end)
+            fh.flush()
+            os.fsync(fh.fileno())
+    return lines
+
+
+def _append(fh: TextIO, obj: Mapping[str, Any]) -> None:
+    fh.write(_dumps(obj) + "\n")
+    fh.flush()
+    os.fsync(fh.fileno())
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".part")
+    with tmp.open("w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    tmp.replace(path)
+
+
+def _canonical(lines: Iterable[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """The last line of every key, sorted by seed then rule."""
+    latest: dict[str, Mapping[str, Any]] = {}
+    for line in lines:
+        latest[line["key"]] = line
+    return sorted(latest.values(), key=lambda d: (int(d["seed"]), str(d["rule"])))
+
+
+def _manifest(scenario: Mapping[str, Any], settings: Mapping[str, Any]) -> dict[str, Any]:
+    return {"format": FORMAT, "scenario": jsonable(scenario), "settings": jsonable(settings)}
+
+
+def _check_manifest(path: Path, manifest: Mapping[str, Any]) -> None:
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: cannot read the experiment manifest ({exc})") from None
+    if old.get("scenario") != manifest["scenario"]:
+        diff = _differing_keys(old.get("scenario") or {}, manifest["scenario"])
+        raise ValueError(
+            f"--resume: {path.parent} holds an experiment of a different scenario "
+            f"({(old.get('scenario') or {}).get('name')!r}; differing keys: {', '.join(diff)}); "
+            "use a new --out directory"
+        )
+
+
+def _differing_keys(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = "") -> list[str]:
+    out = []
+    for key in sorted(set(a) | set(b)):
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, Mapping) and isinstance(y, Mapping):
+            out += _differing_keys(x, y, f"{prefix}{key}.")
+        elif x != y:
+            out.append(f"{prefix}{key}")
+    return out
+
+
+# ------------------------------------------------------------------------------ progress
+class Progress:
+    """A small progress line on a stream: carriage-return updates on a TTY, log lines otherwise.
+
+    Elapsed time and the ETA are wall-clock (display only).
+    """
+
+    def __init__(
+        self,
+        total: int,
+        *,
+        label: str = "",
+        stream: TextIO | None = None,
+        enabled: bool = True,
+        every: float = 30.0,
+    ) -> None:
+        self.total = total
+        self.label = label
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.every = every
+        self.done = 0
+        self.failed = 0
+        self.start = time.monotonic()
+        self._last = -math.inf
+        self._step = max(1, total // 20)
+
+    def text(self) -> str:
+        elapsed = time.monotonic() - self.start
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else math.nan
+        pct = 100.0 * self.done / self.total if self.total else 100.0
+        eta_s = "?" if math.isnan(eta) else _clock(eta)
+        fail = f", {self.failed} failed" if self.failed else ""
+        return (
+            f"{self.label}{self.done}/{self.total} runs ({pct:.0f}%{fail}), "
+            f"{_clock(elapsed)} elapsed, ETA {eta_s}"
+        )
+
+    def update(self, ok: bool = True) -> None:
+        self.done += 1
+        self.failed += int(not ok)
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if self.tty:
+            self.stream.write("\r" + self.text() + "\x1b[K")
+            self.stream.flush()
+        elif self.done % self._step == 0 or now - self._last >= self.every or self.finished:
+            self.stream.write(self.text() + "\n")
+            self.stream.flush()
+            self._last = now
+
+    @property
+    def finished(self) -> bool:
+        return self.done >= self.total
+
+    def close(self) -> None:
+        if self.enabled and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _clock(seconds: float) -> str:
+    seconds = round(seconds)
+    h, rest = divmod(seconds, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+
+
+# ------------------------------------------------------------------------------ executors
+def _worker_init() -> None:
+    set_single_thread_environment(force=True)
+    limit_loaded_blas()
+
+
+Job = tuple[Mapping[str, Any], int, str]
+Outcome = tuple[dict[str, Any], dict[str, Any]]
+
+
+def _run_inline(task: TaskFunction, jobs: Sequence[Job]) -> Iterator[Outcome]:
+    for scenario, seed, rule in jobs:
+        yield execute(task, scenario, seed, rule)
+
+
+def _run_pool(task: TaskFunction, jobs: Sequence[Job], workers: int) -> Iterator[Outcome]:
+    # The spawned children inherit this environment: one BLAS thread each.
+    set_single_thread_environment()
+    context = multiprocessing.get_context("spawn")
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init)
+    futures = [pool.submit(execute, task, *job) for job in jobs]
+    try:
+        for future in cf.as_completed(futures):
+            yield future.result()
+    finally:
+        for future in futures:
+            future.cancel()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_dask(task: TaskFunction, jobs: Sequence[Job], address: str) -> Iterator[Outcome]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError as exc:  # pragma: no cover - depends on the installed extras
+        raise ValueError(
+            "--scheduler needs dask.distributed: install the 'cluster' extra "
+            "(pip install 'rmipp[cluster]')"
+        ) from exc
+    try:
+        client = Client(address, timeout="20s")
+    except (OSError, TimeoutError) as exc:
+        raise ValueError(f"--scheduler {address}: cannot connect ({exc})") from None
+    try:
+        client.run(_worker_init)
+        tag = f"{os.getpid()}-{time.time_ns()}"
+        futures = [
+            client.submit(execute, task, *job, pure=False, key=f"rmipp-{seed}-{rule}-{tag}")
+            for job in jobs
+            for seed, rule in [job[1:]]
+        ]
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        finally:
+            client.cancel(futures)
+    finally:
+        client.close()
+
+
+# ------------------------------------------------------------------------------ experiment
+@dataclass(frozen=True)
+class ExperimentResult:
+    """What :func:`run_experiment` leaves behind."""
+
+    directory: Path
+    lines: list[dict[str, Any]]
+    ran: int
+    skipped: int
+    complete: bool
+    wall_seconds: float = 0.0
+    failed_keys: list[str] = field(default_factory=list)
+
+    @property
+    def results_path(self) -> Path:
+        return self.directory / RESULTS
+
+    @property
+    def ok(self) -> int:
+        return sum(1 for line in self.lines if line["status"] == "ok")
+
+    @property
+    def failed(self) -> int:
+        return sum(1 for line in self.lines if line["status"] != "ok")
+
+
+def run_experiment(
+    scenario: Scenario,
+    *,
+    runs: int,
+    out: str | Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    seed_start: int = 0,
+    rules: Sequence[str] = RULES,
+    retry_failed: bool = False,
+    task: TaskFunction = run_task,
+    progress: bool = True,
+    label: str = "",
+) -> ExperimentResult:
+    """Run a Monte Carlo experiment of ``scenario`` into the directory ``out``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        With any overrides (backend, ...) already applied.
+    runs : int
+        Number of seeds, ``seed_start .. seed_start + runs - 1``; each runs once per rule.
+    out : path
+        Experiment directory (created). Without ``resume`` it must not hold results yet.
+    workers : int, optional
+        Local processes (default: the number of CPUs); 1 runs in this process.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler; overrides ``workers``.
+    resume : bool
+        Continue an experiment in ``out``: runs already recorded are skipped.
+    rules : sequence of {"wmsr", "linear"}
+    retry_failed : bool
+        With ``resume``, run again the runs recorded as failed.
+    task : callable
+        ``(scenario dict, seed, rule) -> (numbers, timings)``; picklable for a pool or cluster.
+    progress : bool
+        Show a progress line on standard error.
+
+    Returns
+    -------
+    ExperimentResult
+        ``lines`` in canonical order (when ``complete``) or in file order.
+    """
+    if runs < 1:
+        raise ValueError(f"--runs must be at least 1, got {runs}")
+    if seed_start < 0:
+        raise ValueError(f"--seed-start must be a non-negative integer, got {seed_start}")
+    rules = tuple(rules)
+    bad = [r for r in rules if r not in RULES]
+    if bad or not rules:
+        raise ValueError(
+            f"rules must be among {', '.join(RULES)}, got {', '.join(rules) or 'none'}"
+        )
+    if len(set(rules)) != len(rules):
+        raise ValueError(f"rules must not repeat, got {', '.join(rules)}")
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {workers}")
+
+    directory = Path(out)
+    results = directory / RESULTS
+    manifest_path = directory / MANIFEST
+    scenario_dict = scenario_to_dict(scenario)
+    settings = {"runs": runs, "seed_start": seed_start, "rules": list(rules)}
+    manifest = _manifest(scenario_dict, settings)
+    if directory.exists() and not directory.is_dir():
+        raise ValueError(f"--out {directory}: exists and is not a directory")
+    if resume:
+        if manifest_path.exists():
+            _check_manifest(manifest_path, manifest)
+        elif results.exists():
+            raise ValueError(f"--resume: {directory} has results but no {MANIFEST}")
+    elif results.exists() or manifest_path.exists():
+        raise ValueError(
+            f"--out {directory} already holds an experiment; pass --resume to continue it or "
+            "choose a new directory"
+        )
+    directory.mkdir(parents=True, exist_ok=True)
+    _atomic_write(manifest_path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+
+    existing = read_results(results, repair=True)
+    done: dict[str, dict[str, Any]] = {line["key"]: line for line in existing}
+    wanted = [(s, r) for s in range(seed_start, seed_start + runs) for r in rules]
+    todo = [
+        (scenario_dict, s, r)
+        for s, r in wanted
+        if line_key(s, r) not in done or (retry_failed and done[line_key(s, r)]["status"] != "ok")
+    ]
+    skipped = len(wanted) - len(todo)
+    if skipped:
+        log.info("%s: %d of %d runs already recorded", directory, skipped, len(wanted))
+
+    bar = Progress(len(todo), label=label, enabled=progress and bool(todo))
+    start = time.monotonic()
+    failed: list[str] = []
+    if todo:
+        if scheduler:
+            outcomes = _run_dask(task, todo, scheduler)
+        elif workers == 1 or len(todo) == 1:
+            outcomes = _run_inline(task, todo)
+        else:
+            outcomes = _run_pool(task, todo, min(workers, len(todo)))
+        with (
+            closing(outcomes),
+            results.open("a") as res_fh,
+            (directory / TIMINGS).open("a") as time_fh,
+        ):
+            try:
+                for line, timing in outcomes:
+                    _append(res_fh, line)
+                    _append(time_fh, timing)
+                    done[line["key"]] = line
+                    if line["status"] != "ok":
+                        failed.append(line["key"])
+                        log.warning("run %s failed: %s", line["key"], line["error"])
+                    bar.update(line["status"] == "ok")
+            finally:
+                bar.close()
+    wall = time.monotonic() - start
+
+    complete = all(line_key(s, r) in done for s, r in wanted)
+    if complete:
+        lines = [dict(d) for d in _canonical(read_results(results))]
+        _atomic_write(results, "".join(_dumps(d) + "\n" for d in lines))
+    else:  # pragma: no cover - only when the executor stops early
+        lines = list(done.values())
+    selected = {line_key(s, r) for s, r in wanted}
+    lines = [d for d in lines if d["key"] in selected]
+    return ExperimentResult(
+        directory=directory,
+        lines=lines,
+        ran=len(todo),
+        skipped=skipped,
+        complete=complete,
+        wall_seconds=wall,
+        failed_keys=failed,
+    )

@@ -1,0 +1,538 @@
+"""Aggregate Monte Carlo records into the paper's Tables I and II.
+
+Pure functions on lists of result lines, as :mod:`sim.experiments` writes them: dicts with keys
+``scenario``, ``seed``, ``rule``, ``status`` (``"ok"`` or ``"error"``) and, when ok, ``record``
+(:meth:`sim.results.MissionResult.numbers`, with non-finite numbers written as ``null`` or
+``"inf"``).
+
+Table I (Wehbe & Williams, section V): err(s_k), err(l_k) and err(y) of the well-behaving robots,
+resilient (R, W-MSR) against non-resilient (NR, linear consensus, paper eq. 5). Each run gives one
+number per metric, the average over its normal robots; the table shows the mean over runs with a
+95 % confidence interval from the t-distribution, and the paired difference NR - R over the seeds
+that both rules completed (the runs share field, initial knowledge and injections), with its own
+t interval (the interval of a paired t-test, as :func:`scipy.stats.ttest_rel` gives it).
+
+Table II: the probability of resilience P_r (eq. 6) and the expected number of communication
+rounds #_t at the chosen subarea sb* (eq. 9) and at a random subarea sb^r, averaged over the
+meetings that have a subarea within a run, then over runs (resilient runs; the offline choice does
+not depend on the rule). The realised P_r and rounds at sb* (under the true radio at the robots'
+actual positions) are reported next to them.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+__all__ = [
+    "RULE_LABELS",
+    "TABLE1_METRICS",
+    "TABLE2_METRICS",
+    "Estimate",
+    "TableOneRow",
+    "TableTwoRow",
+    "load_paper_values",
+    "markdown_table",
+    "markdown_table_one",
+    "markdown_table_two",
+    "mean_ci",
+    "paired_difference",
+    "parse_markdown_tables",
+    "per_run_metrics",
+    "read_csv",
+    "rule_summary",
+    "table_one",
+    "table_one_csv",
+    "table_two",
+    "table_two_csv",
+    "write_csv",
+]
+
+#: The paper's names of the two algorithms.
+RULE_LABELS: dict[str, str] = {"wmsr": "R", "linear": "NR"}
+
+#: Table I metrics: record attribute -> the paper's label.
+TABLE1_METRICS: dict[str, str] = {
+    "err_signal": "err(s_k)",
+    "err_length": "err(l_k)",
+    "err_field": "err(y)",
+}
+
+#: Table II metrics: name -> (label, key at sb*, key at sb^r, realised key at sb*).
+TABLE2_METRICS: dict[str, tuple[str, str, str, str]] = {
+    "probability": ("P_r", "planned_probability", "random_probability", "probability"),
+    "rounds": ("#_t", "planned_rounds", "random_rounds", "rounds"),
+}
+
+
+# ------------------------------------------------------------------------------ statistics
+@dataclass(frozen=True)
+class Estimate:
+    """A sample mean with its two-sided confidence interval.
+
+    ``low`` and ``high`` are NaN when fewer than two values are available; ``mean`` is NaN when
+    there are none.
+    """
+
+    mean: float
+    low: float
+    high: float
+    n: int
+    std: float
+    confidence: float = 0.95
+
+    @property
+    def half_width(self) -> float:
+        return (self.high - self.low) / 2.0
+
+    def format(self, digits: int = 4) -> str:
+        """``mean [low, high]`` with ``digits`` significant digits (``-`` when empty)."""
+        if self.n == 0 or math.isnan(self.mean):
+            return "-"
+        if math.isnan(self.low):
+            return f"{self.mean:.{digits}g}"
+        return f"{self.mean:.{digits}g} [{self.low:.{digits}g}, {self.high:.{digits}g}]"
+
+
+def mean_ci(values: Iterable[float], confidence: float = 0.95) -> Estimate:
+    """Mean and t-distribution confidence interval of ``values`` (NaNs dropped).
+
+    ``mean +/- t_{(1+c)/2, k-1} s / sqrt(k)`` with ``s`` the sample standard deviation (ddof 1)
+    over the ``k`` finite values.
+    """
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    x = np.asarray([float(v) for v in values], dtype=float)
+    x = x[np.isfinite(x)]
+    k = int(x.size)
+    if k == 0:
+        return Estimate(math.nan, math.nan, math.nan, 0, math.nan, confidence)
+    mean = float(x.mean())
+    if k == 1:
+        return Estimate(mean, math.nan, math.nan, 1, math.nan, confidence)
+    std = float(x.std(ddof=1))
+    half = float(stats.t.ppf(0.5 + confidence / 2.0, k - 1)) * std / math.sqrt(k)
+    return Estimate(mean, mean - half, mean + half, k, std, confidence)
+
+
+def paired_difference(
+    first: Mapping[int, float], second: Mapping[int, float], confidence: float = 0.95
+) -> Estimate:
+    """``second - first`` over the keys (seeds) both have with finite values, with its CI.
+
+    The interval equals the one of a paired t-test
+    (``scipy.stats.ttest_rel(second, first).confidence_interval``).
+    """
+    common = sorted(set(first) & set(second))
+    diffs = [
+        float(second[k]) - float(first[k])
+        for k in common
+        if _finite(first[k]) and _finite(second[k])
+    ]
+    return mean_ci(diffs, confidence)
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, int | float) and math.isfinite(float(value))
+
+
+def _number(value: Any) -> float:
+    """A record number back to float: ``null`` -> NaN, ``"inf"`` -> inf."""
+    if value is None:
+        return math.nan
+    if isinstance(value, str):
+        return float(value)
+    return float(value)
+
+
+# ------------------------------------------------------------------------------ per run
+def per_run_metrics(record: Mapping[str, Any]) -> dict[str, float]:
+    """One run's numbers: averages over its normal robots and over its meetings.
+
+    Robot metrics (``err_signal``, ``err_length``, ``err_field``, ``rmse``, ``tracking_error``,
+    ``localization_error``) are means over the robots with ``attacked`` false. Meeting metrics
+    (``planned_probability``, ``planned_rounds``, ``random_probability``, ``random_rounds``, and
+    the realised ``probability`` and ``rounds``) are means over the meetings held at a subarea
+    (``subarea`` not null); the final meeting at the goals has no sb*/sb^r and is left out.
+    """
+    normal = [r for r in record["robots"] if not r["attacked"]]
+    out: dict[str, float] = {}
+    for key in (
+        "err_signal",
+        "err_length",
+        "err_field",
+        "rmse",
+        "tracking_error",
+        "localization_error",
+    ):
+        values = [_number(r[key]) for r in normal]
+        out[key] = float(np.mean(values)) if values else math.nan
+    held = [m for m in record["meetings"] if m.get("subarea") is not None]
+    for key in (
+        "planned_probability",
+        "planned_rounds",
+        "random_probability",
+        "random_rounds",
+        "probability",
+        "rounds",
+    ):
+        values = [_number(m[key]) for m in held]
+        out[key] = float(np.mean(values)) if values else math.nan
+    return out
+
+
+def _ok(lines: Iterable[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    return [line for line in lines if line.get("status") == "ok"]
+
+
+def _configurations(lines: Sequence[Mapping[str, Any]]) -> list[str]:
+    seen: list[str] = []
+    for line in lines:
+        if line["scenario"] not in seen:
+            seen.append(line["scenario"])
+    return seen
+
+
+def _by_seed(
+    lines: Sequence[Mapping[str, Any]], configuration: str, rule: str
+) -> dict[int, dict[str, float]]:
+    return {
+        int(line["seed"]): per_run_metrics(line["record"])
+        for line in lines
+        if line["scenario"] == configuration and line["rule"] == rule
+    }
+
+
+# ------------------------------------------------------------------------------ Table I
+@dataclass(frozen=True)
+class TableOneRow:
+    """One metric of one configuration: R, NR and the paired difference NR - R."""
+
+    configuration: str
+    metric: str
+    resilient: Estimate
+    non_resilient: Estimate
+    difference: Estimate
+    paper_resilient: float = math.nan
+    paper_non_resilient: float = math.nan
+
+    @property
+    def label(self) -> str:
+        return TABLE1_METRICS.get(self.metric, self.metric)
+
+    @property
+    def ratio_resilient(self) -> float:
+        return _ratio(self.resilient.mean, self.paper_resilient)
+
+    @property
+    def ratio_non_resilient(self) -> float:
+        return _ratio(self.non_resilient.mean, self.paper_non_resilient)
+
+
+def _ratio(ours: float, paper: float) -> float:
+    if not (math.isfinite(ours) and math.isfinite(paper)) or paper == 0.0:
+        return math.nan
+    return ours / paper
+
+
+def _paper(paper: Mapping[str, Any] | None, configuration: str) -> Mapping[str, Any]:
+    if not paper:
+        return {}
+    return paper.get("configurations", {}).get(configuration, {})
+
+
+def table_one(
+    lines: Iterable[Mapping[str, Any]],
+    paper: Mapping[str, Any] | None = None,
+    confidence: float = 0.95,
+    metrics: Sequence[str] = tuple(TABLE1_METRICS),
+) -> list[TableOneRow]:
+    """Table I rows, per configuration (scenario name, in first-seen order) and metric."""
+    ok = _ok(lines)
+    rows = []
+    for config in _configurations(ok):
+        r = _by_seed(ok, config, "wmsr")
+        nr = _by_seed(ok, config, "linear")
+        ref = _paper(paper, config).get("table1", {})
+        for metric in metrics:
+            a = {s: v[metric] for s, v in r.items()}
+            b = {s: v[metric] for s, v in nr.items()}
+            rows.append(
+                TableOneRow(
+                    configuration=config,
+                    metric=metric,
+                    resilient=mean_ci(a.values(), confidence),
+                    non_resilient=mean_ci(b.values(), confidence),
+                    difference=paired_difference(a, b, confidence),
+                    paper_resilient=float(ref.get(metric, {}).get("R", math.nan)),
+                    paper_non_resilient=float(ref.get(metric, {}).get("NR", math.nan)),
+                )
+            )
+    return rows
+
+
+# ------------------------------------------------------------------------------ Table II
+@dataclass(frozen=True)
+class TableTwoRow:
+    """One communication metric of one configuration: sb* against sb^r."""
+
+    configuration: str
+    metric: str
+    best: Estimate
+    random: Estimate
+    difference: Estimate
+    realised: Estimate
+    paper_best: float = math.nan
+    paper_random: float = math.nan
+
+    @property
+    def label(self) -> str:
+        return TABLE2_METRICS[self.metric][0]
+
+    @property
+    def ratio_best(self) -> float:
+        return _ratio(self.best.mean, self.paper_best)
+
+    @property
+    def ratio_random(self) -> float:
+        return _ratio(self.random.mean, self.paper_random)
+
+
+def table_two(
+    lines: Iterable[Mapping[str, Any]],
+    paper: Mapping[str, Any] | None = None,
+    confidence: float = 0.95,
+    rule: str = "wmsr",
+) -> list[TableTwoRow]:
+    """Table II rows (``difference`` is the paired sb^r - sb* over runs)."""
+    ok = _ok(lines)
+    rows = []
+    for config in _configurations(ok):
+        runs = _by_seed(ok, config, rule)
+        if not runs:
+            continue
+        ref = _paper(paper, config).get("table2", {})
+        for metric, (_label, star, rand, real) in TABLE2_METRICS.items():
+            a = {s: v[star] for s, v in runs.items()}
+            b = {s: v[rand] for s, v in runs.items()}
+            rows.append(
+                TableTwoRow(
+                    configuration=config,
+                    metric=metric,
+                    best=mean_ci(a.values(), confidence),
+                    random=mean_ci(b.values(), confidence),
+                    difference=paired_difference(a, b, confidence),
+                    realised=mean_ci([v[real] for v in runs.values()], confidence),
+                    paper_best=float(ref.get(metric, {}).get("sb_star", math.nan)),
+                    paper_random=float(ref.get(metric, {}).get("sb_random", math.nan)),
+                )
+            )
+    return rows
+
+
+# ------------------------------------------------------------------------------ summaries
+def rule_summary(
+    lines: Iterable[Mapping[str, Any]],
+    metrics: Sequence[str],
+    confidence: float = 0.95,
+) -> dict[str, dict[str, Estimate]]:
+    """``{rule: {metric: Estimate}}`` over the ok runs of ``lines`` (one configuration)."""
+    ok = _ok(lines)
+    out: dict[str, dict[str, Estimate]] = {}
+    for rule in sorted({line["rule"] for line in ok}):
+        runs = [per_run_metrics(line["record"]) for line in ok if line["rule"] == rule]
+        out[rule] = {m: mean_ci([r[m] for r in runs], confidence) for m in metrics}
+    return out
+
+
+# ------------------------------------------------------------------------------ writers
+def _fmt(x: float, digits: int = 4) -> str:
+    return "-" if not math.isfinite(x) else f"{x:.{digits}g}"
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """A GitHub-flavoured Markdown table (``|`` in cells escaped)."""
+
+    def cells(values: Sequence[str]) -> str:
+        return "| " + " | ".join(str(v).replace("|", "\\|") for v in values) + " |"
+
+    out = [cells(header), "|" + "|".join("---" for _ in header) + "|"]
+    out += [cells(r) for r in rows]
+    return "\n".join(out) + "\n"
+
+
+def parse_markdown_tables(text: str) -> list[list[list[str]]]:
+    """Every table of a Markdown text as rows of cells (header first, separator dropped)."""
+    tables: list[list[list[str]]] = []
+    current: list[list[str]] | None = None
+    for raw in text.splitlines():
+        line = raw.strip()
+        if not (line.startswith("|") and line.endswith("|")):
+            current = None
+            continue
+        body = line[1:-1].replace("\\|", "\x00")
+        cells = [c.strip().replace("\x00", "|") for c in body.split("|")]
+        if all(set(c) <= {"-", ":"} and c for c in cells):
+            continue
+        if current is None:
+            current = []
+            tables.append(current)
+        current.append(cells)
+    return tables
+
+
+def markdown_table_one(rows: Sequence[TableOneRow]) -> str:
+    """Table I in Markdown: ours (mean [95 % CI]) next to the paper's numbers."""
+    header = [
+        "configuration",
+        "metric",
+        "R (ours)",
+        "R (paper)",
+        "R ours/paper",
+        "NR (ours)",
+        "NR (paper)",
+        "NR ours/paper",
+        "NR - R (paired)",
+        "runs",
+    ]
+    body = [
+        [
+            row.configuration,
+            row.label,
+            row.resilient.format(),
+            _fmt(row.paper_resilient),
+            _fmt(row.ratio_resilient, 3),
+            row.non_resilient.format(),
+            _fmt(row.paper_non_resilient),
+            _fmt(row.ratio_non_resilient, 3),
+            row.difference.format(),
+            f"{row.resilient.n}/{row.non_resilient.n}",
+        ]
+        for row in rows
+    ]
+    return markdown_table(header, body)
+
+
+def markdown_table_two(rows: Sequence[TableTwoRow]) -> str:
+    """Table II in Markdown: sb* and sb^r, ours next to the paper's, and the realised values."""
+    header = [
+        "configuration",
+        "metric",
+        "sb* (ours)",
+        "sb* (paper)",
+        "sb* ours/paper",
+        "sb^r (ours)",
+        "sb^r (paper)",
+        "sb^r ours/paper",
+        "sb^r - sb* (paired)",
+        "realised at sb*",
+        "runs",
+    ]
+    body = [
+        [
+            row.configuration,
+            row.label,
+            row.best.format(),
+            _fmt(row.paper_best),
+            _fmt(row.ratio_best, 3),
+            row.random.format(),
+            _fmt(row.paper_random),
+            _fmt(row.ratio_random, 3),
+            row.difference.format(),
+            row.realised.format(),
+            str(row.best.n),
+        ]
+        for row in rows
+    ]
+    return markdown_table(header, body)
+
+
+def _estimate_columns(prefix: str, e: Estimate) -> dict[str, Any]:
+    return {
+        f"{prefix}_mean": e.mean,
+        f"{prefix}_low": e.low,
+        f"{prefix}_high": e.high,
+        f"{prefix}_n": e.n,
+    }
+
+
+def table_one_csv(rows: Sequence[TableOneRow]) -> list[dict[str, Any]]:
+    """Table I as flat dicts (one per configuration and metric) for :func:`write_csv`."""
+    out = []
+    for row in rows:
+        d: dict[str, Any] = {"configuration": row.configuration, "metric": row.metric}
+        d |= _estimate_columns("R", row.resilient)
+        d |= {"R_paper": row.paper_resilient, "R_ratio": row.ratio_resilient}
+        d |= _estimate_columns("NR", row.non_resilient)
+        d |= {"NR_paper": row.paper_non_resilient, "NR_ratio": row.ratio_non_resilient}
+        d |= _estimate_columns("diff", row.difference)
+        out.append(d)
+    return out
+
+
+def table_two_csv(rows: Sequence[TableTwoRow]) -> list[dict[str, Any]]:
+    """Table II as flat dicts (one per configuration and metric) for :func:`write_csv`."""
+    out = []
+    for row in rows:
+        d: dict[str, Any] = {"configuration": row.configuration, "metric": row.metric}
+        d |= _estimate_columns("best", row.best)
+        d |= {"best_paper": row.paper_best, "best_ratio": row.ratio_best}
+        d |= _estimate_columns("random", row.random)
+        d |= {"random_paper": row.paper_random, "random_ratio": row.ratio_random}
+        d |= _estimate_columns("diff", row.difference)
+        d |= _estimate_columns("realised", row.realised)
+        out.append(d)
+    return out
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    return str(value)
+
+
+def write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
+    """Write dicts as CSV (header from the first row; floats in full precision, NaN empty)."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: _cell(v) for k, v in row.items()})
+    target.write_text(buf.getvalue())
+    return target
+
+
+def read_csv(path: str | Path) -> list[dict[str, Any]]:
+    """Read a CSV of :func:`write_csv`: numbers back to int/float, empty cells to NaN."""
+
+    def parse(text: str) -> Any:
+        if text == "":
+            return math.nan
+        for kind in (int, float):
+            try:
+                return kind(text)
+            except ValueError:
+                pass
+        return text
+
+    with Path(path).open(newline="") as fh:
+        return [{k: parse(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def load_paper_values() -> dict[str, Any]:
+    """The paper's Tables I and II (``sim/data/paper_values.json``, with its citation)."""
+    text = resources.files("rmipp.sim.experiments").joinpath("data/paper_values.json").read_text()
+    return json.loads(text)

@@ -1,0 +1,457 @@
+"""The physical world: a PyBullet client with a ground plane and static box obstacles.
+
+One :class:`World` owns one PyBullet client in ``p.DIRECT`` mode; every call passes its
+``physicsClientId``, so several worlds in one process never interfere. The engine runs with a
+fixed time step, a fixed number of solver iterations and deterministic overlapping pairs, so two
+runs of the same scenario give bit-identical trajectories. There is no wall clock: ``World.time``
+is the number of steps times the time step.
+
+:func:`obstacle_mask` is a pure analytic point-in-box test (usable without a client), and
+:meth:`World.count_obstacles` counts the obstacles crossed by line segments with
+``p.rayTestBatch`` (the wall count of the COST 231 multi-wall model).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import logging
+import math
+import os
+import sys
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rmipp.sim.physics.geometry import as_points
+
+
+def _flush_c_stdio() -> None:
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None).fflush(None)
+
+
+@contextlib.contextmanager
+def silenced_stdout(fds: tuple[int, ...] = (1,)) -> Iterator[None]:
+    """Redirect file descriptors (default: 1, standard output) to ``/dev/null`` in the block.
+
+    PyBullet's C code prints ``b3Warning`` lines straight to file descriptor 1, bypassing
+    ``sys.stdout`` (and its build banner to descriptor 2 at import); this silences them with
+    an ``os.dup2`` redirect. C stdio buffers are flushed before the descriptors are restored.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(AttributeError, ValueError):
+            stream.flush()
+    saved: list[tuple[int, int]] = []
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for fd in fds:
+            try:
+                saved.append((fd, os.dup(fd)))
+            except OSError:  # pragma: no cover - descriptor not open
+                continue
+            os.dup2(devnull, fd)
+        yield
+    finally:
+        _flush_c_stdio()  # buffered C output would otherwise reach the restored descriptor
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+
+
+with silenced_stdout((1, 2)):  # the import prints a build banner
+    import pybullet as p
+
+__all__ = [
+    "DEFAULT_RAY_HEIGHT",
+    "Box",
+    "World",
+    "obstacle_mask",
+    "silenced_stdout",
+]
+
+logger = logging.getLogger(__name__)
+
+#: Height (m) at which 2D query points are placed for :meth:`World.count_obstacles`: above the
+#: robots (their chassis tops are below 0.15 m) and below the obstacle tops.
+DEFAULT_RAY_HEIGHT = 0.5
+
+
+def _finite_pair(value: object, name: str) -> tuple[float, float]:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be two finite numbers, got {value!r}")
+    return float(arr[0]), float(arr[1])
+
+
+@dataclass(frozen=True)
+class Box:
+    """A static box obstacle standing on the ground.
+
+    Parameters
+    ----------
+    centre : (x, y)
+        Centre of the footprint (m).
+    half_extents : (hx, hy)
+        Half sizes of the footprint along the box's own axes (m), both > 0.
+    height : float
+        Height of the box (m), > 0. Its bottom is on the ground (z = 0).
+    yaw : float
+        Rotation of the box about the vertical axis (rad), counter-clockwise.
+    """
+
+    centre: tuple[float, float]
+    half_extents: tuple[float, float]
+    height: float = 1.0
+    yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "centre", _finite_pair(self.centre, "Box centre"))
+        half = _finite_pair(self.half_extents, "Box half_extents")
+        if min(half) <= 0.0:
+            raise ValueError(f"Box half_extents must be > 0, got {self.half_extents!r}")
+        object.__setattr__(self, "half_extents", half)
+        height = float(self.height)
+        if not math.isfinite(height) or height <= 0.0:
+            raise ValueError(f"Box height must be a finite number > 0, got {self.height!r}")
+        object.__setattr__(self, "height", height)
+        yaw = float(self.yaw)
+        if not math.isfinite(yaw):
+            raise ValueError(f"Box yaw must be finite (radians), got {self.yaw!r}")
+        object.__setattr__(self, "yaw", yaw)
+
+    def corners(self) -> NDArray[np.float64]:
+        """Footprint corners, counter-clockwise, shape (4, 2)."""
+        hx, hy = self.half_extents
+        local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        rot = np.array([[c, -s], [s, c]])
+        return local @ rot.T + np.asarray(self.centre)
+
+
+def obstacle_mask(
+    points: ArrayLike, obstacles: Sequence[Box], clearance: float = 0.0
+) -> NDArray[np.bool_]:
+    """Which points lie inside, or within ``clearance`` of, any box footprint.
+
+    Pure geometry (no PyBullet): each point is rotated into the box frame, its distance to
+    the axis-aligned rectangle is ``hypot(max(|u| - hx, 0), max(|v| - hy, 0))``, and the
+    point is masked when that distance is ``<= clearance`` (the exact Minkowski sum of the
+    footprint with a disc, rounded corners). Points on the boundary count as inside.
+
+    Parameters
+    ----------
+    points : array (k, 2)
+    obstacles : sequence of Box
+    clearance : float, >= 0
+
+    Returns
+    -------
+    ndarray of bool, shape (k,)
+    """
+    pts = as_points(points, "points", allow_single=False)
+    clearance = float(clearance)
+    if not math.isfinite(clearance) or clearance < 0.0:
+        raise ValueError(f"clearance must be a finite number >= 0, got {clearance!r}")
+    mask = np.zeros(len(pts), dtype=bool)
+    for box in obstacles:
+        if not isinstance(box, Box):
+            raise ValueError(f"obstacles must be Box instances, got {box!r}")
+        d = pts - np.asarray(box.centre)
+        c, s = math.cos(box.yaw), math.sin(box.yaw)
+        u = np.abs(c * d[:, 0] + s * d[:, 1]) - box.half_extents[0]
+        v = np.abs(-s * d[:, 0] + c * d[:, 1]) - box.half_extents[1]
+        dist2 = np.maximum(u, 0.0) ** 2 + np.maximum(v, 0.0) ** 2
+        mask |= dist2 <= clearance * clearance
+    return mask
+
+
+class World:
+    """A PyBullet world with a ground plane and static box obstacles.
+
+    Parameters
+    ----------
+    obstacles : sequence of Box
+        Static obstacles (mass 0).
+    size : (width, height)
+        Extent of the mission area (m): x in [0, width], y in [0, height]. Informational (no
+        boundary walls); the ground plane is infinite.
+    time_step : float
+        Fixed physics time step (s).
+    gravity : float
+        Gravitational acceleration (m/s^2), pointing down.
+    solver_iterations : int
+        Fixed number of constraint solver iterations per step.
+    ray_height : float
+        Height (m) to which 2D points are raised by :meth:`count_obstacles`. It must be above
+        the robots and below the tops of the obstacles that should count; boxes lower than
+        ``ray_height`` are never counted for 2D queries.
+    ground_friction : float
+        Lateral friction coefficient of the ground.
+
+    Notes
+    -----
+    Engine settings: ``setPhysicsEngineParameter(fixedTimeStep=time_step,
+    numSolverIterations=solver_iterations, deterministicOverlappingPairs=1)``, real-time
+    simulation off. Two worlds stepped interleaved in one process give the same results as
+    each stepped alone.
+    """
+
+    def __init__(
+        self,
+        obstacles: Sequence[Box] = (),
+        *,
+        size: tuple[float, float] = (20.0, 20.0),
+        time_step: float = 1.0 / 240.0,
+        gravity: float = 9.81,
+        solver_iterations: int = 10,
+        ray_height: float = DEFAULT_RAY_HEIGHT,
+        ground_friction: float = 1.0,
+    ) -> None:
+        width, height = _finite_pair(size, "World size")
+        if width <= 0 or height <= 0:
+            raise ValueError(f"World size must be positive (width, height), got {size!r}")
+        time_step = float(time_step)
+        if not math.isfinite(time_step) or not 0.0 < time_step <= 0.1:
+            raise ValueError(f"time_step must be in (0, 0.1] seconds, got {time_step!r}")
+        if int(solver_iterations) != solver_iterations or solver_iterations < 1:
+            raise ValueError(
+                f"solver_iterations must be an integer >= 1, got {solver_iterations!r}"
+            )
+        ray_height = float(ray_height)
+        if not math.isfinite(ray_height) or ray_height <= 0.0:
+            raise ValueError(f"ray_height must be a finite number > 0, got {ray_height!r}")
+        obstacles = tuple(obstacles)
+        for box in obstacles:
+            if not isinstance(box, Box):
+                raise ValueError(f"obstacles must be Box instances, got {box!r}")
+
+        self.size: tuple[float, float] = (width, height)
+        self.time_step: float = time_step
+        self.ray_height: float = ray_height
+        self.obstacles: tuple[Box, ...] = obstacles
+        self._steps = 0
+        self._client: int | None = None
+        self._dynamic = 0
+        self._robot_bodies: list[int] = []
+        self._kinematic: list[Any] = []
+
+        with silenced_stdout():
+            client = p.connect(p.DIRECT)
+        if client < 0:  # pragma: no cover - pybullet failure
+            raise RuntimeError("could not start a PyBullet DIRECT client")
+        self._client = client
+        cid = client
+        p.resetSimulation(physicsClientId=cid)
+        p.setRealTimeSimulation(0, physicsClientId=cid)
+        p.setGravity(0.0, 0.0, -float(gravity), physicsClientId=cid)
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=time_step,
+            numSolverIterations=int(solver_iterations),
+            numSubSteps=0,
+            deterministicOverlappingPairs=1,
+            physicsClientId=cid,
+        )
+        with silenced_stdout():
+            plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
+            self.ground_id: int = p.createMultiBody(
+                baseMass=0.0, baseCollisionShapeIndex=plane, physicsClientId=cid
+            )
+            p.changeDynamics(
+                self.ground_id, -1, lateralFriction=float(ground_friction), physicsClientId=cid
+            )
+            ids = []
+            for box in obstacles:
+                shape = p.createCollisionShape(
+                    p.GEOM_BOX,
+                    halfExtents=[box.half_extents[0], box.half_extents[1], box.height / 2.0],
+                    physicsClientId=cid,
+                )
+                body = p.createMultiBody(
+                    baseMass=0.0,
+                    baseCollisionShapeIndex=shape,
+                    basePosition=[box.centre[0], box.centre[1], box.height / 2.0],
+                    baseOrientation=p.getQuaternionFromEuler([0.0, 0.0, box.yaw]),
+                    physicsClientId=cid,
+                )
+                ids.append(body)
+        self.obstacle_ids: NDArray[np.int64] = np.asarray(ids, dtype=np.int64)
+        # body unique id -> obstacle index (-1 for ground, robots and misses)
+        top = max([self.ground_id, *ids]) + 1
+        self._body_to_obstacle = np.full(top, -1, dtype=np.int64)
+        self._body_to_obstacle[self.obstacle_ids] = np.arange(len(ids))
+        logger.debug("world %d: %d obstacles, dt=%g", cid, len(ids), time_step)
+
+    # ------------------------------------------------------------------ lifecycle
+    @property
+    def client(self) -> int:
+        """The PyBullet physics client id (raises if the world is closed)."""
+        if self._client is None:
+            raise ValueError("this World is closed")
+        return self._client
+
+    @property
+    def closed(self) -> bool:
+        return self._client is None
+
+    def close(self) -> None:
+        """Disconnect the client. Idempotent."""
+        if self._client is not None:
+            with contextlib.suppress(Exception):
+                p.disconnect(physicsClientId=self._client)
+            self._client = None
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort
+        with contextlib.suppress(Exception):
+            self.close()
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def time(self) -> float:
+        """Simulated time (s): steps taken times the time step."""
+        return self._steps * self.time_step
+
+    @property
+    def steps(self) -> int:
+        """Number of physics steps taken."""
+        return self._steps
+
+    def attach(self, robot: Any) -> None:
+        """Register a robot: physics robots (with a ``body_id``) make the world dynamic;
+        others (kinematic robots, with ``step(dt)``) are advanced by :meth:`step`."""
+        if hasattr(robot, "body_id"):
+            # Robots pass through each other: multi-robot collision avoidance is outside the
+            # paper's scope, and sequential plans share cells (meeting points, alpha-inflated
+            # routes). They still collide with obstacles and the ground.
+            cid = self.client
+            body = int(robot.body_id)
+            links = range(-1, p.getNumJoints(body, physicsClientId=cid))
+            for other in self._robot_bodies:
+                other_links = range(-1, p.getNumJoints(other, physicsClientId=cid))
+                for la in links:
+                    for lb in other_links:
+                        p.setCollisionFilterPair(
+                            body, other, la, lb, enableCollision=0, physicsClientId=cid
+                        )
+            self._robot_bodies.append(body)
+            self._dynamic += 1
+        elif callable(getattr(robot, "step", None)):
+            self._kinematic.append(robot)
+        else:
+            raise ValueError(f"cannot attach {robot!r}: neither a body nor a step(dt) method")
+
+    def step(self, n: int = 1) -> None:
+        """Advance the simulation by ``n`` fixed time steps.
+
+        The physics engine is stepped only when a physics robot is attached (static boxes do
+        not move); attached kinematic robots are advanced by ``n * time_step``.
+        """
+        if int(n) != n or n < 0:
+            raise ValueError(f"n must be an integer >= 0, got {n!r}")
+        cid = self.client
+        if self._dynamic:
+            for _ in range(int(n)):
+                p.stepSimulation(physicsClientId=cid)
+        if n:
+            for robot in self._kinematic:
+                robot.step(int(n) * self.time_step)
+        self._steps += int(n)
+
+    # ------------------------------------------------------------------ queries
+    def _lift(self, points: ArrayLike, name: str) -> NDArray[np.float64]:
+        arr = np.asarray(points, dtype=float)
+        if arr.ndim != 2 or arr.shape[1] not in (2, 3):
+            raise ValueError(f"{name} must have shape (k, 2) or (k, 3), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite")
+        if arr.shape[1] == 2:
+            arr = np.column_stack([arr, np.full(len(arr), self.ray_height)])
+        return arr
+
+    def _inside(self, pts: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """inside[i, j]: point i lies in the (closed) solid of obstacle j."""
+        inside = np.zeros((len(pts), len(self.obstacles)), dtype=bool)
+        for j, box in enumerate(self.obstacles):
+            in_z = (pts[:, 2] >= 0.0) & (pts[:, 2] <= box.height)
+            inside[:, j] = in_z & obstacle_mask(pts[:, :2], (box,))
+        return inside
+
+    def count_obstacles(
+        self, a: ArrayLike, b: ArrayLike, *, num_threads: int = 1
+    ) -> NDArray[np.int64]:
+        """Number of distinct obstacles crossed by each segment ``a[i] -> b[i]``.
+
+        The wall count of the COST 231 multi-wall model. Rays are cast with
+        ``p.rayTestBatch(..., reportHitNumber=k)`` for k = 0, 1, ... (each call returns the
+        k-th hit of every ray, one hit per body, in no particular order) in batches of at
+        most ``p.MAX_RAY_INTERSECTION_BATCH_SIZE - 1`` rays (the largest batch pybullet
+        3.2.7 accepts), re-casting only the rays that still hit, until none has a k-th hit.
+        Only obstacle bodies are counted (robots and the ground are ignored). A ray that
+        starts inside a box does not report that box, so boxes containing the start point are
+        added from the analytic containment test: the count is correct for endpoints inside
+        boxes too (a segment with both ends inside the same box counts it once). Bullet
+        decides segments that graze a box (within about 1 mm of its boundary) with that
+        tolerance.
+
+        Parameters
+        ----------
+        a, b : array (k, 2) or (k, 3)
+            Segment endpoints (m). 2D points are raised to ``self.ray_height``, above the
+            robots and below the obstacle tops, so robots are never counted.
+        num_threads : int
+            Threads used by Bullet for each batch (results do not depend on it).
+
+        Returns
+        -------
+        ndarray of int64, shape (k,)
+        """
+        pa = self._lift(a, "a")
+        pb = self._lift(b, "b")
+        if pa.shape[0] != pb.shape[0]:
+            raise ValueError(f"a and b must hold as many points, got {len(pa)} and {len(pb)}")
+        k = len(pa)
+        n_obs = len(self.obstacles)
+        if k == 0 or n_obs == 0:
+            return np.zeros(k, dtype=np.int64)
+        cid = self.client
+        hit = self._inside(pa)  # (k, n_obs); boxes containing the start are crossed
+        degenerate = np.all(pa == pb, axis=1)
+        # pybullet 3.2.7 accepts at most MAX_RAY_INTERSECTION_BATCH_SIZE - 1 rays per call
+        batch = int(p.MAX_RAY_INTERSECTION_BATCH_SIZE) - 1
+        active = np.flatnonzero(~degenerate)
+        number = 0
+        while active.size:
+            bodies = np.empty(active.size, dtype=np.int64)
+            for start in range(0, active.size, batch):
+                idx = active[start : start + batch]
+                res = p.rayTestBatch(
+                    pa[idx].tolist(),
+                    pb[idx].tolist(),
+                    numThreads=int(num_threads),
+                    reportHitNumber=number,
+                    physicsClientId=cid,
+                )
+                bodies[start : start + idx.size] = np.fromiter(
+                    (r[0] for r in res), dtype=np.int64, count=idx.size
+                )
+            got = bodies >= 0
+            ids = bodies[got]
+            obstacle = np.full(ids.shape, -1, dtype=np.int64)
+            known = ids < len(self._body_to_obstacle)
+            obstacle[known] = self._body_to_obstacle[ids[known]]
+            rows = active[got]
+            is_obs = obstacle >= 0
+            hit[rows[is_obs], obstacle[is_obs]] = True
+            active = rows
+            number += 1
+        return hit.sum(axis=1).astype(np.int64)
