@@ -22,7 +22,7 @@ __all__ = ["COMMANDS", "EXIT_USAGE", "build_parser", "main"]
 
 #: Sub-command modules, in the order ``rmipp --help`` lists them.
 COMMANDS: tuple[str, ...] = (
-    "run", "validate", "view", "robustness", "montecarlo", "reproduce", "sweep",
+    "run", "validate", "scenarios", "view", "robustness", "montecarlo", "reproduce", "sweep",
 )
 
 #: Exit code for bad input (a malformed file, an out-of-range value), as argparse uses.

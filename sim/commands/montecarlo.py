@@ -13,6 +13,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from rmipp import scenarios as shipped
 from rmipp.sim.experiments.runner import RULES, ExperimentResult, run_experiment
 from rmipp.sim.experiments.tables import (
     load_paper_values,
@@ -106,7 +107,9 @@ def experiment_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", type=Path, help="a scenario TOML file")
+    parser.add_argument(
+        "scenario", type=Path, help="a scenario TOML file, or a shipped scenario's name"
+    )
     add_experiment_arguments(parser, runs=None)
     parser.add_argument(
         "--out", type=Path, default=None, help="results directory (default runs/mc-<scenario>)"
@@ -147,7 +150,7 @@ def summary_markdown(scenario: Scenario, result: ExperimentResult) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(shipped.resolve(args.scenario))
     if args.backend is not None:
         scenario = with_overrides(scenario, {"motion.backend": args.backend})
     out = args.out if args.out is not None else Path("runs") / f"mc-{scenario.name}"

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import argparse
 import logging
-from importlib import resources
 from pathlib import Path
 
+from rmipp import scenarios as shipped
 from rmipp.sim.commands.montecarlo import add_experiment_arguments, experiment_options
 from rmipp.sim.experiments.figures import fig6_data, plot_fig6, plot_table_one, plot_table_two
 from rmipp.sim.experiments.runner import run_experiment
@@ -56,7 +56,7 @@ DEFAULT_RUNS = 20
 
 def default_scenarios() -> Path:
     """The shipped scenarios' directory (package data of :mod:`rmipp.scenarios`)."""
-    return Path(str(resources.files("rmipp.scenarios")))
+    return shipped.directory()
 
 
 def paper_scenarios(directory: str | Path) -> list[Path]:

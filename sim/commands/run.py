@@ -15,7 +15,9 @@ HELP = "run a scenario headless: rerun recording, result JSON, per-robot summary
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", type=Path, help="a scenario TOML file (see scenarios/)")
+    parser.add_argument(
+        "scenario", type=Path, help="a scenario TOML file, or a shipped scenario's name"
+    )
     parser.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     parser.add_argument(
         "--rule",
@@ -83,12 +85,13 @@ def format_summary(result) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rmipp import scenarios as shipped
     from rmipp.sim.mission.loop import run_mission
     from rmipp.sim.mission.observer import NullObserver
     from rmipp.sim.mission.results import write_json
     from rmipp.sim.mission.scenario import load_scenario, with_overrides
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(shipped.resolve(args.scenario))
     if args.backend is not None:
         scenario = with_overrides(scenario, {"motion.backend": args.backend})
     seed = scenario.seed if args.seed is None else args.seed

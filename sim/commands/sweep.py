@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rmipp import scenarios as shipped
 from rmipp.sim.commands.montecarlo import add_experiment_arguments, experiment_options
 from rmipp.sim.experiments.figures import plot_sweep
 from rmipp.sim.experiments.runner import run_experiment
@@ -119,7 +120,9 @@ def _scenario_at(base: Scenario, point: dict[str, Any]) -> Scenario:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", type=Path, help="a scenario TOML file")
+    parser.add_argument(
+        "scenario", type=Path, help="a scenario TOML file, or a shipped scenario's name"
+    )
     parser.add_argument(
         "--param",
         action="append",
@@ -145,7 +148,7 @@ def _numeric(values: Sequence[Any]) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    base = load_scenario(args.scenario)
+    base = load_scenario(shipped.resolve(args.scenario))
     if args.backend is not None:
         base = with_overrides(base, {"motion.backend": args.backend})
     params = [parse_param(p) for p in args.param]

@@ -13,6 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from rmipp import scenarios as shipped
 from rmipp.sim.mission.scenario import Scenario, ScenarioError, list_scenarios, load_scenario
 
 __all__ = ["HELP", "NAME", "add_arguments", "check_file", "run", "summary"]
@@ -30,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         nargs="+",
         type=Path,
         metavar="SCENARIO",
-        help="scenario .toml files (a directory means every .toml file in it)",
+        help="scenario .toml files (a directory means every .toml file in it) or shipped names",
     )
 
 
@@ -63,6 +64,8 @@ def _expand(paths: list[Path]) -> list[Path]:
         if path.is_dir():
             found = list_scenarios(path)
             out.extend(found if found else [path])
+        elif not path.exists() and path.name in shipped.names():
+            out.append(shipped.path(path.name))
         else:
             out.append(path)
     return out
