@@ -477,7 +477,9 @@ def test_with_overrides_suggests_keys():
 
 
 def _numeric_fields():
-    from rmipp.sim.mission.scenario import _TABLES, _checked_fields, _Int, _Real
+    from rmipp.sim.mission.scenario.checks import _Int, _Real
+    from rmipp.sim.mission.scenario.fields import _checked_fields
+    from rmipp.sim.mission.scenario.schema import _TABLES
 
     for table, cls in _TABLES.items():
         for f in _checked_fields(cls):

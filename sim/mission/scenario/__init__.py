@@ -1,0 +1,74 @@
+"""Scenario files: TOML in, frozen dataclasses out, validated strictly.
+
+A scenario file describes one mission of the paper's simulation study (Wehbe & Williams,
+"Probabilistically Resilient Multi-Robot Informative Path Planning", section V): the world and its
+obstacles, the team and its compromised robots, the unknown field, the robots' initial knowledge,
+the planner (areas, subareas, meeting selection), the consensus rule, the motion and localisation
+models, the radio and the recording. Every table and every key is optional; the defaults (listed
+in each dataclass's docstring) give the paper's 25 m x 25 m world of 625 one-metre cells, three
+areas of ten subareas, four robots, one attacker and resilient (W-MSR) consensus.
+
+Loading is strict. Unknown keys (with a "did you mean" suggestion), wrong types (an integer is
+accepted where a float is expected; a boolean is never a number), out-of-range values and
+inconsistent combinations (a start inside an obstacle, more attackers than the robustness target
+tolerates, a meeting subarea too small for the team, ...) are all collected and reported together
+in one :class:`ScenarioError`, each problem naming the dotted key (``radio.shadowing_std``) and
+what was expected.
+
+Units are metres, seconds, radians and decibels throughout.
+
+The package has one module per concept:
+
+- :mod:`.errors`: :class:`ScenarioError`;
+- :mod:`.checks`: the value checkers (a number in a range, a choice, a vector, ...);
+- :mod:`.fields`: parsing and dumping a table's dataclass fields, unknown-key hints;
+- one module per group of tables: :mod:`.world` (with the occupancy grid), :mod:`.team`
+  (team and attack), :mod:`.sensing` (field and knowledge), :mod:`.planning` (planning and
+  consensus), :mod:`.motion` (motion and localization), :mod:`.comms` (radio and survey),
+  :mod:`.recording`;
+- :mod:`.schema`: the :class:`Scenario` that holds them;
+- :mod:`.consistency`: the checks across keys;
+- :mod:`.loading`: files and mappings in, overrides, the scenario back to plain data.
+"""
+
+from __future__ import annotations
+
+from rmipp.sim.mission.scenario.comms import RadioConfig, SurveyConfig
+from rmipp.sim.mission.scenario.errors import ScenarioError
+from rmipp.sim.mission.scenario.loading import (
+    list_scenarios,
+    load_scenario,
+    parse_scenario,
+    scenario_to_dict,
+    with_overrides,
+)
+from rmipp.sim.mission.scenario.motion import LocalizationConfig, MotionConfig
+from rmipp.sim.mission.scenario.planning import ConsensusConfig, PlanningConfig
+from rmipp.sim.mission.scenario.recording import RecordingConfig
+from rmipp.sim.mission.scenario.schema import Scenario
+from rmipp.sim.mission.scenario.sensing import FieldConfig, KnowledgeConfig
+from rmipp.sim.mission.scenario.team import AttackConfig, TeamConfig
+from rmipp.sim.mission.scenario.world import Obstacle, WorldConfig
+
+__all__ = [
+    "AttackConfig",
+    "ConsensusConfig",
+    "FieldConfig",
+    "KnowledgeConfig",
+    "LocalizationConfig",
+    "MotionConfig",
+    "Obstacle",
+    "PlanningConfig",
+    "RadioConfig",
+    "RecordingConfig",
+    "Scenario",
+    "ScenarioError",
+    "SurveyConfig",
+    "TeamConfig",
+    "WorldConfig",
+    "list_scenarios",
+    "load_scenario",
+    "parse_scenario",
+    "scenario_to_dict",
+    "with_overrides",
+]

@@ -1,0 +1,85 @@
+"""The ``[planning]`` and ``[consensus]`` tables: Algorithm 1's areas and meetings, and the
+information exchange at a meeting."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from rmipp.sim.mission.scenario.checks import (
+    _Budget,
+    _Choice,
+    _Int,
+    _meta,
+    _Real,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class PlanningConfig:
+    """The ``[planning]`` table (paper, section IV and Algorithm 1).
+
+    Attributes
+    ----------
+    areas : int
+        m, the number of areas the world is cut into along x (>= 1, at most the number of cell
+        columns). Default 3.
+    subareas : int
+        f, the number of candidate meeting subareas per area (>= 1). Every subarea of an area
+        that ends in a meeting (all but the last) must hold at least team.n free cells.
+        Default 10.
+    alpha : float
+        Edge-cost inflation of the path planner (>= 1). Default 2.0.
+    budget : float
+        Travel budget gamma per area, metres; 0 or inf (or omitting it) means unlimited, stored
+        as ``math.inf``. Default unlimited.
+    meeting_samples : int
+        K, robot placements sampled per subarea to estimate its probability of robustness
+        (>= 1). Default 10.
+    probability_method : str
+        ``"auto"`` (default), ``"exact"`` (BDD) or ``"monte_carlo"``.
+    probability_samples : int
+        Monte Carlo samples for the probability of robustness (>= 1). Default 20000.
+    """
+
+    areas: int = field(default=3, metadata=_meta(_Int(1)))
+    subareas: int = field(default=10, metadata=_meta(_Int(1)))
+    alpha: float = field(default=2.0, metadata=_meta(_Real(1.0)))
+    budget: float = field(default=math.inf, metadata=_meta(_Budget()))
+    meeting_samples: int = field(default=10, metadata=_meta(_Int(1)))
+    probability_method: str = field(
+        default="auto", metadata=_meta(_Choice("auto", "exact", "monte_carlo"))
+    )
+    probability_samples: int = field(default=20000, metadata=_meta(_Int(1)))
+
+
+@dataclass(frozen=True, slots=True)
+class ConsensusConfig:
+    """The ``[consensus]`` table: the information exchange at a meeting.
+
+    Attributes
+    ----------
+    rule : str
+        ``"wmsr"`` (default): W-MSR resilient consensus (LeBlanc 2013), the paper's R;
+        ``"linear"``: linear consensus (paper eq. 6), the non-resilient baseline NR.
+    F : int
+        Number of attackers the team must tolerate (F-total model, >= 0). Meetings aim for
+        (F+1, F+1)-robust communication, which needs team.n >= 2F + 1. Default 1.
+    max_rounds : int
+        Cap on communication rounds at a meeting while waiting for the union of the realised
+        graphs to be robust (Saldana 2017), >= 1. Default 30.
+    iterations : int
+        Consensus iterations once the union is robust (>= 1). Default 50.
+    window : int
+        Sliding window T of the time-varying W-MSR (Saldana 2017), >= 0; 0 (default) uses the
+        number of rounds that were needed.
+    tolerance : float
+        Spread below which consensus counts as converged (> 0). Default 1e-4.
+    """
+
+    rule: str = field(default="wmsr", metadata=_meta(_Choice("wmsr", "linear")))
+    F: int = field(default=1, metadata=_meta(_Int(0)))
+    max_rounds: int = field(default=30, metadata=_meta(_Int(1)))
+    iterations: int = field(default=50, metadata=_meta(_Int(1)))
+    window: int = field(default=0, metadata=_meta(_Int(0)))
+    tolerance: float = field(default=1e-4, metadata=_meta(_Real(0.0, lo_open=True)))

@@ -1,0 +1,93 @@
+"""The ``[team]`` and ``[attack]`` tables: the robots and the compromised ones."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from rmipp.resilience.robustness import MAX_NODES
+from rmipp.sim.mission.scenario.checks import (
+    Point,
+    _Choice,
+    _Indices,
+    _Int,
+    _meta,
+    _Optional,
+    _Positions,
+    _Range,
+    _Real,
+    _Vector,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class TeamConfig:
+    """The ``[team]`` table.
+
+    Attributes
+    ----------
+    n : int
+        Number of robots, 2 to :data:`resilience.robustness.MAX_NODES` (20; the robustness
+        checks enumerate node subsets). Default 4.
+    starts : str or tuple of (float, float)
+        ``"left"`` (default): spread over the free cells of the left column (column 0), one per
+        equal share of the column, centred in it; or an explicit list of n ``[x, y]`` positions.
+    goals : str or tuple of (float, float)
+        ``"right"`` (default): spread likewise over the right column; or n explicit positions.
+    speed : float
+        Maximum linear speed, m/s (> 0). Default 0.5.
+    start_positions, goal_positions : tuple of (float, float)
+        The n resolved positions (filled by the loader; not part of the file).
+    """
+
+    n: int = field(default=4, metadata=_meta(_Int(2, MAX_NODES)))
+    starts: str | tuple[Point, ...] = field(default="left", metadata=_meta(_Positions("left")))
+    goals: str | tuple[Point, ...] = field(default="right", metadata=_meta(_Positions("right")))
+    speed: float = field(default=0.5, metadata=_meta(_Real(0.0, lo_open=True)))
+    start_positions: tuple[Point, ...] = field(default=())
+    goal_positions: tuple[Point, ...] = field(default=())
+
+
+@dataclass(frozen=True, slots=True)
+class AttackConfig:
+    """The ``[attack]`` table: the compromised robots (paper, section III-A).
+
+    Attributes
+    ----------
+    robots : tuple of int
+        Indices of the compromised robots (distinct, < team.n, at most consensus.F of them).
+        Default (0,); may be empty.
+    injection : (float, float)
+        ``(a, b)``: each measurement of a compromised robot is offset by
+        ``epsilon ~ U(a, b)`` (the paper's false-data injection, ``m^a = m + epsilon``).
+        Default (2.0, 4.0). A single number means a fixed offset.
+    behaviour : str
+        ``"paper"`` (default): the compromised robot runs the consensus protocol honestly from
+        hyperparameters fitted to its corrupted data. ``"stubborn"``: it keeps broadcasting a
+        fixed value. ``"byzantine"``: it sends different arbitrary values to different
+        neighbours (LeBlanc 2013). The last two are consensus-level behaviours of
+        :mod:`resilience.consensus`.
+    stubborn_value : (float, float) or None
+        ``(signal, length)`` broadcast by a stubborn attacker. Default None: its own initial
+        estimate. Ignored unless behaviour is ``"stubborn"``.
+    byzantine_factors : (float, float)
+        ``(low, high)``: a Byzantine attacker sends ``low`` or ``high`` times its own
+        ``(signal, length)`` estimate, each receiver getting one or the other at random
+        (:class:`resilience.consensus.ByzantineAttacker`). Default (0.25, 4.0). Ignored unless
+        behaviour is ``"byzantine"``.
+    """
+
+    robots: tuple[int, ...] = field(default=(0,), metadata=_meta(_Indices()))
+    injection: tuple[float, float] = field(default=(2.0, 4.0), metadata=_meta(_Range(_Real())))
+    behaviour: str = field(
+        default="paper", metadata=_meta(_Choice("paper", "stubborn", "byzantine"))
+    )
+    stubborn_value: tuple[float, float] | None = field(
+        default=None,
+        metadata=_meta(
+            _Optional(_Vector(2, _Real(0.0, lo_open=True), "numbers > 0 [signal, length]"))
+        ),
+    )
+    byzantine_factors: tuple[float, float] = field(
+        default=(0.25, 4.0),
+        metadata=_meta(_Vector(2, _Real(0.0, lo_open=True), "factors > 0 [low, high]")),
+    )
