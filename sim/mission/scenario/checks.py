@@ -6,14 +6,35 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from collections.abc import Callable, Mapping
 from typing import Any
+
+import numpy as np
 
 Point = tuple[float, float]
 Report = Callable[[str, str], None]
 
 #: Returned by a checker for a value it reported; never stored in a scenario.
 _INVALID: Any = object()
+
+
+def plain(value: Any) -> Any:
+    """``value`` with numpy scalars and arrays turned into Python numbers and lists (so that
+    messages show ``1.3``, never ``np.float64(1.3)``); other values unchanged."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, tuple | list):
+        return [plain(v) for v in value] if any(_is_numpy(v) for v in value) else value
+    return value
+
+
+def _is_numpy(value: Any) -> bool:
+    return isinstance(value, np.generic | np.ndarray) or (
+        isinstance(value, tuple | list) and any(_is_numpy(v) for v in value)
+    )
 
 
 def _type_name(value: Any) -> str:
@@ -34,6 +55,7 @@ def _type_name(value: Any) -> str:
 
 def _show(value: Any) -> str:
     """A short TOML-like rendering of a raw value for messages."""
+    value = plain(value)
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
@@ -45,6 +67,7 @@ def _show(value: Any) -> str:
 
 
 def _got(value: Any) -> str:
+    value = plain(value)
     return f"got {_type_name(value)} {_show(value)}"
 
 
@@ -142,6 +165,39 @@ class _Text:
     def parse(self, value: Any, key: str, report: Report) -> Any:
         if not isinstance(value, str):
             report(key, f"expected a string, {_got(value)}")
+            return _INVALID
+        return value
+
+    def dump(self, value: Any) -> Any:
+        return value
+
+
+#: The characters of a scenario name: it names files (``runs/<name>-<seed>.rrd``).
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}")
+
+
+def safe_name(text: str) -> str:
+    """``text`` made into a valid scenario name: unsafe characters become ``_``."""
+    name = re.sub(r"[^A-Za-z0-9_.+-]", "_", text)[:100].replace("..", "__")
+    if not name or not NAME_PATTERN.fullmatch(name):
+        name = "_" + name[:99]
+    return name
+
+
+class _Name:
+    """A scenario name: used in file names, so 1-100 letters, digits and ``_ . + -``, not
+    starting with ``.``, ``+`` or ``-``, no ``..``: never a path (no ``/``, no absolute name)."""
+
+    def parse(self, value: Any, key: str, report: Report) -> Any:
+        if not isinstance(value, str):
+            report(key, f"expected a string, {_got(value)}")
+            return _INVALID
+        if not NAME_PATTERN.fullmatch(value) or ".." in value:
+            report(
+                key,
+                f"expected a file-name-safe name (1-100 letters, digits, '_', '.', '+', '-', "
+                f"not starting with '.', '+' or '-', no '..', no '/'), got {_show(value)}",
+            )
             return _INVALID
         return value
 

@@ -9,12 +9,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from rmipp.sim.mission.scenario.checks import (
-    _INVALID,
-    _got,
-)
+from rmipp.sim.mission.scenario.checks import _INVALID, Report, _got, plain, safe_name
 from rmipp.sim.mission.scenario.consistency import _cross_check
-from rmipp.sim.mission.scenario.errors import ScenarioError
+from rmipp.sim.mission.scenario.errors import MAX_PROBLEMS, ScenarioError
 from rmipp.sim.mission.scenario.fields import (
     _check_unknown,
     _checked_fields,
@@ -23,6 +20,13 @@ from rmipp.sim.mission.scenario.fields import (
     _suggestion,
 )
 from rmipp.sim.mission.scenario.schema import _TABLES, _TOP_KEYS, Scenario
+
+#: A scenario file is a few kilobytes; anything past this is refused unread.
+MAX_FILE_BYTES = 1024 * 1024
+#: The longest array a scenario may hold (obstacles, positions); no setting needs more.
+MAX_ARRAY = 1000
+#: The deepest nesting of tables and arrays a scenario may hold.
+MAX_DEPTH = 8
 
 
 def parse_scenario(mapping: Mapping[str, Any], source: str = "<string>") -> Scenario:
@@ -41,12 +45,19 @@ def parse_scenario(mapping: Mapping[str, Any], source: str = "<string>") -> Scen
         Listing every problem found.
     """
     problems: list[str] = []
+    count = 0
 
     def report(key: str, message: str) -> None:
-        problems.append(f"{key}: {message}")
+        nonlocal count
+        count += 1
+        if len(problems) < MAX_PROBLEMS:
+            problems.append(f"{key}: {message}")
 
     if not isinstance(mapping, Mapping):
         raise ScenarioError([f"expected a table of settings, {_got(mapping)}"], source)
+    _check_sizes(mapping, "", report)
+    if count:  # too long to check element by element
+        raise ScenarioError(problems, source, count)
     _check_unknown(mapping, "", [*_TOP_KEYS, *_TABLES], report)
     top: dict[str, Any] = {}
     for key, check in _TOP_KEYS.items():
@@ -64,10 +75,10 @@ def parse_scenario(mapping: Mapping[str, Any], source: str = "<string>") -> Scen
         tables[table] = _parse_fields(cls, raw, table, report)
 
     derived = _cross_check(tables, report)
-    if problems:
-        raise ScenarioError(problems, source)
+    if count:
+        raise ScenarioError(problems, source, count)
 
-    default_name = "scenario" if source.startswith("<") else Path(source).stem
+    default_name = "scenario" if source.startswith("<") else safe_name(Path(source).stem)
     tables["team"].update(derived)
     built = {table: cls(**tables[table]) for table, cls in _TABLES.items()}
     return Scenario(
@@ -79,6 +90,24 @@ def parse_scenario(mapping: Mapping[str, Any], source: str = "<string>") -> Scen
     )
 
 
+def _check_sizes(value: Any, key: str, report: Report, depth: int = 0) -> None:
+    """Refuse arrays longer than :data:`MAX_ARRAY` and nesting deeper than :data:`MAX_DEPTH`,
+    before any element is checked (a four-million-entry list gives one line, not millions)."""
+    where = key or "the scenario"
+    if depth > MAX_DEPTH:
+        report(where, f"nested deeper than {MAX_DEPTH} levels; no setting needs that")
+        return
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            _check_sizes(v, f"{key}.{k}" if key else str(k), report, depth + 1)
+    elif isinstance(value, list | tuple):
+        if len(value) > MAX_ARRAY:
+            report(where, f"an array of {len(value)} entries; at most {MAX_ARRAY} are allowed")
+            return
+        for i, v in enumerate(value):
+            _check_sizes(v, f"{key}[{i}]", report, depth + 1)
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file.
 
@@ -87,17 +116,35 @@ def load_scenario(path: str | Path) -> Scenario:
     FileNotFoundError
         When the file does not exist.
     ScenarioError
-        On a TOML syntax error or any invalid setting (all of them listed).
+        On a TOML syntax error, an empty file, a file larger than :data:`MAX_FILE_BYTES` or
+        any invalid setting (all of them listed).
     """
     path = Path(path)
     source = str(path)
+    with path.open("rb") as fh:
+        text = fh.read(MAX_FILE_BYTES + 1)
+    if len(text) > MAX_FILE_BYTES:
+        raise ScenarioError(
+            [
+                f"the file is larger than {MAX_FILE_BYTES // 1024} KiB; a scenario is a few "
+                f"kilobytes of settings (expected a smaller file)"
+            ],
+            source,
+        )
     try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
+        data = tomllib.loads(text.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError([f"invalid TOML syntax: {exc}"], source) from None
     except UnicodeDecodeError as exc:
         raise ScenarioError([f"not UTF-8 text: {exc}"], source) from None
+    if not data:
+        raise ScenarioError(
+            [
+                "the file sets nothing (it is empty or only comments); expected at least a "
+                "name or one table (every key has a default, see scenarios/quickstart.toml)"
+            ],
+            source,
+        )
     return parse_scenario(data, source=source)
 
 
@@ -136,7 +183,7 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario
     for dotted, value in overrides.items():
         parts = str(dotted).split(".")
         if len(parts) == 1 and parts[0] in _TOP_KEYS:
-            data[parts[0]] = value
+            data[parts[0]] = plain(value)
             continue
         if len(parts) != 2 or parts[0] not in _TABLES:
             problems.append(
@@ -149,6 +196,7 @@ def with_overrides(scenario: Scenario, overrides: Mapping[str, Any]) -> Scenario
         if key not in known:
             problems.append(f"{dotted}: unknown key" + _suggestion(key, f"{table}.", known))
             continue
+        value = plain(value)
         data[table][key] = list(value) if isinstance(value, tuple) else value
     source = f"{scenario.source} (with overrides)"
     if problems:

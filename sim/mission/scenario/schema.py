@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from rmipp.sim.mission.scenario.checks import (
     _Int,
+    _Name,
     _Text,
 )
 from rmipp.sim.mission.scenario.comms import RadioConfig, SurveyConfig
@@ -42,7 +43,7 @@ _TABLES: dict[str, type] = {
     "recording": RecordingConfig,
 }
 
-_TOP_KEYS: dict[str, Any] = {"name": _Text(), "description": _Text(), "seed": _Int(0)}
+_TOP_KEYS: dict[str, Any] = {"name": _Name(), "description": _Text(), "seed": _Int(0)}
 
 
 @dataclass(frozen=True, slots=True)

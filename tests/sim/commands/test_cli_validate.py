@@ -84,3 +84,26 @@ def test_missing_file_is_reported_not_raised(tmp_path, capsys):
 def test_empty_directory_is_bad(tmp_path, capsys):
     assert cli.main(["validate", str(tmp_path)]) == 2
     assert "no .toml scenario files" in capsys.readouterr().err
+
+
+def test_problem_output_is_bounded_then_counted(tmp_path, capsys):
+    path = tmp_path / "many.toml"
+    path.write_text("".join(
+        f"[[world.obstacles]]\ncentre = 'c{i}'\nhalf_extents = 'h{i}'\n" for i in range(300)
+    ))
+    assert cli.main(["validate", str(path)]) == 2
+    _, err = capsys.readouterr()
+    lines = [line for line in err.splitlines() if line.startswith(f"{path}: ")]
+    assert 10 <= len(lines) <= 40
+    assert lines[-1] == f"{path}: ... and {600 - len(lines) + 1} more problems"
+
+
+def test_a_huge_list_is_one_line(tmp_path, capsys):
+    path = tmp_path / "long.toml"
+    path.write_text("[team]\nstarts = [" + "1," * 400_000 + "]\n")
+    assert cli.main(["validate", str(path)]) == 2
+    _, err = capsys.readouterr()
+    assert err.splitlines() == [
+        f"{path}: team.starts: an array of 400000 entries; at most 1000 are allowed",
+        "1 bad scenario file",
+    ]

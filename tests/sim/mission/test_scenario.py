@@ -73,6 +73,9 @@ MALFORMED_CASES: dict[str, str] = {
     "disconnected.toml": r"world\.obstacles: the obstacles cut the free space into pieces",
     "obstacle_missing_extents.toml": r"world\.obstacles\[0\]\.half_extents: missing",
     "negative_budget.toml": r"planning\.budget: expected a length >= 0 in metres",
+    "name_is_a_path.toml": r"name: expected a file-name-safe name .*got '\.\./\.\./escape'",
+    "empty.toml": r"empty\.toml: the file sets nothing \(it is empty or only comments\)",
+    "array_too_long.toml": r"team\.starts: an array of 1001 entries; at most 1000 are allowed",
 }
 
 #: What the multi-error file must report, every one of them.
