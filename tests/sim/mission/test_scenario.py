@@ -73,6 +73,9 @@ MALFORMED_CASES: dict[str, str] = {
     "disconnected.toml": r"world\.obstacles: the obstacles cut the free space into pieces",
     "obstacle_missing_extents.toml": r"world\.obstacles\[0\]\.half_extents: missing",
     "negative_budget.toml": r"planning\.budget: expected a length >= 0 in metres",
+    "name_is_a_path.toml": r"name: expected a file-name-safe name .*got '\.\./\.\./escape'",
+    "empty.toml": r"empty\.toml: the file sets nothing \(it is empty or only comments\)",
+    "array_too_long.toml": r"team\.starts: an array of 1001 entries; at most 1000 are allowed",
 }
 
 #: What the multi-error file must report, every one of them.
@@ -477,7 +480,9 @@ def test_with_overrides_suggests_keys():
 
 
 def _numeric_fields():
-    from rmipp.sim.mission.scenario import _TABLES, _checked_fields, _Int, _Real
+    from rmipp.sim.mission.scenario.checks import _Int, _Real
+    from rmipp.sim.mission.scenario.fields import _checked_fields
+    from rmipp.sim.mission.scenario.schema import _TABLES
 
     for table, cls in _TABLES.items():
         for f in _checked_fields(cls):
