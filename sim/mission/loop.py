@@ -1,173 +1,91 @@
-"""The resilient MIPP mission: Algorithm 1 of the paper, run in the physical world.
+"""The resilient MIPP mission: the paper's Algorithm 1, run in the physical world.
 
-Offline (Algorithm 1, lines 1-8): the world is divided into m areas along x and each area but the
-last into f subareas; the communication GPs are learned from a pilot survey of the true radio
-(paper IV-B, eq. 7), and the meeting subarea of each area is the one with the highest mean
-probability that the team's communication graph is (F+1, F+1)-robust (eq. 9).
+:meth:`_Mission.run` is Algorithm 1. Line numbers count every line the paper's algorithm
+numbers, its two headings included: "Offline Computations" is line 1, "Online Computations"
+line 9.
 
-Online (lines 9-19), for every area:
+Offline (lines 1-8, :meth:`_Mission.setup` with :mod:`rmipp.sim.mission.setup`): the world is
+divided into m areas along x (line 2) and each area but the last into f subareas (line 4); the
+communication GPs are learned from a pilot survey of the true radio (paper IV-B, eq. 7), and the
+meeting subarea of each area is the one with the highest mean probability that the team's
+communication graph is (F+1, F+1)-robust over random placements (lines 5-8, eq. 9).
 
-1. every robot updates its GP from its own measurements (hyperparameters fitted by maximum
-   likelihood, warm-started from its current estimate) -- from the second area on;
-2. the robots run consensus on (s_k, l_k): W-MSR (resilient, ``R``) or linear consensus
-   (non-resilient, ``NR``); first they retry communication rounds, each a graph drawn from the
-   true radio at their actual positions, until the union of the realised graphs is
-   (F+1, F+1)-robust or the round cap is hit (then they proceed on the union they have and the
-   meeting record says so);
-3. the team plans sequentially: each robot picks the cell of highest mutual information in the
-   area given its own measurements and the paths of the robots before it, and plans the
-   Dijkstra path start -> q -> meeting cell (paper IV-D);
-4. the robots drive their paths in the World, measuring at every planned cell: the value comes
-   from the true position, the reading is tagged with the estimated position, and a compromised
-   robot's readings carry the false-data injection m + epsilon, epsilon ~ U(a, b) (paper III-A).
+Online (lines 9-18), for every area:
+
+1. the team plans sequentially (lines 13-16, :meth:`_Mission.plan_area`): each robot picks the
+   cell of highest mutual information in the area given its own measurements and the paths of
+   the robots before it, and plans the Dijkstra path start -> q -> meeting cell (paper IV-D);
+2. the robots drive their paths in the World (line 17, :meth:`_Mission.drive_area`), measuring
+   at every planned cell: the value comes from the true position, the reading is tagged with
+   the estimated position, and a compromised robot's readings carry the false-data injection
+   m + epsilon, epsilon ~ U(a, b) (paper III-A);
+3. at the meeting (lines 10-12 of the next location, :meth:`_Mission.meet`), every robot updates
+   its GP from its own measurements (line 11: hyperparameters fitted by maximum likelihood,
+   warm-started from its current estimate); the robots retry communication rounds, each a graph
+   drawn from the true radio at their actual positions, until the union of the realised graphs
+   is (F+1, F+1)-robust or the round cap is hit (then they proceed on the union they have and
+   the meeting record says so); then they run consensus on (s_k, l_k) (line 12): W-MSR
+   (resilient, ``R``) or linear consensus (non-resilient, ``NR``);
+4. they replan from there (line 18: "repeat until the end of the environment").
 
 After the last area the robots meet at their goals ("the robots will meet at the end location of
-the environment", paper IV-D) for a final consensus, and every robot's map is scored.
+the environment", paper IV-D) for a final consensus, and every robot's map is scored
+(:mod:`rmipp.sim.mission.metrics`, paper section V).
 
-Randomness comes from one :class:`numpy.random.SeedSequence` split into named streams, so that
-recording, timing or the order of evaluation never change the numbers.
+Randomness comes from one :class:`numpy.random.SeedSequence` split into named streams
+(:data:`~rmipp.sim.mission.setup.STREAMS`), so that recording, timing or the order of evaluation
+never change the numbers.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import math
-import os
-import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from rmipp.planning.gp import Hyperparameters, condition, fit_hyperparameters, se_kernel
-from rmipp.planning.grid import Grid
-from rmipp.planning.meetings import (
-    AreaMeeting,
-    MeetingPlan,
-    assign_goals,
-    select_meetings,
+from rmipp.planning.gp import (
+    GPPosterior,
+    Hyperparameters,
+    condition,
+    fit_hyperparameters,
+    se_kernel,
 )
+from rmipp.planning.grid import Grid
+from rmipp.planning.meetings import AreaMeeting, assign_goals
 from rmipp.planning.paths import plan_team
-from rmipp.resilience.consensus import run_consensus
 from rmipp.resilience.probability import probability_rs_robust
+from rmipp.sim.mission.cache import cache_directory
 from rmipp.sim.mission.meeting import (
     RetryOutcome,
-    capped_rounds,
-    make_attacker,
+    hyperparameter_consensus,
+    meeting_outcome,
     rounds_until_robust,
 )
+from rmipp.sim.mission.metrics import Timer, robot_errors, score_robot
 from rmipp.sim.mission.observer import MissionObserver, NullObserver
 from rmipp.sim.mission.results import MeetingOutcome, MissionResult, RobotOutcome
-from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
-from rmipp.sim.physics.comms import CommunicationMap, RadioModel
-from rmipp.sim.physics.control import ControllerParams, drive
-from rmipp.sim.physics.field import FalseDataInjection, GaussianField, Sensor
-from rmipp.sim.physics.localization import PoseEstimator
-from rmipp.sim.physics.robot import DriveParams, OdometryNoise, make_robot
+from rmipp.sim.mission.scenario import Scenario
+from rmipp.sim.mission.setup import (
+    STREAMS,
+    RobotState,
+    area_meeting,
+    build_team,
+    comm_map,
+    meeting_plan,
+    radio_model,
+    random_subareas,
+    spawn_streams,
+)
+from rmipp.sim.physics.control import drive
+from rmipp.sim.physics.field import GaussianField
 from rmipp.sim.physics.world import World
 
 __all__ = ["STREAMS", "cache_directory", "run_mission"]
 
 log = logging.getLogger(__name__)
-
-#: Floor of the localisation filter's odometry noise model (alpha_i, rad^2/rad or m^2/m) and
-#: of its wheel slip (relative, per metre): the physics wheels slip about 1 % at zero noise.
-ODOMETRY_FLOOR = 1e-4
-SLIP_FLOOR = 0.01
-#: Variance of the initial pose estimate (m^2 and rad^2): starts are known.
-INITIAL_POSE_VARIANCE = 1e-4
-
-#: Offline results (communication maps, meeting plans) by kind and settings; see _offline.
-_OFFLINE_CACHE: dict[tuple[str, str], Any] = {}
-_OFFLINE_CACHE_SIZE = 16
-
-
-def _offline(kind: str, key: str, build: Callable[[], Any]) -> Any:
-    """Memoise a world-level offline computation in this process (small FIFO cache)."""
-    entry = _OFFLINE_CACHE.get((kind, key))
-    if entry is None:
-        entry = _OFFLINE_CACHE[(kind, key)] = build()
-        while len(_OFFLINE_CACHE) > _OFFLINE_CACHE_SIZE:
-            _OFFLINE_CACHE.pop(next(iter(_OFFLINE_CACHE)))
-    return entry
-
-
-#: Named random streams of a mission, spawned in this order from ``SeedSequence(seed)``.
-STREAMS = (
-    "field",
-    "knowledge",
-    "meetings",
-    "survey",
-    "rounds",
-    "consensus",
-    "fits",
-    "robots",
-)
-
-
-@dataclass
-class _RobotState:
-    """What one robot knows: its own readings and its current hyperparameter estimate."""
-
-    name: str
-    attacked: bool
-    hyper: Hyperparameters
-    positions: list[NDArray[np.float64]] = field(default_factory=list)
-    values: list[NDArray[np.float64]] = field(default_factory=list)
-    own_readings: int = 0
-    fits_converged: int = 0
-    fits_fallback: int = 0
-    stuck: int = 0
-    distance: float = 0.0
-    tracking: list[float] = field(default_factory=list)
-    localization: list[float] = field(default_factory=list)
-
-    def data(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        return np.concatenate(self.positions), np.concatenate(self.values)
-
-
-class _Timer:
-    """Wall-clock seconds per mission stage (reported only, never used in a decision)."""
-
-    def __init__(self) -> None:
-        self.seconds: dict[str, float] = {}
-
-    @contextmanager
-    def __call__(self, stage: str) -> Iterator[None]:
-        start = time.perf_counter()
-        try:
-            yield
-        finally:
-            self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - start
-
-
-def cache_directory() -> Path:
-    """Where communication maps are cached: ``$RMIPP_CACHE`` or ``~/.cache/rmipp``."""
-    env = os.environ.get("RMIPP_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "rmipp"
-
-
-def _streams(seed: int) -> dict[str, np.random.SeedSequence]:
-    children = np.random.SeedSequence(seed).spawn(len(STREAMS))
-    return dict(zip(STREAMS, children, strict=True))
-
-
-def _radio(scenario: Scenario) -> RadioModel:
-    r = scenario.radio
-    return RadioModel(
-        tx_power_dbm=r.tx_power,
-        sensitivity_dbm=r.sensitivity,
-        reference_loss_db=r.path_loss_d0,
-        reference_distance=r.d0,
-        path_loss_exponent=r.exponent,
-        wall_loss_db=r.wall_loss,
-        shadowing_std_db=max(r.shadowing_std, 1e-6),
-    )
 
 
 class _Mission:
@@ -186,8 +104,8 @@ class _Mission:
         self.rule = rule
         self.obs = observer
         self.progress = progress or (lambda text: None)
-        self.timer = _Timer()
-        self.streams = _streams(seed)
+        self.timer = Timer()
+        self.streams = spawn_streams(seed)
         self.n = scenario.team.n
         self.F = scenario.consensus.F
         self.r, self.s = scenario.robustness
@@ -196,6 +114,27 @@ class _Mission:
         self.t = 0.0
         self.meetings: list[MeetingOutcome] = []
         self._early_events: list[tuple[float, str, str]] | None = []
+
+    # ------------------------------------------------------------------ Algorithm 1
+    def run(self) -> MissionResult:
+        """Algorithm 1: the offline meeting plan, then plan, drive, meet and replan per area."""
+        try:
+            self.setup()  # lines 1-8: areas, subareas, comm GPs, meeting plan; the team
+            self.log_maps()  # the initial knowledge (paper Fig. 6b): prior + pilot readings
+            m = len(self.areas)
+            for area in range(m):  # line 18: repeat until the end of the environment
+                self.event(f"area {area + 1}/{m}: planning")
+                paths = self.plan_area(area)  # lines 13-16: sequential MI picks and paths
+                self.event(f"area {area + 1}/{m}: driving")
+                self.drive_area(area, paths)  # line 17: execute the plan, measuring
+                self.fit_all()  # line 11: every robot updates its GP
+                self.meet(area)  # line 12: retry rounds, then W-MSR on (s_k, l_k)
+                self.log_maps()
+            return self.result(self.score())
+        finally:
+            world = getattr(self, "world", None)
+            if world is not None:
+                world.close()
 
     # ------------------------------------------------------------------ helpers
     def event(self, text: str, level: str = "INFO") -> None:
@@ -213,17 +152,21 @@ class _Mission:
         cov[np.diag_indices_from(cov)] += hyper.noise**2
         return cov
 
-    def posterior(self, robot: _RobotState):
+    def posterior(self, robot: RobotState) -> GPPosterior:
         x, y = robot.data()
         return condition(x, y, robot.hyper)
 
-    def sensed_cells(self, robot: _RobotState) -> NDArray[np.intp]:
+    def sensed_cells(self, robot: RobotState) -> NDArray[np.intp]:
         x, _ = robot.data()
         inside = np.clip(x, self.lo + 1e-9, self.hi - 1e-9)
         return np.unique(self.grid.index_of(inside))
 
-    # ------------------------------------------------------------------ offline
+    def _choice(self, area: int) -> AreaMeeting | None:
+        return area_meeting(self.plan, area)
+
+    # ------------------------------------------------------------------ offline, lines 1-8
     def setup(self) -> None:
+        """Algorithm 1, lines 1-8, and the team at its starts (:mod:`~rmipp.sim.mission.setup`)."""
         sc = self.sc
         with self.timer("setup"):
             field_rng = np.random.default_rng(self.streams["field"])
@@ -237,29 +180,37 @@ class _Mission:
             self.free = self.grid.free_indices
             self.boxes = [o.to_box() for o in sc.world.obstacles]
             self.world = World(self.boxes, size=tuple(sc.world.size), time_step=sc.motion.time_step)
-            self.radio = _radio(sc)
+            self.radio = radio_model(sc)
         with self.timer("comm_map"):
-            # The communication GPs are known a priori (paper IV-B): they belong to the world,
-            # not to the run, so their survey seed is the scenario file's seed and Monte Carlo
-            # runs over many field seeds share one map (cached in this process and on disk).
-            self.comm, self.comm_error = _offline(
-                "comm_map", self._world_key("world", "radio", "survey"), self._build_comm_map
-            )
+            self.comm, self.comm_error = comm_map(sc, self.grid, self.world, self.radio)
         self.event(
             f"field s_k={self.true_signal:.3f} l_k={self.true_length:.3f}; "
             f"comm GP mean abs error {self.comm_error:.3f}"
         )
         with self.timer("meetings"):
             m = sc.planning.areas
-            self.areas = self.grid.areas(m)
-            self.plan = self._meeting_plan() if m > 1 else None
-            # sb^r of paper Table II: a random feasible subarea per area, drawn for each run.
-            rng = np.random.default_rng(self.streams["meetings"])
-            self.random_subareas = []
-            for meeting in self.plan.meetings if self.plan is not None else ():
-                feasible = [j for j, score in enumerate(meeting.scores) if score.feasible]
-                self.random_subareas.append(int(rng.choice(feasible)))
+            self.areas = self.grid.areas(m)  # line 2
+            self.plan = meeting_plan(sc, self.grid, self.comm, self.n, self.F) if m > 1 else None
+            self.random_subareas = random_subareas(self.plan, self.streams["meetings"])
         self.init_robots()
+        self.observe_setup()
+
+    def init_robots(self) -> None:
+        """The team at its starts: pilot readings, prior, drives, estimators, sensors."""
+        team = build_team(
+            self.sc, self.names, self.attacked, self.field, self.grid, self.world, self.streams
+        )
+        self.robots = team.robots
+        self.sensors, self.injections = team.sensors, team.injections
+        self.drivers, self.estimators = team.drivers, team.estimators
+        self.controller = team.controller
+        self.poses, self.est_poses = team.poses, team.est_poses
+
+    def observe_setup(self) -> None:
+        """Tell the observer the static scene, then the events that happened before it."""
+        sc, m = self.sc, len(self.areas)
+        f = sc.planning.subareas
+        choices = [self._choice(a) for a in range(m)]
         self.obs.on_setup(
             world_size=tuple(sc.world.size),
             obstacles=[(b.centre, b.half_extents, b.height, b.yaw) for b in self.boxes],
@@ -268,9 +219,9 @@ class _Mission:
             centres=self.grid.centres,
             blocked=self.grid.blocked.reshape(-1),
             areas=self.areas,
-            subareas=self._subareas(),
-            meeting_subareas=self._chosen_subareas(),
-            subarea_scores=self._subarea_scores(),
+            subareas=[self.grid.subareas(self.areas[a], f) if a < m - 1 else [] for a in range(m)],
+            meeting_subareas=[None if c is None else int(c.chosen) for c in choices],
+            subarea_scores=[np.zeros(0) if c is None else c.means for c in choices],
             true_field=self.field.value(self.grid.centres),
             robot_names=self.names,
             attacked=self.attacked,
@@ -281,147 +232,7 @@ class _Mission:
         for t, text, level in early:
             self.obs.on_event(t=t, text=text, level=level)
 
-    def _world_key(self, *tables: str, extra: tuple[Any, ...] = ()) -> str:
-        """Cache key of offline results: the named scenario tables and the scenario seed."""
-        data = scenario_to_dict(self.sc)
-        parts = [data[t] for t in tables] + [self.sc.seed, *extra]
-        return json.dumps(parts, sort_keys=True, default=str)
-
-    def _build_comm_map(self) -> tuple[CommunicationMap, float]:
-        sc = self.sc
-        comm = CommunicationMap.build(
-            self.grid.centres,
-            self.radio,
-            self.world.count_obstacles,
-            free=self.grid.free,
-            pilot_samples=sc.survey.pilot_samples,
-            pings=sc.survey.pings,
-            seed=sc.seed,
-            cache_dir=cache_directory() if sc.survey.cache else None,
-        )
-        return comm, self._comm_map_error(comm)
-
-    def _meeting_plan(self) -> MeetingPlan:
-        """The offline meeting selection (Algorithm 1, lines 1-8), computed once per world.
-
-        It depends on the world, the communication GPs and the team, not on the field: runs of
-        the same scenario with different seeds share it (cached in this process).
-        """
-        sc = self.sc
-
-        def build() -> MeetingPlan:
-            return select_meetings(
-                self.grid,
-                self.comm.link_probability,
-                n=self.n,
-                F=self.F,
-                m=sc.planning.areas,
-                f=sc.planning.subareas,
-                samples=sc.planning.meeting_samples,
-                seed=sc.seed,
-                method=sc.planning.probability_method,
-                probability_options={"samples": sc.planning.probability_samples},
-            )
-
-        key = self._world_key(
-            "world", "team", "radio", "survey", "planning", extra=(sc.consensus.F,)
-        )
-        return _offline("meetings", key, build)
-
-    def _comm_map_error(self, comm: CommunicationMap, pairs: int = 4000) -> float:
-        """Mean absolute error of the comm GPs against the true radio on sampled cell pairs."""
-        rng = np.random.default_rng(np.random.SeedSequence(self.sc.seed).spawn(1)[0])
-        a = rng.choice(self.free, size=pairs)
-        b = rng.choice(self.free, size=pairs)
-        keep = a != b
-        a, b = a[keep], b[keep]
-        ca, cb = self.grid.centres[a], self.grid.centres[b]
-        walls = self.world.count_obstacles(ca, cb)
-        truth = self.radio.link_probability(ca, cb, walls)
-        return float(np.abs(comm.p[a, b] - truth).mean())
-
-    def _subareas(self) -> list[list[NDArray[np.intp]]]:
-        f = self.sc.planning.subareas
-        m = len(self.areas)
-        return [self.grid.subareas(self.areas[a], f) if a < m - 1 else [] for a in range(m)]
-
-    def _choice(self, area: int) -> AreaMeeting | None:
-        if self.plan is None or area >= len(self.plan.meetings):
-            return None
-        return self.plan.meetings[area]
-
-    def _chosen_subareas(self) -> list[int | None]:
-        choices = [self._choice(a) for a in range(len(self.areas))]
-        return [None if c is None else int(c.chosen) for c in choices]
-
-    def _subarea_scores(self) -> list[NDArray[np.float64]]:
-        choices = [self._choice(a) for a in range(len(self.areas))]
-        return [np.zeros(0) if c is None else c.means for c in choices]
-
-    def init_robots(self) -> None:
-        sc = self.sc
-        rng = np.random.default_rng(self.streams["knowledge"])
-        k = min(sc.knowledge.pilot_measurements, len(self.free))
-        cells = rng.choice(self.free, size=k, replace=False) if k else np.zeros(0, np.intp)
-        pilot_x = self.grid.centres[cells]
-        pilot_sensor = Sensor(self.field, sc.field.noise, rng)
-        pilot_y = pilot_sensor.measure(pilot_x) if k else np.zeros(0)
-        prior = Hyperparameters(
-            sc.knowledge.prior_signal, sc.knowledge.prior_length, sc.knowledge.prior_noise
-        )
-        self.robots = [
-            _RobotState(name, att, prior, [pilot_x.copy()], [pilot_y.copy()])
-            for name, att in zip(self.names, self.attacked, strict=True)
-        ]
-        # Per robot: motion (odometry noise), localisation fixes, sensor noise, injection.
-        robot_seqs = [seq.spawn(4) for seq in self.streams["robots"].spawn(self.n)]
-        motion_rngs, fix_rngs, sensor_rngs, attack_rngs = (
-            [np.random.default_rng(seqs[k]) for seqs in robot_seqs] for k in range(4)
-        )
-        self.sensors = [Sensor(self.field, sc.field.noise, r) for r in sensor_rngs]
-        lo_eps, hi_eps = sc.attack.injection
-        self.injections = {
-            i: FalseDataInjection(lo_eps, hi_eps, attack_rngs[i])
-            for i in range(self.n)
-            if self.attacked[i]
-        }
-        starts = np.asarray(sc.team.start_positions, dtype=float)
-        self.poses = np.column_stack([starts, np.zeros(self.n)])
-        self.est_poses = self.poses.copy()
-        mo = sc.motion
-        noise = OdometryNoise(
-            *mo.odometry_alpha, wheel_slip=mo.wheel_slip, scale=mo.noise_scale
-        )
-        # The filter's model of the odometry error: the configured noise plus a floor, so that
-        # position fixes are never ignored (the physics wheels slip about 1 % even at zero noise).
-        believed = OdometryNoise(
-            *(a * mo.noise_scale + ODOMETRY_FLOOR for a in mo.odometry_alpha),
-            wheel_slip=math.hypot(mo.wheel_slip * math.sqrt(mo.noise_scale), SLIP_FLOOR),
-        )
-        params = DriveParams(max_speed=sc.team.speed)
-        self.drivers = [
-            make_robot(
-                mo.backend, self.world, self.poses[i], params=params,
-                odometry_noise=noise, rng=motion_rngs[i],
-            )
-            for i in range(self.n)
-        ]
-        self.estimators = [
-            PoseEstimator(
-                self.poses[i], INITIAL_POSE_VARIANCE, odometry_noise=believed,
-                fix_rate=sc.localization.fix_rate, fix_std=sc.localization.fix_std,
-                rng=fix_rngs[i], kind=sc.localization.kind,
-            )
-            for i in range(self.n)
-        ]
-        self.controller = ControllerParams(
-            lookahead=sc.motion.lookahead,
-            max_speed=sc.team.speed,
-            max_turn_rate=sc.motion.max_turn_rate,
-            arrival_tolerance=sc.motion.arrival_tolerance,
-        )
-
-    # ------------------------------------------------------------------ online
+    # ------------------------------------------------------------------ online, lines 9-18
     def goals_for(self, area: int, starts: NDArray[np.intp]) -> NDArray[np.intp]:
         """Goal cell of every robot for an area: its meeting placement or its final goal."""
         choice = self._choice(area)
@@ -431,6 +242,11 @@ class _Mission:
         return assign_goals(self.grid, starts, choice.placement)
 
     def plan_area(self, area: int) -> list[NDArray[np.intp]]:
+        """Algorithm 1, lines 13-16: each robot in turn picks q of highest MI and plans its path.
+
+        Robot k plans start -> q -> goal given its own readings and the paths of robots 0..k-1
+        (line 16, "shares planning information"); paper IV-D.
+        """
         with self.timer("planning"):
             # Robots plan from where they believe they are.
             starts = self.grid.index_of(np.clip(self.est_poses[:, :2], self.lo, self.hi - 1e-9))
@@ -467,6 +283,7 @@ class _Mission:
         return int(self.free[int(np.argmin(d))])
 
     def drive_area(self, area: int, paths: list[NDArray[np.intp]]) -> None:
+        """Algorithm 1, line 17: drive the agreed plan and measure at every planned cell."""
         readings: list[list[tuple[NDArray, NDArray, float]]] = [[] for _ in range(self.n)]
         start = self.t
 
@@ -518,6 +335,7 @@ class _Mission:
             self.est_poses = np.array([rep.final_est_pose for rep in reports], dtype=float)
 
     def fit_all(self) -> None:
+        """Algorithm 1, line 11: every robot fits its GP hyperparameters to its own readings."""
         sc = self.sc
         fit_rng = np.random.default_rng(self.streams["fits"].spawn(1)[0])
         with self.timer("gp_fits"):
@@ -559,64 +377,13 @@ class _Mission:
         )
 
     def meet(self, area: int) -> None:
-        """Communication rounds until the union is robust, then consensus (paper V)."""
-        sc = self.sc
+        """Algorithm 1, line 12: rounds until the union is robust, then consensus (paper V)."""
         rng = np.random.default_rng(self.streams["rounds"].spawn(1)[0])
         positions = self.poses[:, :2].copy()
         with self.timer("communication"):
-            true_p = self.radio.probability_matrix(positions, self.world.count_obstacles)
-            retry = self._retry(positions, rng, meeting=area, true_p=true_p)
-            rounds, robust, union = retry.rounds, retry.robust, retry.union
-            actual = probability_rs_robust(
-                true_p,
-                self.r,
-                self.s,
-                method=sc.planning.probability_method,
-                samples=sc.planning.probability_samples,
-                seed=rng,
-            ).value
-        if not robust:
-            self.event(
-                f"meeting {area}: union not ({self.r},{self.s})-robust after {rounds} rounds; "
-                "consensus proceeds on the union it has",
-                "WARN",
-            )
+            retry, actual = self.communicate(area, positions, rng)
         with self.timer("consensus"):
-            initial = np.array([[r.hyper.signal, r.hyper.length] for r in self.robots])
-            attackers = {
-                i: make_attacker(
-                    sc.attack.behaviour, initial[i], stubborn_value=sc.attack.stubborn_value,
-                    byzantine_factors=sc.attack.byzantine_factors,
-                )
-                for i in range(self.n)
-                if self.attacked[i]
-            }
-            window = sc.consensus.window
-            if window > 0:
-
-                def graphs(_t: int) -> NDArray[np.bool_]:
-                    return self.radio.sample_graph(positions, self.world.count_obstacles, rng)
-
-                rule = "sw-msr" if self.rule == "wmsr" else "linear"
-            else:
-                graphs = union
-                rule = self.rule
-            result = run_consensus(
-                initial,
-                graphs,
-                F=self.F,
-                rule=rule,
-                window=max(window, 1),
-                attackers=attackers,
-                max_rounds=sc.consensus.iterations,
-                tol=sc.consensus.tolerance,
-                seed=int(self.streams["consensus"].spawn(1)[0].generate_state(1)[0]),
-            )
-            for robot, (signal, length) in zip(self.robots, result.final, strict=True):
-                lo = 1e-3
-                robot.hyper = robot.hyper.replace(
-                    signal=float(max(signal, lo)), length=float(max(length, lo))
-                )
+            result, rule = self.consensus(positions, retry.union, rng)
         self.obs.on_consensus(
             t=self.t,
             meeting=area,
@@ -632,30 +399,54 @@ class _Mission:
             # sampled placement (the counterfactual of paper Table II).
             spot = self.grid.centres[random.placements[random.best]]
             random_realised = self._retry(spot, rng).rounds
-        cap = float(sc.consensus.max_rounds)
         self.meetings.append(
-            MeetingOutcome(
-                area=area,
-                subarea=None if choice is None else int(choice.chosen),
-                planned_probability=None if choice is None else choice.chosen_score.mean,
-                planned_rounds=None if choice is None else capped_rounds(choice.chosen_score, cap),
-                random_subarea=None if random is None else random.subarea,
-                random_probability=None if random is None else random.mean,
-                random_rounds=None if random is None else capped_rounds(random, cap),
-                random_rounds_realised=random_realised,
-                probability=float(actual),
-                rounds=int(rounds),
-                robust=robust,
-                consensus_rule=rule,
-                consensus_converged=bool(result.converged),
-                consensus_iterations=int(result.rounds),
-                consensus_value=[float(v) for v in result.consensus_value],
-            )
+            meeting_outcome(area, choice, random, random_realised, retry, actual, result, rule,
+                            cap=float(self.sc.consensus.max_rounds))
         )
+        rounds, robust = retry.rounds, retry.robust
         self.event(
             f"meeting {area}: {rounds} round(s), robust={robust}, P_r={actual:.3f}, "
             f"{rule} -> s_k={result.consensus_value[0]:.3f} l_k={result.consensus_value[1]:.3f}"
         )
+
+    def communicate(
+        self, area: int, positions: NDArray[np.float64], rng: np.random.Generator
+    ) -> tuple[RetryOutcome, float]:
+        """Retried rounds at the meeting and the realised P_r there (eq. 9 at the true radio)."""
+        sc = self.sc
+        true_p = self.radio.probability_matrix(positions, self.world.count_obstacles)
+        retry = self._retry(positions, rng, meeting=area, true_p=true_p)
+        actual = probability_rs_robust(
+            true_p,
+            self.r,
+            self.s,
+            method=sc.planning.probability_method,
+            samples=sc.planning.probability_samples,
+            seed=rng,
+        ).value
+        if not retry.robust:
+            self.event(
+                f"meeting {area}: union not ({self.r},{self.s})-robust after {retry.rounds} "
+                "rounds; consensus proceeds on the union it has",
+                "WARN",
+            )
+        return retry, actual
+
+    def consensus(self, positions: NDArray[np.float64], union: NDArray[np.bool_],
+                  rng: np.random.Generator):
+        """W-MSR (or linear) consensus on (s_k, l_k); every robot adopts its final value."""
+        initial = np.array([[r.hyper.signal, r.hyper.length] for r in self.robots])
+        result, rule = hyperparameter_consensus(
+            self.sc, initial, self.attacked, self.rule, union,
+            lambda: self.radio.sample_graph(positions, self.world.count_obstacles, rng),
+            seed=int(self.streams["consensus"].spawn(1)[0].generate_state(1)[0]),
+        )
+        for robot, (signal, length) in zip(self.robots, result.final, strict=True):
+            lo = 1e-3
+            robot.hyper = robot.hyper.replace(
+                signal=float(max(signal, lo)), length=float(max(length, lo))
+            )
+        return result, rule
 
     def log_maps(self) -> None:
         """Send every robot's learned mean and variance maps (only when someone observes)."""
@@ -665,81 +456,39 @@ class _Mission:
             mean, var = self.posterior(robot).predict(self.grid.centres, return_var=True)
             self.obs.on_maps(t=self.t, robot=i, mean=mean, variance=var)
 
+    # ------------------------------------------------------------------ scoring
     def score(self) -> list[RobotOutcome]:
-        truth = self.field.value(self.grid.centres[self.free])
+        """err(s_k), err(l_k), err(y) of every robot (paper section V)."""
+        cells = self.grid.centres[self.free]
+        truth = self.field.value(cells)
         outcomes = []
-        for robot in self.robots:
-            mean, var = self.posterior(robot).predict(self.grid.centres[self.free], return_var=True)
-            err = mean - truth
-            outcome = RobotOutcome(
-                name=robot.name,
-                attacked=robot.attacked,
-                signal=robot.hyper.signal,
-                length=robot.hyper.length,
-                err_signal=abs(robot.hyper.signal - self.true_signal),
-                err_length=abs(robot.hyper.length - self.true_length),
-                err_field=float(np.abs(err).mean()),
-                rmse=float(np.sqrt((err**2).mean())),
-                mean_variance=float(var.mean()),
-                measurements=robot.own_readings,
-                path_length=float(robot.distance),
-                tracking_error=float(np.mean(robot.tracking)) if robot.tracking else 0.0,
-                localization_error=(
-                    float(np.mean(robot.localization)) if robot.localization else 0.0
-                ),
-                fits_converged=robot.fits_converged,
-                fits_fallback=robot.fits_fallback,
-                stuck=robot.stuck,
-            )
+        for i, robot in enumerate(self.robots):
+            outcome = score_robot(robot, self.posterior(robot), cells, truth,
+                                  self.true_signal, self.true_length)
             outcomes.append(outcome)
-            self.obs.on_robot_metrics(
-                t=self.t,
-                robot=self.names.index(robot.name),
-                metrics={
-                    "err_signal": outcome.err_signal,
-                    "err_length": outcome.err_length,
-                    "err_field": outcome.err_field,
-                    "rmse": outcome.rmse,
-                },
-            )
+            self.obs.on_robot_metrics(t=self.t, robot=i, metrics=robot_errors(outcome))
         return outcomes
 
-    def run(self) -> MissionResult:
-        try:
-            self.setup()
-            self.log_maps()  # the initial knowledge (paper Fig. 6b): prior + pilot readings
-            m = len(self.areas)
-            for area in range(m):
-                self.event(f"area {area + 1}/{m}: planning")
-                paths = self.plan_area(area)
-                self.event(f"area {area + 1}/{m}: driving")
-                self.drive_area(area, paths)
-                self.fit_all()
-                self.meet(area)
-                self.log_maps()
-            robots = self.score()
-            result = MissionResult(
-                scenario=self.sc.name,
-                seed=self.seed,
-                rule=self.rule,
-                backend=self.sc.motion.backend,
-                n=self.n,
-                F=self.F,
-                attackers=list(self.sc.attackers),
-                true_signal=float(self.true_signal),
-                true_length=float(self.true_length),
-                robots=robots,
-                meetings=self.meetings,
-                comm_map_error=self.comm_error,
-                sim_time=float(self.t),
-                timings=dict(self.timer.seconds),
-            )
-            self.obs.on_metrics(t=self.t, metrics=result.summary)
-            return result
-        finally:
-            world = getattr(self, "world", None)
-            if world is not None:
-                world.close()
+    def result(self, robots: list[RobotOutcome]) -> MissionResult:
+        """The record of the run; the team metrics go to the observer."""
+        result = MissionResult(
+            scenario=self.sc.name,
+            seed=self.seed,
+            rule=self.rule,
+            backend=self.sc.motion.backend,
+            n=self.n,
+            F=self.F,
+            attackers=list(self.sc.attackers),
+            true_signal=float(self.true_signal),
+            true_length=float(self.true_length),
+            robots=robots,
+            meetings=self.meetings,
+            comm_map_error=self.comm_error,
+            sim_time=float(self.t),
+            timings=dict(self.timer.seconds),
+        )
+        self.obs.on_metrics(t=self.t, metrics=result.summary)
+        return result
 
 
 def run_mission(
@@ -755,14 +504,15 @@ def run_mission(
     Parameters
     ----------
     scenario : Scenario
-        A validated scenario (:func:`sim.scenario.load_scenario`).
+        A validated scenario (:func:`rmipp.sim.mission.scenario.load_scenario`).
     seed : int, optional
         Overrides ``scenario.seed``. Every random draw of the run descends from it.
     rule : {"wmsr", "linear"}, optional
         Overrides ``scenario.consensus.rule``: resilient (R) or non-resilient (NR) MIPP.
     observer : MissionObserver, optional
-        Receives the run as it happens (e.g. :class:`sim.recording.RerunRecorder`); it never
-        changes the numbers. Not closed here.
+        Receives the run as it happens (e.g.
+        :class:`~rmipp.sim.mission.recording.RerunRecorder`); it never changes the numbers.
+        Not closed here.
     progress : callable, optional
         Called with a short text at every stage.
 

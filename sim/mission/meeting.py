@@ -17,12 +17,28 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rmipp.planning.meetings import SubareaScore
-from rmipp.resilience.consensus import Attacker, ByzantineAttacker, PaperAttacker, StubbornAttacker
+from rmipp.planning.meetings import AreaMeeting, SubareaScore
+from rmipp.resilience.consensus import (
+    Attacker,
+    ByzantineAttacker,
+    ConsensusResult,
+    PaperAttacker,
+    StubbornAttacker,
+    run_consensus,
+)
 from rmipp.resilience.robustness import is_rs_robust
+from rmipp.sim.mission.results import MeetingOutcome
+from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.physics.comms import ObstacleCounter, RadioModel
 
-__all__ = ["RetryOutcome", "capped_rounds", "make_attacker", "rounds_until_robust"]
+__all__ = [
+    "RetryOutcome",
+    "capped_rounds",
+    "hyperparameter_consensus",
+    "make_attacker",
+    "meeting_outcome",
+    "rounds_until_robust",
+]
 
 #: ``on_round(round, realised, union, robust)``, called after every round (round from 1).
 RoundCallback = Callable[[int, NDArray[np.bool_], NDArray[np.bool_], bool], None]
@@ -97,3 +113,95 @@ def capped_rounds(score: SubareaScore, cap: float) -> float:
     the cap, so its infinite E[T] counts as ``cap``.
     """
     return float(np.minimum(np.asarray(score.rounds, dtype=float), cap).mean())
+
+
+def hyperparameter_consensus(
+    scenario: Scenario,
+    initial: NDArray[np.float64],
+    attacked: list[bool],
+    rule: str,
+    union: NDArray[np.bool_],
+    sample_graph: Callable[[], NDArray[np.bool_]],
+    seed: int,
+) -> tuple[ConsensusResult, str]:
+    """Consensus of the team on (s_k, l_k) after the retry rounds (Algorithm 1, line 12).
+
+    With ``[consensus] window = 0`` every iteration runs on the ``union`` of the realised
+    graphs with ``rule`` (W-MSR, LeBlanc et al. 2013, or linear consensus, paper eq. 5); with a
+    window, every iteration draws a fresh graph (``sample_graph``) and W-MSR becomes the
+    sliding-window SW-MSR of Saldana et al. 2017. Compromised robots act as ``[attack]
+    behaviour`` says, starting from their own (corrupted) estimates.
+
+    Returns
+    -------
+    (ConsensusResult, str)
+        The consensus run and the rule it used (``"wmsr"``, ``"sw-msr"`` or ``"linear"``).
+    """
+    sc = scenario
+    attackers = {
+        i: make_attacker(
+            sc.attack.behaviour, initial[i], stubborn_value=sc.attack.stubborn_value,
+            byzantine_factors=sc.attack.byzantine_factors,
+        )
+        for i in range(len(initial))
+        if attacked[i]
+    }
+    window = sc.consensus.window
+    graphs: NDArray[np.bool_] | Callable[[int], NDArray[np.bool_]]
+    if window > 0:
+
+        def graphs(_t: int) -> NDArray[np.bool_]:
+            return sample_graph()
+
+        used = "sw-msr" if rule == "wmsr" else "linear"
+    else:
+        graphs, used = union, rule
+    result = run_consensus(
+        initial,
+        graphs,
+        F=sc.consensus.F,
+        rule=used,
+        window=max(window, 1),
+        attackers=attackers,
+        max_rounds=sc.consensus.iterations,
+        tol=sc.consensus.tolerance,
+        seed=seed,
+    )
+    return result, used
+
+
+def meeting_outcome(
+    area: int,
+    choice: AreaMeeting | None,
+    random: SubareaScore | None,
+    random_realised: int | None,
+    retry: RetryOutcome,
+    probability: float,
+    result: ConsensusResult,
+    rule: str,
+    *,
+    cap: float,
+) -> MeetingOutcome:
+    """The record of one meeting: planned and realised P_r and rounds (paper Table II).
+
+    ``choice`` is the planned meeting (None at the final one), ``random`` the score of the
+    random subarea sb^r and ``random_realised`` the rounds the retry protocol took there;
+    ``probability`` is P_r at the robots' actual positions.
+    """
+    return MeetingOutcome(
+        area=area,
+        subarea=None if choice is None else int(choice.chosen),
+        planned_probability=None if choice is None else choice.chosen_score.mean,
+        planned_rounds=None if choice is None else capped_rounds(choice.chosen_score, cap),
+        random_subarea=None if random is None else random.subarea,
+        random_probability=None if random is None else random.mean,
+        random_rounds=None if random is None else capped_rounds(random, cap),
+        random_rounds_realised=random_realised,
+        probability=float(probability),
+        rounds=int(retry.rounds),
+        robust=retry.robust,
+        consensus_rule=rule,
+        consensus_converged=bool(result.converged),
+        consensus_iterations=int(result.rounds),
+        consensus_value=[float(v) for v in result.consensus_value],
+    )

@@ -1,0 +1,59 @@
+"""Offline results kept across runs: the communication maps and meeting plans of a world.
+
+The communication GPs and the meeting plan (Algorithm 1, lines 1-8) belong to the world, the
+radio and the team, not to the field of one run: Monte Carlo runs of one scenario over many
+field seeds share them. :func:`offline` memoises them in this process (a small FIFO cache keyed
+by :func:`world_key`); :func:`cache_directory` is where :class:`CommunicationMap` also stores
+its maps on disk.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
+
+__all__ = ["cache_directory", "clear", "offline", "world_key"]
+
+#: Offline results (communication maps, meeting plans) by kind and key; see :func:`offline`.
+_OFFLINE_CACHE: dict[tuple[str, str], Any] = {}
+_OFFLINE_CACHE_SIZE = 16
+
+
+def cache_directory() -> Path:
+    """Where communication maps are cached: ``$RMIPP_CACHE`` or ``~/.cache/rmipp``."""
+    env = os.environ.get("RMIPP_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "rmipp"
+
+
+def offline(kind: str, key: str, build: Callable[[], Any]) -> Any:
+    """Memoise a world-level offline computation in this process (small FIFO cache).
+
+    Parameters
+    ----------
+    kind : what is cached (``"comm_map"``, ``"meetings"``); part of the key.
+    key : the settings it depends on, usually :func:`world_key`.
+    build : computes the value on a miss.
+    """
+    entry = _OFFLINE_CACHE.get((kind, key))
+    if entry is None:
+        entry = _OFFLINE_CACHE[(kind, key)] = build()
+        while len(_OFFLINE_CACHE) > _OFFLINE_CACHE_SIZE:
+            _OFFLINE_CACHE.pop(next(iter(_OFFLINE_CACHE)))
+    return entry
+
+
+def clear() -> None:
+    """Forget every cached offline result of this process (the disk cache stays)."""
+    _OFFLINE_CACHE.clear()
+
+
+def world_key(scenario: Scenario, *tables: str, extra: tuple[Any, ...] = ()) -> str:
+    """Cache key of offline results: the named scenario tables and the scenario seed."""
+    data = scenario_to_dict(scenario)
+    parts = [data[t] for t in tables] + [scenario.seed, *extra]
+    return json.dumps(parts, sort_keys=True, default=str)

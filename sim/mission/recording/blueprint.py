@@ -1,0 +1,123 @@
+"""The default layout of a mission recording in the rerun viewer (``rerun.blueprint``).
+
+:func:`default_blueprint` builds it from :class:`Layout`, the few facts about what was recorded
+that the layout depends on (robots, world size, meetings, metric names).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import rerun.blueprint as rrb
+
+__all__ = ["Layout", "default_blueprint"]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """What the default layout needs to know about a recording.
+
+    Attributes
+    ----------
+    names, display : entity-path names and display names of the robots, in index order.
+    world : (width, depth) of the world, metres.
+    t_end : last ``sim_time`` recorded, seconds.
+    consensus_meetings : meetings with a consensus series, in order.
+    metric_keys : per-robot metric names (escaped entity-path parts), sorted.
+    comm_base : first ``comm_round`` of every meeting with recorded rounds.
+    comm_rounds : rounds recorded per meeting.
+    """
+
+    names: list[str] = field(default_factory=list)
+    display: list[str] = field(default_factory=list)
+    world: tuple[float, float] = (10.0, 10.0)
+    t_end: float = 0.0
+    consensus_meetings: list[int] = field(default_factory=list)
+    metric_keys: list[str] = field(default_factory=list)
+    comm_base: dict[int, int] = field(default_factory=dict)
+    comm_rounds: dict[int, int] = field(default_factory=dict)
+
+
+def default_blueprint(facts: Layout) -> rrb.Blueprint:
+    """The default viewer layout for what was recorded (``facts``).
+
+    Left, most of the window: the world seen from above (orbit to tilt it) over the mission
+    log. Right: maps and communication tabs over the plot tabs (pose error first, then plan
+    gains, consensus per meeting, end-of-mission errors and the summary tables). The
+    blueprint and selection panels start collapsed; the time panel is on ``sim_time``.
+    """
+    pairs = list(zip(facts.names, facts.display, strict=True))
+    w, d = facts.world
+    trails = rrb.VisibleTimeRanges(timeline="sim_time", start=rrb.TimeRangeBoundary.infinite(),
+                                   end=rrb.TimeRangeBoundary.cursor_relative())
+    history = {f"world/measurements/{s}{sub}": trails for s, _ in pairs
+               for sub in ("", "/attacked")}
+    # Straight down on the world centre with +y up on screen (north up, as the maps), high
+    # enough for the whole world to fit.
+    eye = rrb.EyeControls3D(position=[w / 2, d / 2 + 0.01 * d, 1.05 * max(w, d)],
+                            look_target=[w / 2, d / 2, 0.0], eye_up=[0.0, 1.0, 0.0])
+    world = rrb.Spatial3DView(name="World", origin="/",
+                              contents=["+ /world/**", "+ /comm/links"], overrides=history,
+                              eye_controls=eye)
+    logs = rrb.TextLogView(name="Log", origin="/")
+    cols = 3 if len(pairs) > 3 else 2
+    maps = rrb.Vertical(
+        rrb.Tabs(
+            rrb.Grid(rrb.Spatial2DView(name="true field", origin="maps/true_field"),
+                     *[rrb.Spatial2DView(name=f"{d} mean", origin=f"maps/{s}/mean")
+                       for s, d in pairs], grid_columns=cols, name="Mean"),
+            rrb.Grid(*[rrb.Spatial2DView(name=f"{d} variance", origin=f"maps/{s}/variance")
+                       for s, d in pairs], grid_columns=cols, name="Variance")),
+        rrb.TextDocumentView(name="Map colours", origin="maps/legend"),
+        row_shares=[5, 1], name="Maps")
+    comms = rrb.Tabs(
+        rrb.GraphView(name="Realised links (comm_round timeline)", origin="comm/graph"),
+        rrb.GraphView(name="Union of rounds (comm_round timeline)", origin="comm/union"),
+        _robustness_views(facts),
+        name="Communication")
+    # The whole mission, with a margin so that points at its ends are not cut in half.
+    pad = 0.03 * max(facts.t_end, 1.0)
+    mission = rrb.TimeAxis(view_range=rrb.TimeRange(
+        start=rrb.TimeRangeBoundary.absolute(seconds=-pad),
+        end=rrb.TimeRangeBoundary.absolute(seconds=facts.t_end + pad)))
+    plots = [rrb.TimeSeriesView(name="Pose error", origin="metrics/pose_error",
+                                axis_x=mission),
+             rrb.TimeSeriesView(name="Plan gain", origin="metrics/plan_gain", axis_x=mission)]
+    consensus = [rrb.TimeSeriesView(name=f"meeting {m}: {q} (consensus_round timeline)",
+                                    origin=f"consensus/{m}/{quantity}")
+                 for m in facts.consensus_meetings
+                 for quantity, q in (("signal", "s_k"), ("length", "l_k"))]
+    if consensus:
+        plots.append(rrb.Grid(*consensus, grid_columns=2,
+                              name="Consensus (consensus_round timeline)"))
+    if facts.metric_keys:
+        plots.append(rrb.Grid(*[rrb.TimeSeriesView(name=key, origin=f"metrics/{key}",
+                                                   contents=["+ $origin/**"], axis_x=mission)
+                                for key in facts.metric_keys],
+                              name="Final errors"))
+    plots.append(rrb.TextDocumentView(name="Summary", origin="metrics/summary"))
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(world, logs, row_shares=[3, 1]),
+            rrb.Vertical(rrb.Tabs(maps, comms), rrb.Tabs(*plots, name="Plots"),
+                         row_shares=[1, 1]),
+            column_shares=[3, 2]),
+        rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(timeline="sim_time", state="expanded"), collapse_panels=False)
+
+
+def _robustness_views(facts: Layout) -> rrb.View | rrb.Container:
+    """Flag and edge counts per round; one plot per meeting, zoomed on its rounds."""
+    contents = ["+ /comm/robust", "+ /comm/edges/**"]
+    if not facts.comm_base:
+        return rrb.TimeSeriesView(name="Robustness (comm_round timeline)", origin="comm",
+                                  contents=contents)
+    views = []
+    for m, base in sorted(facts.comm_base.items()):
+        rounds = facts.comm_rounds.get(m, 1)
+        span = rrb.TimeAxis(view_range=rrb.TimeRange(
+            start=rrb.TimeRangeBoundary.absolute(seq=base - 1),
+            end=rrb.TimeRangeBoundary.absolute(seq=base + rounds + 1)))
+        views.append(rrb.TimeSeriesView(name=f"meeting {m} (comm_round timeline)",
+                                        origin="comm", contents=contents, axis_x=span))
+    return rrb.Grid(*views, name="Robustness (comm_round timeline)")

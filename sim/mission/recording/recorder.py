@@ -1,0 +1,531 @@
+"""Record a mission to a rerun ``.rrd`` file: :class:`RerunRecorder`, a :class:`MissionObserver`.
+
+The recorder owns its own :class:`rerun.RecordingStream` (never the global one) and writes to a
+hidden temporary file next to ``path`` (``.<name>.<random>.part``); :meth:`RerunRecorder.close`
+flushes the stream, closes the file sink and renames the file to ``path``. A run that crashes
+before ``close`` therefore never leaves a file at ``path``: :meth:`RerunRecorder.abort` (and the
+context manager, on an exception) deletes the temporary file; a process killed outright leaves
+only the ``.part`` file, whose name says it is incomplete.
+
+The entity paths and timelines are listed in :mod:`rmipp.sim.mission.recording`.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from rmipp.sim.mission.observer import Obstacle
+from rmipp.sim.mission.recording.blueprint import Layout, default_blueprint
+from rmipp.sim.mission.recording.comm import log_round
+from rmipp.sim.mission.recording.poses import PoseTrack
+from rmipp.sim.mission.recording.scene import check_meetings, log_scene
+from rmipp.sim.mission.recording.style import (
+    COMM_ROUND_STRIDE,
+    LEVEL_ALIASES,
+    LEVELS,
+    MAP_BLOCKED,
+    PALETTE,
+    RED,
+    TEAM,
+    Z_MEAS,
+    Z_PLAN,
+    check_array,
+    colour_map,
+)
+from rmipp.sim.mission.recording.summary import summary_markdown
+
+__all__ = ["RerunRecorder"]
+
+log = logging.getLogger(__name__)
+
+class RerunRecorder:
+    """A :class:`~sim.observer.MissionObserver` that writes everything to a rerun recording.
+
+    Parameters
+    ----------
+    path : the ``.rrd`` file to write; it appears only when :meth:`close` succeeds.
+    application_id, recording_id : rerun identifiers (a random recording id when None).
+    blueprint : True for the default layout (3D world, maps, communication graph, plots, log),
+        a ``rerun.blueprint.Blueprint`` to use instead, or False for none.
+    flush_every : pose samples buffered before they are sent with ``send_columns``.
+    trail_stride : one driven-path row every this many pose samples.
+    trail_points : at most about this many points per driven-path row (older ones decimated).
+    robot_size : (length, width, height) of the box drawn for a robot, metres.
+    mean_range, variance_range : colour ranges of the maps; by default the true field's range
+        and [0, largest variance of the first map received].
+    name : recording name shown by the viewer (for example the scenario and seed).
+
+    Notes
+    -----
+    Use the recorder as a context manager (or call :meth:`abort` on failure): an exception then
+    deletes the temporary file. Disabling rerun through its environment (``RERUN=off``) leaves
+    an empty recording.
+    """
+
+    def __init__(
+        self,
+        path: Path | str,
+        *,
+        application_id: str = "rmipp",
+        recording_id: str | None = None,
+        blueprint: bool | rrb.Blueprint = True,
+        flush_every: int = 512,
+        trail_stride: int = 5,
+        trail_points: int = 256,
+        robot_size: tuple[float, float, float] = (0.5, 0.36, 0.2),
+        mean_range: tuple[float, float] | None = None,
+        variance_range: tuple[float, float] | None = None,
+        name: str | None = None,
+    ) -> None:
+        self.path = Path(path)
+        if self.path.suffix != ".rrd":
+            raise ValueError(f"recording path {str(path)!r} must end in '.rrd'")
+        if self.path.is_dir():
+            raise ValueError(f"recording path {str(path)!r} is a directory; expected a file")
+        for arg, val in (("flush_every", flush_every), ("trail_stride", trail_stride),
+                         ("trail_points", trail_points)):
+            if int(val) < 1:
+                raise ValueError(f"{arg}={val!r}; expected a positive integer")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part",
+                                   dir=self.path.parent)
+        os.close(fd)
+        self.temporary_path = Path(tmp)
+        self._blueprint = blueprint
+        self._flush_every, self._stride = int(flush_every), int(trail_stride)
+        self._trail_points = int(trail_points)
+        self._size = np.asarray(robot_size, dtype=float)
+        self._mean_range, self._var_range = mean_range, variance_range
+        self._rec = rr.RecordingStream(application_id, recording_id=recording_id)
+        self._rec.set_log_time_enabled(False)
+        self._rec.save(self.temporary_path)
+        if name is not None:
+            self._rec.send_recording_name(str(name))
+        if not self._rec.is_enabled():
+            log.warning("rerun logging is disabled; %s will hold no data", self.path)
+        self._closed = False
+        self._setup = False
+        self._poses: PoseTrack | None = None
+        self._consensus_next: dict[int, int] = {}
+        self._metric_keys: set[str] = set()  # keys with per-robot series
+        self._styled: set[str] = set()
+        self._t_end = 0.0
+        self._links_shown, self._links_time = False, 0.0  # comm/links drawn, not yet cleared
+        self._comm_base: dict[int, int] = {}  # first comm_round of each meeting
+        self._comm_next = 0
+        self._team: dict[str, float | None] = {}
+        self._per_robot: dict[str, dict[int, float | None]] = {}
+        self._meetings: dict[int, dict[str, object]] = {}
+
+    @property
+    def pose_samples(self) -> int:
+        """Pose samples received (sent or buffered)."""
+        return 0 if self._poses is None else self._poses.samples
+
+    # ----------------------------------------------------------------------------- helpers
+    def _check(self) -> None:
+        if self._closed:
+            raise RuntimeError(f"recorder for {self.path} is closed")
+        if not self._setup:
+            raise RuntimeError("on_setup must be called before any other observer method")
+
+    def _time(self, t: float, **sequences: int) -> None:
+        self._check()
+        self._t_end = max(self._t_end, float(t))
+        self._rec.reset_time()
+        self._rec.set_time("sim_time", duration=float(t))
+        for name, value in sequences.items():
+            self._rec.set_time(name, sequence=int(value))
+
+    def _robot(self, robot: int) -> int:
+        if not 0 <= int(robot) < self._n:
+            raise ValueError(f"robot={robot!r}; expected an index in [0, {self._n})")
+        return int(robot)
+
+    def _style(self, entity: str, name: str, colour: np.ndarray, *, points: bool = False) -> None:
+        """Name and colour a series once: a line, or points for values that are rarely sent."""
+        if entity not in self._styled:
+            self._styled.add(entity)
+            style = (rr.SeriesPoints(names=[name], colors=[colour], marker_sizes=[5.0])
+                     if points else rr.SeriesLines(names=[name], colors=[colour]))
+            self._rec.log(entity, style, static=True)
+
+    def _image(self, values: np.ndarray, lo: float, hi: float) -> rr.Image:
+        img = np.zeros((*self._shape, 3), dtype=np.uint8)
+        colours = colour_map(values, lo, hi)
+        colours[self._blocked] = MAP_BLOCKED
+        img[self._rows, self._cols] = colours
+        return rr.Image(img)
+
+    # ---------------------------------------------------------------------------- protocol
+    def on_setup(
+        self,
+        *,
+        world_size: tuple[float, float],
+        obstacles: Sequence[Obstacle],
+        cell_size: float,
+        grid_shape: tuple[int, int],
+        centres: np.ndarray,
+        blocked: np.ndarray,
+        areas: list[np.ndarray],
+        subareas: list[list[np.ndarray]],
+        meeting_subareas: list[int | None],
+        subarea_scores: list[np.ndarray],
+        true_field: np.ndarray,
+        robot_names: list[str],
+        attacked: list[bool],
+        starts: np.ndarray,
+        goals: np.ndarray,
+    ) -> None:
+        """Log the static scene, the grid, the areas and meetings, and the true field."""
+        if self._closed:
+            raise RuntimeError(f"recorder for {self.path} is closed")
+        if self._setup:
+            raise RuntimeError("on_setup was already called")
+        rec, n = self._rec, len(robot_names)
+        if n == 0 or len(attacked) != n:
+            raise ValueError(f"{n} robot names and {len(attacked)} attacked flags; "
+                             "expected one flag per robot and at least one robot")
+        centres = check_array("centres", centres, (None, 2))
+        ncell = len(centres)
+        blocked = np.asarray(blocked, dtype=bool)
+        true_field = check_array("true_field", true_field, (ncell,))
+        if blocked.shape != (ncell,):
+            raise ValueError(f"blocked has shape {blocked.shape}; expected ({ncell},)")
+        starts, goals = check_array("starts", starts, (n, 2)), check_array("goals", goals, (n, 2))
+        check_meetings(areas, subareas, meeting_subareas, subarea_scores)
+        ny, nx = (int(v) for v in grid_shape)
+        h = float(cell_size)
+        cols = np.rint((centres[:, 0] - centres[:, 0].min()) / h).astype(np.intp)
+        rows = np.rint((centres[:, 1] - centres[:, 1].min()) / h).astype(np.intp)
+        if ncell and (cols.max() >= nx or rows.max() >= ny):
+            raise ValueError(f"cell centres span {rows.max() + 1} x {cols.max() + 1} cells of "
+                             f"{h} m; expected grid_shape {(ny, nx)} to hold them")
+        self._shape, self._cols, self._rows = (ny, nx), cols, ny - 1 - rows  # image row 0 = north
+        self._n = n
+        self._display = [str(s) for s in robot_names]
+        self._names = [rr.escape_entity_path_part(s) for s in self._display]
+        self._attacked = [bool(a) for a in attacked]
+        self._colours = np.array([RED if a else PALETTE[i % len(PALETTE)]
+                                  for i, a in enumerate(self._attacked)], dtype=np.uint8)
+        self._blocked = blocked.copy()
+        lo, hi = (float(true_field.min()), float(true_field.max())) if ncell else (0.0, 1.0)
+        self._mean_range = self._mean_range or (lo, hi)
+        self._labels = [f"{s} (attacked)" if a else s
+                        for s, a in zip(self._display, self._attacked, strict=True)]
+        self._planned = [float(subarea_scores[a][c]) if c is not None and len(subarea_scores[a])
+                         else None for a, c in enumerate(meeting_subareas)]
+        self._poses = PoseTrack(
+            rec, self._names, self._labels, self._size, flush_every=self._flush_every,
+            trail_stride=self._stride, trail_points=self._trail_points,
+            style=lambda entity, j: self._style(entity, self._display[j], self._colours[j]))
+        self._setup = True
+
+        w, d = (float(v) for v in world_size)
+        self._world = (w, d)
+        log_scene(rec, world_size=(w, d), obstacles=obstacles, cell_size=h, centres=centres,
+                  blocked=blocked, areas=areas, subareas=subareas,
+                  meeting_subareas=meeting_subareas, subarea_scores=subarea_scores,
+                  planned=self._planned, starts=starts, goals=goals, colours=self._colours,
+                  labels=self._labels)
+        for j, name in enumerate(self._names):
+            col = self._colours[j]
+            pale = (0.5 * col + 127.5).astype(np.uint8)
+            # Colours and radii only: the half sizes and the label travel with every pose, so
+            # no box is drawn at the origin on a timeline without poses.
+            rec.log(f"world/robots/{name}", rr.Boxes3D.from_fields(
+                colors=[col], fill_mode="solid"), rr.Arrows3D.from_fields(colors=[col], radii=0.03),
+                static=True)
+            rec.log(f"world/robots/{name}/estimate", rr.Points3D.from_fields(
+                colors=[pale], radii=0.08), rr.Arrows3D.from_fields(colors=[pale], radii=0.02),
+                static=True)
+            rec.log(f"world/trails/{name}", rr.LineStrips3D.from_fields(colors=[col], radii=0.045),
+                    static=True)
+        if ncell:
+            rec.log("maps/true_field", self._image(true_field, *self._mean_range), static=True)
+        for entity, label in (("comm/robust", "robust"), ("comm/edges/realised", "realised"),
+                              ("comm/edges/union", "union")):
+            rec.log(entity, rr.SeriesPoints(names=[label], marker_sizes=[4.0]), static=True)
+        self._log_legend()
+        self._time(0.0)
+        self._rec.log("metrics/summary", rr.TextDocument(
+            "No metrics yet: the tables fill in after each meeting and at the end of the mission.",
+            media_type="text/markdown"))
+
+    def _log_legend(self) -> None:
+        (lo, hi), var = self._mean_range, self._var_range
+        vtext = "set by the first map" if var is None else f"{var[0]:.4g} .. {var[1]:.4g}"
+        text = ("Maps use the viridis colour map (dark blue low, yellow high), north up; "
+                "grey cells are blocked.\n\n"
+                f"* mean and true field: {lo:.4g} .. {hi:.4g}\n* variance: {vtext}\n")
+        self._rec.log("maps/legend", rr.TextDocument(text, media_type="text/markdown"),
+                      static=True)
+
+    def on_poses(self, *, t: float, true_poses: np.ndarray, est_poses: np.ndarray) -> None:
+        """Buffer one pose sample of every robot; sent in batches with ``send_columns``."""
+        self._check()
+        true = check_array("true_poses", true_poses, (self._n, 3)).copy()
+        est = check_array("est_poses", est_poses, (self._n, 3)).copy()
+        self._t_end = max(self._t_end, float(t))
+        if self._links_shown and float(t) > self._links_time:  # driving resumed after a meeting
+            self._time(t)
+            self._rec.log("comm/links", rr.Clear(recursive=False))
+            self._links_shown = False
+        self._poses.add(float(t), true, est)
+
+    def on_plan(
+        self, *, t: float, area: int, robot: int, path: np.ndarray, q: np.ndarray, gain: float
+    ) -> None:
+        """Log the plan as a line strip, the MI location ``q`` and its gain."""
+        self._time(t)
+        j = self._robot(robot)
+        path = check_array("path", path, (None, 2))
+        q = check_array("q", q, (2,))
+        name, col = self._names[j], self._colours[j]
+        faint = np.append(col, 150).astype(np.uint8)  # thinner and translucent vs the trail
+        self._rec.log(f"world/plans/{name}", rr.LineStrips3D(
+            [np.column_stack([path, np.full(len(path), Z_PLAN)])], colors=[faint], radii=0.02,
+            labels=[f"{self._display[j]} area {int(area)}"], show_labels=False))
+        self._rec.log(f"world/plans/{name}/q", rr.Points3D(
+            [[q[0], q[1], Z_PLAN]], colors=[faint], radii=0.12,
+            labels=[f"{self._display[j]} q, gain {gain:.3g}"], show_labels=False))
+        entity = f"metrics/plan_gain/{name}"
+        self._style(entity, self._display[j], col, points=True)
+        self._rec.log(entity, rr.Scalars(float(gain)))
+
+    def on_measurements(
+        self,
+        *,
+        t: float,
+        robot: int,
+        positions: np.ndarray,
+        values: np.ndarray,
+        attacked: bool,
+        times: np.ndarray | None = None,
+    ) -> None:
+        """Log readings as points coloured by value, each at its own time when ``times`` is given.
+
+        An attacked robot's readings sit on larger red discs, a red ring seen from above that
+        leaves the value colour visible. With ``times`` the points are sent as one column batch
+        (one row per reading), so they appear in the viewer as they were collected.
+        """
+        self._time(t)
+        j = self._robot(robot)
+        pos = check_array("positions", positions, (None, 2))
+        k = len(pos)
+        vals = check_array("values", values, (k,))
+        if times is not None:
+            times = check_array("times", times, (k,))
+            if not np.isfinite(times).all():
+                raise ValueError(f"times {times!r} are not all finite; expected (k,) seconds")
+        if not k:
+            return
+        name = self._names[j]
+        value_colours = colour_map(vals, *self._mean_range)
+        layers = [(f"world/measurements/{name}", Z_MEAS, value_colours, 0.07)]
+        if attacked:
+            layers.append((f"world/measurements/{name}/attacked", Z_MEAS - 0.02,
+                           np.tile(RED, (k, 1)), 0.12))
+        for entity, z, colours, radius in layers:
+            xyz = np.column_stack([pos, np.full(k, z)])
+            if times is None:
+                self._rec.log(entity, rr.Points3D(xyz, colors=colours, radii=radius))
+            else:
+                self._t_end = max(self._t_end, float(times.max()))
+                self._rec.send_columns(
+                    entity, indexes=[rr.TimeColumn("sim_time", duration=times)],
+                    columns=rr.Points3D.columns(positions=xyz, colors=colours,
+                                                radii=np.full(k, radius)))
+
+    def on_maps(self, *, t: float, robot: int, mean: np.ndarray, variance: np.ndarray) -> None:
+        """Log a robot's learned mean and variance maps as colour-mapped images."""
+        self._time(t)
+        j = self._robot(robot)
+        ncell = len(self._cols)
+        mean = check_array("mean", mean, (ncell,))
+        var = check_array("variance", variance, (ncell,))
+        if self._var_range is None:
+            self._var_range = (0.0, float(np.nanmax(var)) if ncell else 1.0)
+            self._log_legend()
+        name = self._names[j]
+        self._rec.log(f"maps/{name}/mean", self._image(mean, *self._mean_range))
+        self._rec.log(f"maps/{name}/variance", self._image(var, *self._var_range))
+
+    def on_comm_round(
+        self,
+        *,
+        t: float,
+        meeting: int,
+        round: int,
+        positions: np.ndarray,
+        probabilities: np.ndarray,
+        realised: np.ndarray,
+        union: np.ndarray,
+        robust: bool,
+    ) -> None:
+        """Log the realised graph, the union so far, the link probabilities and the flag.
+
+        The ``comm_round`` timeline value is ``COMM_ROUND_STRIDE * meeting + round`` (moved on
+        if an earlier meeting ran past it), so every meeting's rounds start at a round number.
+        """
+        m, k = int(meeting), int(round)
+        if k < 0 or m < 0:
+            raise ValueError(f"meeting={meeting!r}, round={round!r}; expected non-negative "
+                             "integers")
+        if m not in self._comm_base:
+            self._comm_base[m] = max(COMM_ROUND_STRIDE * m, self._comm_next)
+        seq = self._comm_base[m] + k
+        self._comm_next = max(self._comm_next, seq + 1)
+        self._time(t, comm_round=seq)
+        info = self._meetings.setdefault(m, {})
+        info["rounds"], info["robust"] = int(info.get("rounds", 0)) + 1, bool(robust)
+        self._links_shown, self._links_time = True, float(t)
+        n, rec = self._n, self._rec
+        pos = check_array("positions", positions, (n, 2))
+        prob = check_array("probabilities", probabilities, (n, n))
+        real = np.asarray(realised, dtype=bool)
+        uni = np.asarray(union, dtype=bool)
+        for label, mat in (("realised", real), ("union", uni)):
+            if mat.shape != (n, n):
+                raise ValueError(f"{label} has shape {mat.shape}; expected ({n}, {n})")
+        log_round(rec, names=self._display, colours=self._colours, positions=pos,
+                  probabilities=prob, realised=real, union=uni, robust=bool(robust),
+                  z=float(self._size[2]) + 0.3)
+
+    def on_consensus(
+        self, *, t: float, meeting: int, values: np.ndarray, rule: str, converged: bool
+    ) -> None:
+        """Send every robot's (s_k, l_k) history on the ``consensus_round`` timeline."""
+        self._time(t)
+        vals = check_array("values", values, (None, self._n, 2))
+        m = int(meeting)
+        start = self._consensus_next.get(m, 0)
+        self._consensus_next[m] = start + len(vals)
+        index = [rr.TimeColumn("consensus_round", sequence=np.arange(start, start + len(vals)))]
+        for j, name in enumerate(self._names):
+            for k, quantity in enumerate(("signal", "length")):
+                entity = f"consensus/{m}/{quantity}/{name}"
+                self._style(entity, self._display[j], self._colours[j])
+                self._rec.send_columns(entity, indexes=index,
+                                       columns=rr.Scalars.columns(scalars=vals[:, j, k]))
+        self._rec.log(f"consensus/{m}/log", rr.TextLog(
+            f"meeting {m}: {rule}, {len(vals) - 1} iterations, converged={bool(converged)}",
+            level="INFO" if converged else "WARN"))
+        info = self._meetings.setdefault(m, {})
+        honest = ~np.asarray(self._attacked)
+        info.update(rule=str(rule), iterations=len(vals) - 1, converged=bool(converged),
+                    consensus=vals[-1][honest].mean(axis=0) if len(vals) and honest.any()
+                    else None)
+        self._log_summary()
+
+    def _scalars(self, metrics: Mapping[str, float | None], robot: int | None) -> None:
+        """Log numbers as points (usually one per run); None means not applicable: not plotted."""
+        for key, value in metrics.items():
+            if value is None:
+                number = None
+            else:
+                try:
+                    number = float(value)
+                except (TypeError, ValueError):
+                    raise ValueError(f"metric {key!r}={value!r}; expected a number or None"
+                                     ) from None
+            part = rr.escape_entity_path_part(str(key))
+            if robot is None:
+                entity = f"metrics/{part}"
+                self._team[str(key)] = number
+                self._style(entity, "team", TEAM, points=True)
+            else:
+                self._metric_keys.add(part)
+                entity = f"metrics/{part}/{self._names[robot]}"
+                self._per_robot.setdefault(str(key), {})[robot] = number
+                self._style(entity, self._display[robot], self._colours[robot], points=True)
+            if number is not None:
+                self._rec.log(entity, rr.Scalars(number))
+        self._log_summary()
+
+    def _log_summary(self) -> None:
+        """Markdown tables of everything reported so far, at the current time."""
+        text = summary_markdown(t_end=self._t_end, labels=self._labels, per_robot=self._per_robot,
+                                team=self._team, meetings=self._meetings, planned=self._planned)
+        self._rec.log("metrics/summary", rr.TextDocument(text, media_type="text/markdown"))
+
+    def on_metrics(self, *, t: float, metrics: Mapping[str, float | None]) -> None:
+        """Log team metrics as points at ``metrics/<key>`` and in ``metrics/summary``."""
+        self._time(t)
+        self._scalars(metrics, None)
+
+    def on_robot_metrics(self, *, t: float, robot: int,
+                         metrics: Mapping[str, float | None]) -> None:
+        """Log a robot's metrics as points at ``metrics/<key>/<name>`` and in the summary."""
+        self._time(t)
+        self._scalars(metrics, self._robot(robot))
+
+    def on_event(self, *, t: float, text: str, level: str = "INFO") -> None:
+        """Log a mission event line with its level (TRACE .. CRITICAL; WARNING means WARN)."""
+        lvl = LEVEL_ALIASES.get(str(level).upper(), str(level).upper())
+        if lvl not in LEVELS:
+            raise ValueError(f"level={level!r}; expected one of {sorted(LEVELS)}")
+        self._time(t)
+        self._rec.log("log", rr.TextLog(str(text), level=lvl))
+
+    # ---------------------------------------------------------------------------- lifecycle
+    def default_blueprint(self) -> rrb.Blueprint:
+        """The layout for what was recorded so far (:func:`.blueprint.default_blueprint`)."""
+        return default_blueprint(Layout(
+            names=list(self._names) if self._setup else [],
+            display=list(self._display) if self._setup else [],
+            world=self._world if self._setup else (10.0, 10.0),
+            t_end=self._t_end,
+            consensus_meetings=sorted(self._consensus_next),
+            metric_keys=sorted(self._metric_keys),
+            comm_base=dict(self._comm_base),
+            comm_rounds={m: int(info.get("rounds", 1)) for m, info in self._meetings.items()},
+        ))
+
+    def close(self) -> None:
+        """Flush buffered poses, write the blueprint, close the file and move it to ``path``."""
+        if self._closed:
+            return
+        try:
+            if self._poses is not None:
+                self._poses.flush(final=True)
+            if self._blueprint is True:
+                self._rec.send_blueprint(self.default_blueprint())
+            elif self._blueprint is not False:
+                self._rec.send_blueprint(self._blueprint)
+            self._rec.flush()
+            self._rec.disconnect()
+            self._closed = True
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(self.temporary_path, 0o666 & ~umask)  # mkstemp made it private (0600)
+            os.replace(self.temporary_path, self.path)
+        except BaseException:
+            self.abort()
+            raise
+        log.info("wrote recording %s (%d pose samples)", self.path, self.pose_samples)
+
+    def abort(self) -> None:
+        """Stop recording and delete the temporary file; nothing appears at ``path``."""
+        self._closed = True
+        try:
+            self._rec.disconnect()
+        finally:
+            self.temporary_path.unlink(missing_ok=True)
+
+    def __enter__(self) -> RerunRecorder:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
