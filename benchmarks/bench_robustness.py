@@ -22,7 +22,8 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-from rmipp.resilience.probability import RobustnessDiagram, _pattern, probability_rs_robust
+from rmipp.resilience.diagram import RobustnessDiagram, edge_pattern
+from rmipp.resilience.probability import probability_rs_robust
 from rmipp.resilience.robustness import is_rs_robust
 from rmipp.sim.commands.robustness import random_meeting
 
@@ -74,7 +75,7 @@ SIDE = 6.0  # metres: a compact meeting, where (3, 3)-robustness is within reach
 def test_exact_realistic_meeting(benchmark, n: int, rs: tuple[int, int], seed: int) -> None:
     r, s = rs
     P = random_meeting(n, seed, side=SIDE * np.sqrt(n / 6.0))
-    pattern = _pattern(P)
+    pattern = edge_pattern(P)
     uncertain = int(np.count_nonzero(pattern == -1))
 
     def build_and_evaluate():
