@@ -7,8 +7,8 @@ the grid knows nothing about how the mask was obtained (the simulator rasterises
 
 The motion graph is a :class:`networkx.DiGraph` over the free cells, 8-connected, with Euclidean
 edge costs ``C(e_ij)`` (paper Sec. II-A). Areas are ``m`` vertical strips along x, the direction
-of motion (paper Sec. IV-D, Fig. 4a); subareas are ``f`` rectangular blocks tiling an area (paper
-Fig. 4b), the candidate meeting places of Algorithm 1 lines 1-8.
+of motion (paper Sec. III-D, Fig. 4a); subareas are ``f`` rectangular blocks tiling an area (paper
+Fig. 4b), the candidate meeting places of Algorithm 1 lines 4-7.
 """
 
 from __future__ import annotations
@@ -335,7 +335,7 @@ class Grid:
         return [c.astype(np.intp) for c in np.array_split(np.arange(self._nx), m)]
 
     def areas(self, m: int, *, free_only: bool = False) -> list[NDArray[np.intp]]:
-        """Split the grid into ``m`` vertical strips along x (paper Sec. IV-D, Fig. 4a).
+        """Split the grid into ``m`` vertical strips along x (paper Sec. III-D, Fig. 4a).
 
         Parameters
         ----------

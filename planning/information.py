@@ -1,6 +1,6 @@
 """Greedy mutual-information sensing locations (Krause, Singh and Guestrin 2008).
 
-The paper's planner (section IV) picks, for each robot, the location q of highest mutual
+The paper's planner (Section III-D) picks, for each robot, the location q of highest mutual
 information (paper eq. 4) in the area it explores, given what is already sensed. This module
 works on a prior covariance matrix over all N locations V (the caller builds it from the robot's
 hyperparameters on the grid cell centres, with measurement noise on the diagonal if wanted).

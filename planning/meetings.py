@@ -1,13 +1,13 @@
-"""Choice of the meeting subareas (paper eq. 6 and Algorithm 1 lines 1-8).
+"""Choice of the meeting subareas (paper eq. 9 and Algorithm 1 lines 1-10).
 
 Offline, before the mission, every area but the last is cut into f subareas. For each subarea
 the team of n robots gets K random placements (distinct free cells); each placement induces a
 probabilistic communication graph ``P[u, v] = link_probability(x_u, x_v)`` whose probability of
-being (F+1, F+1)-robust, ``P_r`` (paper eq. 5), is computed by
+being (F+1, F+1)-robust, ``P_r`` (paper eq. 6), is computed by
 :func:`resilience.probability.probability_rs_robust`. A subarea scores the mean ``P_r`` over its
-placements; the meeting subarea sb* of the area is the one with the highest score (eq. 6). The
+placements; the meeting subarea sb* of the area is the one with the highest score (eq. 9). The
 best sampled placement in sb* is where the robots actually go. The expected number of
-communication rounds until the union of the realised graphs is robust (paper Sec. V, Table II)
+communication rounds until the union of the realised graphs is robust (paper Sec. IV, Table II)
 and a seeded random subarea sb^r are recorded for comparison.
 
 Randomness: the placements of subarea j of area a come from their own stream
@@ -244,7 +244,7 @@ def evaluate_subarea(
     probability_options: Mapping[str, Any] | None = None,
     rounds_options: Mapping[str, Any] | None = None,
 ) -> SubareaScore:
-    """Score one subarea: ``P_r`` of K random placements of the team (Alg. 1 lines 5-7).
+    """Score one subarea: ``P_r`` of K random placements of the team (Alg. 1 lines 6-7).
 
     Parameters
     ----------
@@ -334,13 +334,13 @@ def select_meetings(
     rounds_options: Mapping[str, Any] | None = None,
     mapper: Mapper = map,
 ) -> MeetingPlan:
-    """Pick the meeting subarea of each area but the last (paper eq. 6, Alg. 1 lines 1-8).
+    """Pick the meeting subarea of each area but the last (paper eq. 9, Alg. 1 lines 1-10).
 
     Parameters
     ----------
     grid : Grid
     link_probability : LinkProbability
-        Link model of the environment (from the communication GPs, paper Sec. IV-B).
+        Link model of the environment (from the communication GPs, paper Sec. III-B).
     n : int
         Number of robots, at least 2.
     F : int

@@ -1,15 +1,15 @@
-"""Dijkstra paths on G_d and the sequential greedy team planner (paper Sec. IV-D, Alg. 1 l. 13-17).
+"""Dijkstra paths on G_d and the sequential greedy team planner (paper Sec. III-D, Alg. 1 l. 15-19).
 
 Each robot, one after another, picks the cell q of highest mutual information in the area it is
 about to explore (Krause et al. 2008), given its own measurements and the paths already planned
 by the robots before it, and drives the shortest path s -> q -> t to its meeting cell t. Every
 cell on that path is a planned sensing location. After a robot has planned, the cost of every
-edge it traverses is multiplied by alpha, ``C(e_ij) = alpha C(e_ij)`` (paper Sec. IV-D), so that
+edge it traverses is multiplied by alpha, ``C(e_ij) = alpha C(e_ij)`` (paper Sec. III-D), so that
 the next robots avoid redundant exploration. The inflation lives in an :class:`EdgeCosts` working
 copy shared by the team for one planning round; the grid's graph keeps its Euclidean costs.
 
 The total base (Euclidean) travel cost of the team in one area may be bounded by a budget gamma,
-the constraint of paper eqs. 6-7.
+the constraint of paper eqs. 8 and 10.
 """
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ class EdgeCosts:
     """Working copy of the edge costs for one planning round, with alpha inflation.
 
     Starts from the ``"weight"`` attribute of ``graph``; :meth:`inflate` multiplies the cost of
-    every edge of a path by ``alpha`` (paper Sec. IV-D). An instance is a networkx weight
+    every edge of a path by ``alpha`` (paper Sec. III-D). An instance is a networkx weight
     function, so it can be passed as ``weight=`` to :func:`shortest_path`.
 
     Parameters
@@ -233,7 +233,7 @@ class TeamPlan:
 
     @property
     def total_cost(self) -> float:
-        """Sum over robots of the Euclidean path lengths (left side of paper eq. 7)."""
+        """Sum over robots of the Euclidean path lengths (left side of eq. 10's constraint)."""
         return float(sum(r.cost for r in self.robots))
 
     @property
@@ -270,7 +270,7 @@ def plan_team(
     budget: float | None = None,
     symmetric: bool = True,
 ) -> TeamPlan:
-    """Sequential greedy informative paths for the team over one area (paper Alg. 1 l. 13-17).
+    """Sequential greedy informative paths for the team over one area (paper Alg. 1 l. 15-19).
 
     Robot ``k`` (in index order) sets its sensed set to its own measured cells plus every cell on
     the paths of robots ``0..k-1``, picks ``q_k``, the free cell of the area with the highest
@@ -294,7 +294,7 @@ def plan_team(
         Edge-cost inflation, ``alpha >= 1``.
     budget : float, optional
         Travel budget gamma for the area: the sum of the robots' Euclidean path lengths stays
-        ``<= gamma`` (paper eq. 7). Robot ``k`` may spend what is left after robots ``0..k-1``
+        ``<= gamma`` (paper eq. 10). Robot ``k`` may spend what is left after robots ``0..k-1``
         minus the shortest ``s -> t`` lengths of robots ``k+1..n-1`` (reserved so that every later
         robot can still reach its goal). It takes the highest-gain q whose shortest detour
         ``d(s, q) + d(q, t)`` fits (flag ``q_fallback`` if that is not the best q); if the inflated

@@ -1,7 +1,7 @@
 """``rmipp montecarlo SCENARIO --runs N``: many seeded missions, resilient and non-resilient.
 
 Every seed ``seed_start + i`` draws a new field, new initial knowledge and new injections and runs
-once per rule (paired R/NR, paper section V). Finished runs are appended at once to
+once per rule (paired R/NR, paper Section IV). Finished runs are appended at once to
 ``DIR/results.jsonl`` (see :mod:`sim.experiments`); ``--resume`` continues an interrupted
 experiment. At the end the per-rule means with 95 % confidence intervals are printed and written
 to ``DIR/summary.md``.

@@ -1,6 +1,6 @@
 """``rmipp reproduce``: the paper's Tables I and II and Fig. 6 from our own Monte Carlo runs.
 
-Runs the five configurations of the paper's section V (``scenarios/paper_n4_f1.toml`` ...
+Runs the five configurations of the paper's Section IV (``scenarios/paper_n4_f1.toml`` ...
 ``paper_n7_f2.toml``), each ``--runs`` seeds with resilient (W-MSR) and non-resilient (linear)
 consensus, through the experiment machinery of :mod:`sim.experiments` (so it can be resumed and
 sent to a Dask cluster). The default backend is ``kinematic`` (integrated unicycle, several times

@@ -1,7 +1,7 @@
 """``rmipp robustness``: probability that a meeting's communication graph is (r, s)-robust.
 
 Reads a link-probability matrix (or draws a seeded random meeting), then prints ``P_r`` (paper
-eq. 5) with its method and error, the expected number of communication rounds until the union of
+eq. 6) with its method and error, the expected number of communication rounds until the union of
 realised graphs is robust (the paper's ``#_t``), the weakest links (largest ``dP_r / dp_uv``) and,
 for one sampled realisation, whether it is robust and a violating pair if not.
 """

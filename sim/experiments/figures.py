@@ -6,7 +6,7 @@ and non-resilient (NR) MIPP. :func:`fig6_data` re-runs one seed both ways with a
 :class:`CollectingObserver`, which keeps the true field and the chosen robot's last map.
 
 The mission reports the initial knowledge -- the posterior mean from the shared pilot
-measurements under the prior hyperparameters, before any own reading (paper section V) -- as its
+measurements under the prior hyperparameters, before any own reading (paper Section IV) -- as its
 first ``on_maps`` call, then a map at the end of every area. :func:`initial_knowledge` computes the
 same map independently from the mission's offline set-up (a cross-check, and a fallback).
 

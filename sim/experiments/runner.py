@@ -1,7 +1,7 @@
 """Monte Carlo experiments: many seeded missions, resilient and non-resilient, on any executor.
 
 An experiment runs ``runs`` seeds ``seed_start, seed_start + 1, ...`` of one scenario; every seed
-is a new random field, new initial knowledge and new injections (paper section V: "we generate
+is a new random field, new initial knowledge and new injections (paper Section IV: "we generate
 1000 random GPs ... run our resilient and non-resilient MIPP for each random GP"), and each seed is
 run with every rule (``wmsr``: resilient R, ``linear``: non-resilient NR), so the two are paired.
 

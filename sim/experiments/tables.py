@@ -5,7 +5,7 @@ Pure functions on lists of result lines, as :mod:`sim.experiments` writes them: 
 (:meth:`sim.results.MissionResult.numbers`, with non-finite numbers written as ``null`` or
 ``"inf"``).
 
-Table I (Wehbe & Williams, section V): err(s_k), err(l_k) and err(y) of the well-behaving robots,
+Table I (Wehbe & Williams, Section IV): err(s_k), err(l_k) and err(y) of the well-behaving robots,
 resilient (R, W-MSR) against non-resilient (NR, linear consensus, paper eq. 5). Each run gives one
 number per metric, the average over its normal robots; the table shows the mean over runs with a
 95 % confidence interval from the t-distribution, and the paired difference NR - R over the seeds

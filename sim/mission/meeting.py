@@ -1,4 +1,4 @@
-"""What happens when the team meets: retried communication rounds, then consensus (paper V).
+"""What happens when the team meets: retried communication rounds, then consensus (paper Sec. IV).
 
 The robots cannot count on one round of communication being (F+1, F+1)-robust, so they retry:
 every round is a graph drawn from the true radio at their positions (paper Assumption 1), and

@@ -1,7 +1,7 @@
 """The record of one mission: what every robot learned and what every meeting cost.
 
 A :class:`MissionResult` is plain data (numbers, strings, lists) so that it can be written as
-JSON and compared bit for bit between runs. The paper's metrics (section V, Table I):
+JSON and compared bit for bit between runs. The paper's metrics (Section IV, Table I):
 
 * ``err(s_k) = |s_k_learned - s_k_true|`` and ``err(l_k) = |l_k_learned - l_k_true|`` for each
   robot's final hyperparameters;
@@ -94,7 +94,7 @@ class MeetingOutcome:
     planned_probability : float
         Expected P_r of the chosen subarea from the communication GPs (paper eqs. 6 and 9).
     planned_rounds : float
-        Expected number of rounds there, E[min(T, cap)] (paper section V, #_t).
+        Expected number of rounds there, E[min(T, cap)] (paper Section IV, #_t).
     random_subarea : int or None
         The random subarea sb^r drawn for comparison, and its scores below.
     random_probability, random_rounds : float

@@ -7,7 +7,7 @@ Two layers, kept apart on purpose:
   probability. Realised communication graphs during a mission are drawn from this model at the
   robots' *true* positions (:meth:`RadioModel.sample_graph`), each directed edge an independent
   Bernoulli trial (paper Assumption 1).
-* :class:`CommunicationMap` holds the paper's communication GPs (section IV-B, eq. 4): one GP per
+* :class:`CommunicationMap` holds the paper's communication GPs (Section III-B, eq. 7): one GP per
   grid location ``i`` over the target location ``j``, learned from a noisy pilot survey before the
   mission. Its predictions ``p_ij`` are what meeting selection uses; they are estimates and differ
   from the truth by a reported error.
@@ -305,14 +305,16 @@ def _fit_default_hyper(spacing: float, extent: float, pings: int) -> Hyperparame
 
 
 class CommunicationMap:
-    """Per-location communication GPs over a set of grid cells (paper section IV-B, eq. 4).
+    """Per-location communication GPs over a set of grid cells (paper Section III-B, eq. 7).
 
     For each location ``i`` the GP over the target location ``j`` predicts
 
-        p_ij = mu_i + Sigma_{j A_i} Sigma_{A_i A_i}^{-1} (z_{A_i} - mu_i)        (eq. 4)
+        p_ij = mu_j + Sigma_{j A_i} Sigma_{A_i A_i}^{-1} (z_{A_i} - mu_{A_i})        (eq. 7)
 
     where ``A_i`` are the pilot-survey targets of ``i`` and ``z_{A_i}`` the observed link
-    success fractions; predictions are clipped to [0, 1]. Build with :meth:`build`.
+    success fractions; the prior mean of source ``i``'s GP is zero or one constant ``mu_i``
+    (see :meth:`build`), so ``mu_j = mu_{A_i} = mu_i``. Predictions are clipped to [0, 1].
+    Build with :meth:`build`.
 
     Attributes
     ----------
@@ -441,7 +443,7 @@ class CommunicationMap:
         hyperparameters shared by all locations. The prior mean is ``mean="zero"`` (default; far
         from any observation the prediction falls back to "no link", the right answer for most
         pairs of a large world) or ``mean="constant"`` (the mean of location i's observations,
-        eq. 4's ``mu``). With ``fit`` the hyperparameters (signal, length, noise) are fitted by
+        eq. 7's prior mean). With ``fit`` the hyperparameters (signal, length, noise) are fitted by
         maximum likelihood (planning.gp.fit_hyperparameters) on ``fit_locations`` sources drawn
         at random and their per-parameter median is shared by all locations; one shared kernel
         keeps the build to one batched Cholesky solve, and link quality varies over space the
@@ -613,7 +615,7 @@ def _predict_all(
     offsets: NDArray[np.float64],
     hyper: Hyperparameters,
 ) -> NDArray[np.float64]:
-    """Eq. 4 for every source at every free cell, in one batched solve (R&W Alg. 2.1)."""
+    """Eq. 7 for every source at every free cell, in one batched solve (R&W Alg. 2.1)."""
     nf, m = local.shape
     scale = -0.5 / hyper.length**2
     x = free_pts[local]  # (nf, m, 2)

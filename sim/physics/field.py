@@ -247,7 +247,7 @@ class FalseDataInjection:
 
     Each measurement is replaced by ``m_i^{k,a} = m_i^k + epsilon_i`` with an independent offset
     ``epsilon_i ~ U(low, high)`` (the paper's simulations draw epsilon from a uniform
-    distribution, section V).
+    distribution, Section IV).
 
     Parameters
     ----------

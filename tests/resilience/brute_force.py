@@ -1,6 +1,6 @@
 """Plain reference implementations used as test oracles (deliberately simple and slow).
 
-They follow the definitions literally (LeBlanc et al. 2013, Def. 5; paper eq. 5) with itertools
+They follow the definitions literally (LeBlanc et al. 2013, Def. 5; paper eq. 6) with itertools
 and no shared code with the library.
 """
 
