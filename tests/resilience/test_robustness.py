@@ -15,6 +15,7 @@ from rmipp.resilience.robustness import (
     is_rs_robust,
     max_robustness,
     pair_count,
+    validate_adjacency,
     violating_pair,
 )
 from tests.resilience import brute_force as bf
@@ -84,12 +85,72 @@ def test_single_matrix_returns_bool_and_agrees_with_stack() -> None:
     assert is_rs_robust(np.zeros((0, 4, 4), bool), 1, 1).shape == (0,)
 
 
-def test_diagonal_is_ignored() -> None:
-    g = np.ones((4, 4), dtype=bool)
-    h = g.copy()
-    np.fill_diagonal(h, False)
-    for r, s in [(1, 1), (2, 2), (2, 4), (3, 1)]:
-        assert is_rs_robust(g, r, s) == is_rs_robust(h, r, s)
+def _bf_max_robustness(g: np.ndarray) -> tuple[int, int]:
+    """max_robustness straight from the brute-force definition (same convention)."""
+    n = len(g)
+    best_r = 0
+    for r in range(1, n):
+        if not bf.rs_robust(g, r, 1):
+            break
+        best_r = r
+    if best_r == 0:
+        return 0, n
+    best_s = 1
+    for s in range(2, n + 1):
+        if not bf.rs_robust(g, best_r, s):
+            break
+        best_s = s
+    return best_r, best_s
+
+
+@pytest.mark.parametrize("n", [3, 4, 5])
+def test_graphs_with_self_loops_match_brute_force(n: int) -> None:
+    """Self-loops against the definition: X_S^r counts in-neighbours *outside* S only.
+
+    The brute force reads the self-loops as given (a loop i -> i never counts, since i is in
+    every S that contains it); the checkers must agree on graphs with arbitrary diagonals.
+    """
+    rng = np.random.default_rng(40 + n)
+    if n == 3:  # every digraph on 3 nodes with every one of the 8 diagonals
+        base = bf.all_digraphs(3)
+        graphs = np.repeat(base, 8, axis=0)
+        diagonals = np.array([[(k >> i) & 1 for i in range(3)] for k in range(8)], dtype=bool)
+        graphs[:, np.arange(3), np.arange(3)] = np.tile(diagonals, (len(base), 1))
+    else:
+        graphs = rng.random((40, n, n)) < rng.uniform(0.4, 1.0, size=(40, 1, 1))
+    loops = graphs[:, np.arange(n), np.arange(n)]
+    assert loops.any()
+    assert not loops.all()
+    for r, s in [(1, 1), (2, 1), (2, 2), (1, n), (2, n)]:
+        expected = [bf.rs_robust(g, r, s) for g in graphs]
+        assert is_rs_robust(graphs, r, s).tolist() == expected, (n, r, s)
+        for g, ok in list(zip(graphs, expected, strict=True))[::7]:
+            pair = violating_pair(g, r, s)
+            assert (pair is None) == ok
+            if pair is not None:
+                xa, xb = bf.x_set(g, pair[0], r), bf.x_set(g, pair[1], r)
+                assert len(xa) < len(pair[0])
+                assert len(xb) < len(pair[1])
+                assert len(xa) + len(xb) < s
+    for g in graphs[::5]:
+        assert max_robustness(g) == _bf_max_robustness(g)
+
+
+def test_validate_adjacency_returns_an_empty_diagonal_and_leaves_the_input() -> None:
+    """The documented contract of validate_adjacency (its diagonal is cleared on a copy).
+
+    The checkers above do not depend on it (the count looks outside S only, so the clearing is
+    an equivalent mutant for them); this guards the exported function's own promise.
+    """
+    g = np.ones((2, 4, 4), dtype=bool)
+    out = validate_adjacency(g)
+    assert out.dtype == np.bool_
+    assert not out[:, np.arange(4), np.arange(4)].any()
+    assert out[:, ~np.eye(4, dtype=bool)].all()
+    assert g.all()  # the caller's array is untouched
+    ints = validate_adjacency(np.ones((3, 3), dtype=int))
+    assert ints.dtype == np.bool_
+    assert not np.diag(ints).any()
 
 
 def test_large_stack_crosses_chunk_boundaries() -> None:
