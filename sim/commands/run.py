@@ -83,12 +83,13 @@ def format_summary(result) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rmipp.sim.mission.scenario import load_scenario, with_overrides
+
+    scenario = load_scenario(args.scenario)  # before the heavy imports: bad files fail fast
     from rmipp.sim.mission.loop import run_mission
     from rmipp.sim.mission.observer import NullObserver
     from rmipp.sim.mission.results import write_json
-    from rmipp.sim.mission.scenario import load_scenario, with_overrides
 
-    scenario = load_scenario(args.scenario)
     if args.backend is not None:
         scenario = with_overrides(scenario, {"motion.backend": args.backend})
     seed = scenario.seed if args.seed is None else args.seed

@@ -14,6 +14,11 @@ from rmipp.sim.mission.scenario.checks import (
     Report,
     _num,
 )
+from rmipp.sim.mission.scenario.feasibility import (
+    check_limits,
+    check_reachable,
+    check_resources,
+)
 from rmipp.sim.mission.scenario.world import (
     WorldConfig,
     _blocked,
@@ -64,6 +69,7 @@ def _cross_check(tables: dict[str, dict[str, Any]], report: Report) -> dict[str,
             f"remove attackers",
         )
 
+    check_limits(tables, report)
     motion = tables["motion"]
     if (
         "control_rate" in motion
@@ -112,6 +118,9 @@ def _cross_check(tables: dict[str, dict[str, Any]], report: Report) -> dict[str,
                 f"world.obstacles[{i}]", f"lies entirely outside the {width:g} x {height:g} m world"
             )
     if not grid_ok:
+        return derived
+    cells = round(width / cell) * round(height / cell)
+    if not check_resources(cells, n, tables["field"].get("features"), cell, report):
         return derived
     wc = WorldConfig(**world)
     blocked = _blocked(wc)
@@ -255,7 +264,8 @@ def _check_connected(
     derived: dict[str, Any],
     report: Report,
 ) -> None:
-    """Every goal must be reachable from every start in the grid's motion graph."""
+    """Every goal must be reachable from every start in the grid's motion graph, and so must
+    every free cell (the candidates of every area and every meeting subarea)."""
     grid = _grid(world, blocked)
     starts = grid.index_of(np.asarray(derived["start_positions"]))
     goals = grid.index_of(np.asarray(derived["goal_positions"]))
@@ -269,3 +279,4 @@ def _check_connected(
                 f"goal(s) {unreachable}; expected a connected grid (leave a gap)",
             )
             return
+    check_reachable(grid, blocked, starts, report)

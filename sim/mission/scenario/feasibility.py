@@ -1,0 +1,162 @@
+"""Predicting, from the scenario alone, what would make a mission fail or never finish.
+
+Whatever :func:`~rmipp.sim.mission.scenario.load_scenario` accepts should run to the end; these
+checks refuse, before any work, the settings that the first version only found out about deep
+inside a mission:
+
+- memory: the planner keeps dense ``N x N`` matrices over the N grid cells (each robot's GP
+  covariance, the communication map and its GP build), and the field sample evaluates chunks of
+  ``min(N, 2048) x features`` random Fourier features (Rahimi & Recht 2007);
+- reachability: every free cell must be reachable from the starts in the grid's motion graph,
+  or the planner picks a location no robot can drive to (paper Algorithm 1, line 5);
+- controller limits: the pure-pursuit controller (Coulter 1992) slows to a fixed minimum speed
+  near corners, so ``team.speed`` must not be below it; the exact (BDD) probability of
+  robustness is out of reach beyond six robots (about 676,000 nodes at n = 6).
+
+The memory model was measured on the kinematic quickstart at 576 and 2,304 cells: about 200 MB
+for the interpreter and libraries, plus ``8 (team.n + 4)`` bytes per cell pair (peak RSS 222 MB
+and 541 MB; the model gives 230 MB and 573 MB).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rmipp.sim.mission.scenario.checks import Report, _num
+
+#: Memory (bytes) a mission may be predicted to need before it is refused; the environment
+#: variable ``RMIPP_MEMORY_LIMIT_GB`` changes it.
+DEFAULT_MEMORY_LIMIT = 8 * 1024**3
+#: Interpreter, numpy, pybullet, rerun: measured resident size before any mission data.
+BASELINE_BYTES = 200 * 1024**2
+#: Dense N x N float64 matrices alive at the peak, besides one per robot.
+SHARED_MATRICES = 4
+#: Points per chunk of the field evaluation (sim.physics.field._CHUNK).
+FIELD_CHUNK = 2048
+#: The controller's minimum speed near corners and at the end of a path, m/s
+#: (sim.physics.control.PursuitParams.min_speed).
+MIN_CONTROLLER_SPEED = 0.05
+#: Largest team for probability_method = "exact" (the BDD of (F+1, F+1)-robustness).
+MAX_EXACT_TEAM = 6
+
+_GIB = 1024**3
+
+
+def memory_limit() -> int:
+    """The memory limit in bytes: ``RMIPP_MEMORY_LIMIT_GB`` if set (a number > 0), else
+    :data:`DEFAULT_MEMORY_LIMIT`."""
+    raw = os.environ.get("RMIPP_MEMORY_LIMIT_GB")
+    if raw is None or not raw.strip():
+        return DEFAULT_MEMORY_LIMIT
+    try:
+        value = float(raw)
+    except ValueError:
+        value = float("nan")
+    if not value > 0 or value == float("inf"):
+        raise ValueError(f"RMIPP_MEMORY_LIMIT_GB must be a number > 0, got {raw!r}")
+    return int(value * _GIB)
+
+
+def estimate_memory(cells: int, robots: int, features: int) -> dict[str, int]:
+    """Predicted peak memory of a mission, in bytes, by part.
+
+    Parameters
+    ----------
+    cells : int
+        N, the number of grid cells.
+    robots : int
+        team.n.
+    features : int
+        field.features.
+
+    Returns
+    -------
+    dict
+        ``{"matrices": ..., "field": ..., "baseline": ..., "total": ...}``.
+    """
+    matrices = 8 * cells * cells * (robots + SHARED_MATRICES)
+    # frequencies (D, 2), phases and weights (D each), and two (chunk, D) temporaries
+    field = 8 * features * (4 + 2 * min(cells, FIELD_CHUNK))
+    total = BASELINE_BYTES + matrices + field
+    return {"matrices": matrices, "field": field, "baseline": BASELINE_BYTES, "total": total}
+
+
+def _gib(x: float) -> str:
+    return f"{x / _GIB:.3g} GiB" if x >= _GIB / 10 else f"{x / 1024**2:.3g} MiB"
+
+
+def check_resources(
+    cells: int, robots: int | None, features: int | None, cell_size: float, report: Report
+) -> bool:
+    """Refuse a scenario whose predicted memory exceeds :func:`memory_limit`.
+
+    Returns False when it was refused (the grid is then too large to build for the other
+    checks either).
+    """
+    limit = memory_limit()
+    est = estimate_memory(cells, robots or 2, features or 1)
+    if est["total"] <= limit:
+        return True
+    side = (limit - BASELINE_BYTES) / (8 * ((robots or 2) + SHARED_MATRICES))
+    max_cells = int(max(side, 1.0) ** 0.5)
+    if est["matrices"] >= est["field"]:
+        report(
+            "world.cell_size",
+            f"{cells} cells ({_gib(est['total'])} predicted: {(robots or 2) + SHARED_MATRICES} "
+            f"dense {cells} x {cells} matrices take {_gib(est['matrices'])}) exceed the memory "
+            f"limit {_gib(limit)}; expected at most about {max_cells} cells (raise "
+            f"world.cell_size above {_num(cell_size)} m, shrink world.size, or set "
+            f"RMIPP_MEMORY_LIMIT_GB)",
+        )
+    else:
+        per_feature = 8 * (4 + 2 * min(cells, FIELD_CHUNK))
+        most = max(1, int((limit - BASELINE_BYTES - est["matrices"]) // per_feature))
+        report(
+            "field.features",
+            f"{features} features need {_gib(est['field'])} to evaluate the field "
+            f"({_gib(est['total'])} in all), above the memory limit {_gib(limit)}; expected "
+            f"at most about {most} (a few thousand are plenty)",
+        )
+    return False
+
+
+def check_limits(tables: dict[str, dict[str, Any]], report: Report) -> None:
+    """Controller and planner limits fed by scenario keys."""
+    team, planning = tables["team"], tables["planning"]
+    speed = team.get("speed")
+    if speed is not None and speed < MIN_CONTROLLER_SPEED:
+        report(
+            "team.speed",
+            f"{_num(speed)} m/s is below the controller's minimum speed "
+            f"{_num(MIN_CONTROLLER_SPEED)} m/s (it slows to that near corners); expected "
+            f"team.speed >= {_num(MIN_CONTROLLER_SPEED)}",
+        )
+    n = team.get("n")
+    if planning.get("probability_method") == "exact" and n is not None and n > MAX_EXACT_TEAM:
+        report(
+            "planning.probability_method",
+            f"'exact' builds a decision diagram over all n(n-1) links, out of reach for "
+            f"team.n = {n} > {MAX_EXACT_TEAM}; expected 'auto' or 'monte_carlo'",
+        )
+
+
+def check_reachable(
+    grid: Any, blocked: NDArray[np.bool_], starts: NDArray[np.intp], report: Report
+) -> None:
+    """Every free cell must be reachable from the starts (an enclosed pocket is named)."""
+    reach = grid.reachable(starts)
+    pocket = np.flatnonzero(~blocked.reshape(-1) & ~reach)
+    if pocket.size == 0:
+        return
+    x, y = grid.centres[int(pocket[0])]
+    report(
+        "world.obstacles",
+        f"{pocket.size} free cell(s) cannot be reached from the starts (the first at "
+        f"[{_num(float(x))}, {_num(float(y))}]): the planner would send a robot where no path "
+        f"leads; expected every free cell reachable (open a gap, or cover the enclosed cells "
+        f"with an obstacle)",
+    )
