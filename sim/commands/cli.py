@@ -42,18 +42,31 @@ def _command_modules():
     return modules
 
 
+def _add_common(parser: argparse.ArgumentParser, default: object) -> None:
+    """``--debug`` and ``--verbose``: before the sub-command (``default`` False) or after it
+    (``default`` SUPPRESS, so that an absent flag keeps the value given before)."""
+    parser.add_argument(
+        "--debug", action="store_true", default=default, help="show tracebacks and debug logs"
+    )
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        default=default,
+        help="log every step of the library code",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rmipp",
         description="Resilient multi-robot informative path planning.",
     )
-    parser.add_argument("--debug", action="store_true", help="show tracebacks and debug logs")
-    parser.add_argument(
-        "-v", "--verbose", action="store_true", help="log every step of the library code"
-    )
+    _add_common(parser, False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in _command_modules():
         cmd = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+        _add_common(cmd, argparse.SUPPRESS)  # also accepted after the sub-command
         module.add_arguments(cmd)
         cmd.set_defaults(_run=module.run)
     return parser
@@ -72,6 +85,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.debug:
             raise
         print(f"rmipp {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:  # a write fault: a full disk, a path under a file, no permission
+        if args.debug:
+            raise
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"rmipp {args.command}: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"rmipp {args.command}: interrupted", file=sys.stderr)

@@ -86,7 +86,13 @@ def run(args: argparse.Namespace) -> int:
     from rmipp.sim.mission.scenario import load_scenario, with_overrides
 
     scenario = load_scenario(args.scenario)  # before the heavy imports: bad files fail fast
-    from rmipp.sim.mission.loop import run_mission
+    from rmipp.sim.commands.outputs import (
+        check_directory,
+        check_writable,
+        remove_stale_parts,
+        signals_as_interrupt,
+    )
+    from rmipp.sim.mission.loop import cache_directory, run_mission
     from rmipp.sim.mission.observer import NullObserver
     from rmipp.sim.mission.results import write_json
 
@@ -95,12 +101,25 @@ def run(args: argparse.Namespace) -> int:
     seed = scenario.seed if args.seed is None else args.seed
     if seed < 0:
         raise ValueError(f"--seed must be a non-negative integer, got {seed}")
+    if args.no_record and args.out is not None:
+        raise ValueError(f"--out {args.out} and --no-record contradict each other; drop one")
+    if args.out is not None and not scenario.recording.enabled:
+        raise ValueError(
+            f"--out {args.out}: the scenario disables the recording (recording.enabled = "
+            f"false); drop --out or enable the recording"
+        )
     record = not args.no_record and scenario.recording.enabled
     out = args.out or Path("runs") / f"{scenario.name}-{seed}.rrd"
     if record and out.suffix != ".rrd":
         raise ValueError(f"--out must name a .rrd file, got {out}")
     if args.json is not None and args.json.suffix != ".json":
         raise ValueError(f"--json must name a .json file, got {args.json}")
+    if record:
+        check_writable(out, "--out")
+    if args.json is not None:
+        check_writable(args.json, "--json")
+    if scenario.survey.cache:
+        check_directory(cache_directory(), "the survey cache (RMIPP_CACHE)")
 
     started = time.perf_counter()
 
@@ -111,13 +130,15 @@ def run(args: argparse.Namespace) -> int:
         from rmipp.sim.mission.recording import RerunRecorder
 
         out.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_parts(out)
         observer = RerunRecorder(out, recording_id=f"{scenario.name}-{seed}-{args.rule or ''}")
     else:
         observer = NullObserver()
     try:
-        result = run_mission(
-            scenario, seed=seed, rule=args.rule, observer=observer, progress=progress
-        )
+        with signals_as_interrupt():
+            result = run_mission(
+                scenario, seed=seed, rule=args.rule, observer=observer, progress=progress
+            )
     except BaseException:
         abort = getattr(observer, "abort", None)
         if abort is not None:
@@ -128,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
     if record:
         print(f"\nrecording: {out}  (view: rmipp view {out})")
     if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
         write_json(result, args.json)
         print(f"result: {args.json}")
     return 0

@@ -16,7 +16,15 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["HELP", "NAME", "add_arguments", "has_display", "rerun_executable", "run"]
+__all__ = [
+    "HELP",
+    "NAME",
+    "add_arguments",
+    "has_display",
+    "rerun_executable",
+    "run",
+    "verify_recording",
+]
 
 NAME = "view"
 HELP = "open a .rrd recording in the rerun viewer (or print how to on a headless machine)"
@@ -64,12 +72,38 @@ def web_command(recording: Path) -> list[str]:
     ]
 
 
+def verify_recording(recording: Path) -> None:
+    """Raise ValueError unless ``recording`` is a complete rerun recording.
+
+    The file is opened with :class:`rerun.chunk.RrdReader`: a random file fails on its header, a
+    truncated one on its last message or on its missing footer (a complete recording of this
+    rerun version ends with one), and a file with no recording store is refused too.
+    """
+    import warnings
+
+    import rerun as rr
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # "no footer/manifest": the writer never closed it
+        try:
+            stores = rr.chunk.RrdReader(recording).recordings()
+        except Warning as exc:
+            raise ValueError(
+                f"{recording}: incomplete recording ({exc}); was the run interrupted?"
+            ) from None
+        except (RuntimeError, ValueError, OSError) as exc:
+            raise ValueError(f"{recording}: not a readable rerun recording: {exc}") from None
+    if not stores:
+        raise ValueError(f"{recording}: the file holds no recording")
+
+
 def run(args: argparse.Namespace) -> int:
     recording: Path = args.recording
     if not recording.is_file():
         raise FileNotFoundError(f"no recording at {recording}")
     if recording.suffix != ".rrd":
         raise ValueError(f"{recording}: expected a .rrd recording")
+    verify_recording(recording)
     if args.web or not has_display():
         cmd = web_command(recording)
         if args.print_only or not args.web:
