@@ -227,6 +227,8 @@ class _Mission:
             attacked=self.attacked,
             starts=np.asarray(sc.team.start_positions, dtype=float),
             goals=np.asarray(sc.team.goal_positions, dtype=float),
+            true_signal=float(self.true_signal),
+            true_length=float(self.true_length),
         )
         early, self._early_events = self._early_events or [], None
         for t, text, level in early:
@@ -390,6 +392,7 @@ class _Mission:
             values=np.asarray(result.history),
             rule=rule,
             converged=bool(result.converged),
+            probability=float(actual),
         )
         choice = self._choice(area)
         random = None if choice is None else choice.scores[self.random_subareas[area]]

@@ -67,6 +67,8 @@ class MissionObserver(Protocol):
         attacked: list[bool],
         starts: np.ndarray,
         goals: np.ndarray,
+        true_signal: float | None = None,
+        true_length: float | None = None,
     ) -> None:
         """Static data, once before the mission starts.
 
@@ -85,6 +87,7 @@ class MissionObserver(Protocol):
         true_field : (N,) ground-truth field at the cell centres.
         robot_names, attacked : per robot; attacked robots inject false data.
         starts, goals : (n, 2) start and final goal positions.
+        true_signal, true_length : the field's true s_k and l_k (paper eq. 3), when known.
         """
         ...
 
@@ -135,9 +138,19 @@ class MissionObserver(Protocol):
         ...
 
     def on_consensus(
-        self, *, t: float, meeting: int, values: np.ndarray, rule: str, converged: bool
+        self,
+        *,
+        t: float,
+        meeting: int,
+        values: np.ndarray,
+        rule: str,
+        converged: bool,
+        probability: float | None = None,
     ) -> None:
-        """(iterations + 1, n, 2) history of every robot's (s_k, l_k) in one consensus run."""
+        """(iterations + 1, n, 2) history of every robot's (s_k, l_k) in one consensus run.
+
+        ``probability`` is the realised P[(F+1, F+1)-robust] at the robots' positions (eq. 9).
+        """
         ...
 
     def on_metrics(self, *, t: float, metrics: Mapping[str, float | None]) -> None:
@@ -178,6 +191,8 @@ class NullObserver:
         attacked: list[bool],
         starts: np.ndarray,
         goals: np.ndarray,
+        true_signal: float | None = None,
+        true_length: float | None = None,
     ) -> None:
         """Ignore the static mission data."""
 
@@ -219,7 +234,14 @@ class NullObserver:
         """Ignore a communication round."""
 
     def on_consensus(
-        self, *, t: float, meeting: int, values: np.ndarray, rule: str, converged: bool
+        self,
+        *,
+        t: float,
+        meeting: int,
+        values: np.ndarray,
+        rule: str,
+        converged: bool,
+        probability: float | None = None,
     ) -> None:
         """Ignore a consensus run."""
 

@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 
 import rerun.blueprint as rrb
 
+from rmipp.sim.mission.recording.consensus import QUANTITIES
+
 __all__ = ["Layout", "default_blueprint"]
 
 
@@ -42,9 +44,12 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
     """The default viewer layout for what was recorded (``facts``).
 
     Left, most of the window: the world seen from above (orbit to tilt it) over the mission
-    log. Right: maps and communication tabs over the plot tabs (pose error first, then plan
-    gains, consensus per meeting, end-of-mission errors and the summary tables). The
-    blueprint and selection panels start collapsed; the time panel is on ``sim_time``.
+    log. Right: maps and communication tabs over the plot tabs (the Summary first, then the
+    consensus and the meetings on ``sim_time``, end-of-mission errors, pose error and plan
+    gains). Every default view shows data at the end of the mission on ``sim_time``; the
+    per-iteration consensus (``consensus_round``) and per-round robustness (``comm_round``)
+    series stay in the recording for views added by hand. The blueprint and selection panels
+    start collapsed; the time panel is on ``sim_time``.
     """
     pairs = list(zip(facts.names, facts.display, strict=True))
     w, d = facts.world
@@ -71,31 +76,35 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
         rrb.TextDocumentView(name="Map colours", origin="maps/legend"),
         row_shares=[5, 1], name="Maps")
     comms = rrb.Tabs(
-        rrb.GraphView(name="Realised links (comm_round timeline)", origin="comm/graph"),
-        rrb.GraphView(name="Union of rounds (comm_round timeline)", origin="comm/union"),
-        _robustness_views(facts),
+        rrb.GraphView(name="Realised links", origin="comm/graph"),
+        rrb.GraphView(name="Union of rounds", origin="comm/union"),
         name="Communication")
     # The whole mission, with a margin so that points at its ends are not cut in half.
     pad = 0.03 * max(facts.t_end, 1.0)
     mission = rrb.TimeAxis(view_range=rrb.TimeRange(
         start=rrb.TimeRangeBoundary.absolute(seconds=-pad),
         end=rrb.TimeRangeBoundary.absolute(seconds=facts.t_end + pad)))
-    plots = [rrb.TimeSeriesView(name="Pose error", origin="metrics/pose_error",
-                                axis_x=mission),
-             rrb.TimeSeriesView(name="Plan gain", origin="metrics/plan_gain", axis_x=mission)]
-    consensus = [rrb.TimeSeriesView(name=f"meeting {m}: {q} (consensus_round timeline)",
-                                    origin=f"consensus/{m}/{quantity}")
-                 for m in facts.consensus_meetings
-                 for quantity, q in (("signal", "s_k"), ("length", "l_k"))]
-    if consensus:
-        plots.append(rrb.Grid(*consensus, grid_columns=2,
-                              name="Consensus (consensus_round timeline)"))
+    corner = rrb.PlotLegend(rrb.Corner2D.RightBottom)
+    consensus = rrb.Grid(
+        *[rrb.TimeSeriesView(name=f"{label} before / after each meeting",
+                             origin=f"consensus/{part}", contents=["+ $origin/*"],
+                             axis_x=mission, plot_legend=corner)
+          for part, label in QUANTITIES],
+        grid_columns=1, name="Consensus")
+    meetings = rrb.Grid(
+        rrb.TimeSeriesView(name="P_r planned / realised", origin="meetings/P_r", axis_x=mission,
+                           axis_y=rrb.ScalarAxis(range=(0.0, 1.05)), plot_legend=corner),
+        rrb.TimeSeriesView(name="communication rounds", origin="meetings/rounds",
+                           contents=["+ $origin"], axis_x=mission, plot_legend=corner),
+        grid_columns=1, name="Meetings")
+    plots = [rrb.TextDocumentView(name="Summary", origin="metrics/summary"), consensus, meetings]
     if facts.metric_keys:
         plots.append(rrb.Grid(*[rrb.TimeSeriesView(name=key, origin=f"metrics/{key}",
                                                    contents=["+ $origin/**"], axis_x=mission)
                                 for key in facts.metric_keys],
                               name="Final errors"))
-    plots.append(rrb.TextDocumentView(name="Summary", origin="metrics/summary"))
+    plots += [rrb.TimeSeriesView(name="Pose error", origin="metrics/pose_error", axis_x=mission),
+              rrb.TimeSeriesView(name="Plan gain", origin="metrics/plan_gain", axis_x=mission)]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(world, logs, row_shares=[3, 1]),
@@ -105,19 +114,3 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(timeline="sim_time", state="expanded"), collapse_panels=False)
 
-
-def _robustness_views(facts: Layout) -> rrb.View | rrb.Container:
-    """Flag and edge counts per round; one plot per meeting, zoomed on its rounds."""
-    contents = ["+ /comm/robust", "+ /comm/edges/**"]
-    if not facts.comm_base:
-        return rrb.TimeSeriesView(name="Robustness (comm_round timeline)", origin="comm",
-                                  contents=contents)
-    views = []
-    for m, base in sorted(facts.comm_base.items()):
-        rounds = facts.comm_rounds.get(m, 1)
-        span = rrb.TimeAxis(view_range=rrb.TimeRange(
-            start=rrb.TimeRangeBoundary.absolute(seq=base - 1),
-            end=rrb.TimeRangeBoundary.absolute(seq=base + rounds + 1)))
-        views.append(rrb.TimeSeriesView(name=f"meeting {m} (comm_round timeline)",
-                                        origin="comm", contents=contents, axis_x=span))
-    return rrb.Grid(*views, name="Robustness (comm_round timeline)")

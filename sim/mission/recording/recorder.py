@@ -25,6 +25,7 @@ import rerun.blueprint as rrb
 from rmipp.sim.mission.observer import Obstacle
 from rmipp.sim.mission.recording.blueprint import Layout, default_blueprint
 from rmipp.sim.mission.recording.comm import log_round
+from rmipp.sim.mission.recording.consensus import log_meeting, log_truth, style_series
 from rmipp.sim.mission.recording.poses import PoseTrack
 from rmipp.sim.mission.recording.scene import check_meetings, log_scene
 from rmipp.sim.mission.recording.style import (
@@ -114,6 +115,7 @@ class RerunRecorder:
         self._closed = False
         self._setup = False
         self._poses: PoseTrack | None = None
+        self._truth: tuple[float, float] | None = None
         self._consensus_next: dict[int, int] = {}
         self._metric_keys: set[str] = set()  # keys with per-robot series
         self._styled: set[str] = set()
@@ -184,6 +186,8 @@ class RerunRecorder:
         attacked: list[bool],
         starts: np.ndarray,
         goals: np.ndarray,
+        true_signal: float | None = None,
+        true_length: float | None = None,
     ) -> None:
         """Log the static scene, the grid, the areas and meetings, and the true field."""
         if self._closed:
@@ -223,6 +227,8 @@ class RerunRecorder:
                         for s, a in zip(self._display, self._attacked, strict=True)]
         self._planned = [float(subarea_scores[a][c]) if c is not None and len(subarea_scores[a])
                          else None for a, c in enumerate(meeting_subareas)]
+        known = true_signal is not None and true_length is not None
+        self._truth = (float(true_signal), float(true_length)) if known else None
         self._poses = PoseTrack(
             rec, self._names, self._labels, self._size, flush_every=self._flush_every,
             trail_stride=self._stride, trail_points=self._trail_points,
@@ -255,7 +261,10 @@ class RerunRecorder:
                               ("comm/edges/union", "union")):
             rec.log(entity, rr.SeriesPoints(names=[label], marker_sizes=[4.0]), static=True)
         self._log_legend()
+        style_series(rec, self._names, self._display, self._colours, self._truth is not None)
         self._time(0.0)
+        if self._truth is not None:
+            log_truth(rec, 0.0, self._truth)
         self._rec.log("metrics/summary", rr.TextDocument(
             "No metrics yet: the tables fill in after each meeting and at the end of the mission.",
             media_type="text/markdown"))
@@ -401,12 +410,28 @@ class RerunRecorder:
                   z=float(self._size[2]) + 0.3)
 
     def on_consensus(
-        self, *, t: float, meeting: int, values: np.ndarray, rule: str, converged: bool
+        self,
+        *,
+        t: float,
+        meeting: int,
+        values: np.ndarray,
+        rule: str,
+        converged: bool,
+        probability: float | None = None,
     ) -> None:
-        """Send every robot's (s_k, l_k) history on the ``consensus_round`` timeline."""
+        """Send every robot's (s_k, l_k) history on the ``consensus_round`` timeline, and the
+        meeting's before/after values, P_r and rounds at its ``sim_time``."""
         self._time(t)
         vals = check_array("values", values, (None, self._n, 2))
         m = int(meeting)
+        info = self._meetings.setdefault(m, {})
+        info["probability"] = None if probability is None else float(probability)
+        if len(vals):
+            log_meeting(self._rec, t=float(t), names=self._names, values=vals,
+                        planned=self._planned[m] if 0 <= m < len(self._planned) else None,
+                        realised=info["probability"], rounds=info.get("rounds"))
+        if self._truth is not None:
+            log_truth(self._rec, float(t), self._truth)
         start = self._consensus_next.get(m, 0)
         self._consensus_next[m] = start + len(vals)
         index = [rr.TimeColumn("consensus_round", sequence=np.arange(start, start + len(vals)))]
@@ -497,6 +522,8 @@ class RerunRecorder:
         try:
             if self._poses is not None:
                 self._poses.flush(final=True)
+            if self._truth is not None and self._t_end > 0:  # the reference spans the mission
+                log_truth(self._rec, self._t_end, self._truth)
             if self._blueprint is True:
                 self._rec.send_blueprint(self.default_blueprint())
             elif self._blueprint is not False:

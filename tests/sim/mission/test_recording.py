@@ -37,6 +37,9 @@ NY, NX, CELL = 6, 8, 1.0
 POSES = 23  # with flush_every=10: two full batches and a partial one sent on close
 ROUNDS = 3
 ITERATIONS = 6
+TRUE_SK = (1.25, 2.5)  # the field's true s_k and l_k
+MEETING_T = 0.2 * 11  # the synthetic meeting's sim_time
+P_REALISED = 0.88
 RERUN_CLI = Path(sys.executable).parent / "rerun"
 
 
@@ -72,6 +75,8 @@ def _setup_data() -> dict:
         attacked=list(ATTACKED),
         starts=_ro([[0.5, 1.0], [0.5, 3.0], [0.5, 5.0]]),
         goals=_ro([[7.5, 1.0], [7.5, 3.0], [7.5, 5.0]]),
+        true_signal=TRUE_SK[0],
+        true_length=TRUE_SK[1],
     )
 
 
@@ -118,7 +123,7 @@ def drive(observer: MissionObserver) -> None:
             values = np.stack([np.stack([1 + 0.1 * i + np.arange(n), 2 - 0.1 * i + np.arange(n)],
                                         axis=1) for i in range(ITERATIONS + 1)])
             observer.on_consensus(t=t, meeting=0, values=_ro(values), rule="W-MSR",
-                                  converged=True)
+                                  converged=True, probability=P_REALISED)
             observer.on_metrics(t=t, metrics={"rmse": 0.5, "err_field": 0.25})
             for j in range(n):
                 observer.on_robot_metrics(t=t, robot=j,
@@ -621,10 +626,13 @@ def test_default_blueprint_layout(recording) -> None:
     containers = {v["ContainerBlueprint:display_name"][0]: v for k, v in bp.items()
                   if "ContainerBlueprint:display_name" in v}
     first_plot = containers["Plots"]["ContainerBlueprint:contents"][0]
-    assert first_plot == views["Pose error"].lstrip("/")
-    for name in ("Summary", "Map colours", "Realised links (comm_round timeline)",
-                 "meeting 0 (comm_round timeline)", "meeting 0: s_k (consensus_round timeline)"):
+    assert first_plot == views["Summary"].lstrip("/")  # the Summary is the first plot tab
+    for name in ("Summary", "Map colours", "Realised links", "Union of rounds",
+                 "s_k before / after each meeting", "l_k before / after each meeting",
+                 "P_r planned / realised", "communication rounds"):
         assert name in views, name
+    # Every default view is alive on sim_time: none needs another timeline.
+    assert not [v for v in views if "timeline" in v]
     axis = bp[f"{views['Pose error']}/TimeAxis"]
     assert any("view_range" in k for k in axis)
 
@@ -698,3 +706,45 @@ def test_not_applicable_metrics_are_skipped(tmp_path) -> None:
     assert [r[0] for r in _column(ents["/metrics/rmse"], "Scalars:scalars")] == [0.5]
     text = _column(ents["/metrics/summary"], "TextDocument:text")[-1][0]
     assert "| planned_rounds | n/a |" in text
+
+
+def _sim_rows(entry: dict, component: str = "Scalars:scalars") -> list[tuple[float, object]]:
+    """(sim_time seconds, value) of every temporal row of one component, in time order."""
+    rows = []
+    for is_static, batch in entry["batches"]:
+        if not is_static and component in batch.schema.names and "sim_time" in batch.schema.names:
+            rows += [(t.total_seconds(), v) for t, v in zip(
+                batch.column("sim_time").to_pylist(), batch.column(component).to_pylist(),
+                strict=True)]
+    return sorted(rows, key=lambda r: r[0])
+
+
+def test_consensus_and_truth_on_sim_time(recording) -> None:
+    """Each meeting leaves before/after values at its sim_time; the truth spans the mission."""
+    _, ents = recording
+    values = np.stack([np.stack([1 + 0.1 * i + np.arange(3), 2 - 0.1 * i + np.arange(3)],
+                                axis=1) for i in range(ITERATIONS + 1)])
+    for k, part in enumerate(("s_k", "l_k")):
+        truth = _sim_rows(ents[f"/consensus/{part}/truth"])
+        assert [v[0] for _, v in truth] == [TRUE_SK[k]] * len(truth)
+        times = [t for t, _ in truth]
+        assert times[0] == 0.0
+        assert times[-1] == pytest.approx(0.2 * (POSES - 1))
+        assert times[1] == pytest.approx(MEETING_T)
+        [[name]] = _column(ents[f"/consensus/{part}/truth"], "SeriesLines:names", static=True)
+        assert name == f"true {part}"
+        for j, robot in enumerate(NAMES):
+            rows = _sim_rows(ents[f"/consensus/{part}/{_ent(robot)}"])
+            assert [t for t, _ in rows] == pytest.approx([MEETING_T, MEETING_T])
+            assert [v[0] for _, v in rows] == pytest.approx([values[0, j, k], values[-1, j, k]])
+
+
+def test_meetings_on_sim_time(recording) -> None:
+    _, ents = recording
+    for entity, expected in (("/meetings/P_r/planned", 0.93),
+                             ("/meetings/P_r/realised", P_REALISED),
+                             ("/meetings/rounds", ROUNDS)):
+        [(t, value)] = _sim_rows(ents[entity])
+        assert t == pytest.approx(MEETING_T), entity
+        assert value == pytest.approx([expected]), entity
+        assert "SeriesPoints:names" in ents[entity]["static"], entity
