@@ -326,6 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tests", nargs="+", help="test files (default: the configured ones)")
     ap.add_argument("--sample", type=int, default=0, help="run N seeded random mutants (0: all)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the sample")
+    ap.add_argument("--ids", type=int, nargs="+", help="run only these mutants (ids of --list)")
     ap.add_argument("--timeout", type=float, default=3.0,
                     help="a mutant times out after this multiple of the clean run (+ 10 s)")
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
@@ -357,6 +358,13 @@ def main(argv: list[str] | None = None) -> int:
     chosen = mutants
     if args.sample and args.sample < len(mutants):
         chosen = sorted(random.Random(args.seed).sample(mutants, args.sample), key=lambda m: m.id)
+    if args.ids:
+        unknown = sorted(set(args.ids) - {m.id for m in mutants})
+        if unknown:
+            print(f"error: --ids {unknown}: expected ids 0 .. {len(mutants) - 1}",
+                  file=sys.stderr)
+            return 2
+        chosen = [m for m in mutants if m.id in set(args.ids)]
     if args.list:
         for m in chosen:
             before, after = diff_line(source, m)

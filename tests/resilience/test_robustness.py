@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rmipp.resilience.robustness import (
+    MAX_NODES,
     disjoint_subset_pairs,
     is_rs_robust,
     max_robustness,
@@ -46,6 +47,16 @@ def test_pair_enumeration_matches_formula_and_brute_force(n: int) -> None:
     assert len(set(zip(first.tolist(), second.tolist(), strict=True))) == len(first)
     if n <= 6:
         assert len(bf.disjoint_pairs(n)) == pair_count(n)
+    assert type(pair_count(n)) is int  # an exact count, not a float
+
+
+def test_team_size_limits_are_inclusive() -> None:
+    """n = 2 and n = MAX_NODES are accepted, one node fewer or more is not."""
+    for n in (2, MAX_NODES):
+        assert validate_adjacency(np.zeros((n, n), dtype=bool)).shape == (n, n)
+    for n in (1, MAX_NODES + 1):
+        with pytest.raises(ValueError, match=f"n = {n}"):
+            validate_adjacency(np.zeros((n, n), dtype=bool))
 
 
 @pytest.mark.parametrize("n", [3, 4])
