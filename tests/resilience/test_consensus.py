@@ -501,6 +501,10 @@ def test_non_robust_graph_runs_and_says_so():
         ({"rule": "msr"}, "unknown rule 'msr'"),
         ({"attackers": {0: StubbornAttacker(), 1: StubbornAttacker()}}, r"2 attackers \[0, 1\]"),
         ({"attackers": {5: StubbornAttacker()}}, "attacker robot 5 is outside"),
+        ({"attackers": {3: StubbornAttacker()}}, r"attacker robot 3 is outside the team 0..2"),
+        ({"attackers": {"0": StubbornAttacker()}}, "attacker key must be a robot index"),
+        ({"attackers": {True: StubbornAttacker()}}, "attacker key must be a robot index"),
+        ({"initial": np.zeros((3, 0))}, "at least one robot and one component"),
         ({"attackers": {0: object()}}, "must provide start/send/update"),
         ({"attackers": {0: StubbornAttacker(value=[1.0, 2.0])}}, "start value has shape"),
         ({"attackers": {0: PaperAttacker(offset=np.inf)}}, "start value must be finite"),
@@ -529,3 +533,10 @@ def test_bad_step_input_and_bad_attackers():
         linear_step(values, complete(2))
     with pytest.raises(ValueError, match="ByzantineAttacker high must be finite"):
         ByzantineAttacker(low=0.0, high=np.nan)
+
+
+def test_agreement_within_a_zero_tolerance_is_convergence():
+    """``converged`` means a spread of at most ``tol``: equal states converge even at tol = 0."""
+    result = run_consensus(np.full((4, 2), 0.5), complete(4), F=1, tol=0.0, max_rounds=5)
+    assert result.converged
+    np.testing.assert_array_equal(result.final, np.full((4, 2), 0.5))
