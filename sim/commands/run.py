@@ -88,7 +88,8 @@ def run(args: argparse.Namespace) -> int:
     from rmipp import scenarios as shipped
     from rmipp.sim.mission.scenario import load_scenario, with_overrides
 
-    scenario = load_scenario(shipped.resolve(args.scenario))  # before the heavy imports: bad files fail fast
+    # before the heavy imports: bad files fail fast
+    scenario = load_scenario(shipped.resolve(args.scenario))
     from rmipp.sim.commands.outputs import (
         check_directory,
         check_writable,
@@ -134,20 +135,24 @@ def run(args: argparse.Namespace) -> int:
 
         out.parent.mkdir(parents=True, exist_ok=True)
         remove_stale_parts(out)
-        observer = RerunRecorder(out, recording_id=f"{scenario.name}-{seed}-{args.rule or ''}")
-    else:
-        observer = NullObserver()
-    try:
-        with signals_as_interrupt():
+    # The handlers are in place before the partial recording exists: a signal at any point
+    # after it appears runs the clean-up below.
+    with signals_as_interrupt():
+        observer = (
+            RerunRecorder(out, recording_id=f"{scenario.name}-{seed}-{args.rule or ''}")
+            if record
+            else NullObserver()
+        )
+        try:
             result = run_mission(
                 scenario, seed=seed, rule=args.rule, observer=observer, progress=progress
             )
-    except BaseException:
-        abort = getattr(observer, "abort", None)
-        if abort is not None:
-            abort()  # a failed run leaves no recording that looks complete
-        raise
-    observer.close()
+        except BaseException:
+            abort = getattr(observer, "abort", None)
+            if abort is not None:
+                abort()  # a failed run leaves no recording that looks complete
+            raise
+        observer.close()
     print(format_summary(result))
     if record:
         print(f"\nrecording: {out}  (view: rmipp view {out})")
