@@ -13,6 +13,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from rmipp.sim.commands.outputs import check_directory
 from rmipp.sim.experiments.runner import RULES, ExperimentResult, run_experiment
 from rmipp.sim.experiments.tables import (
     load_paper_values,
@@ -151,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
     if args.backend is not None:
         scenario = with_overrides(scenario, {"motion.backend": args.backend})
     out = args.out if args.out is not None else Path("runs") / f"mc-{scenario.name}"
+    check_directory(out, "--out")
     result = run_experiment(
         scenario, out=out, retry_failed=args.retry_failed, **experiment_options(args)
     )

@@ -39,11 +39,12 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from contextlib import closing
+from contextlib import closing, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from rmipp.sim.experiments.processes import LOCK_NAME, DirectoryLock, die_with_parent
 from rmipp.sim.mission.scenario import Scenario, parse_scenario, scenario_to_dict
 from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
 
@@ -318,9 +319,11 @@ def _clock(seconds: float) -> str:
 
 
 # ------------------------------------------------------------------------------ executors
-def _worker_init() -> None:
+def _worker_init(parent_pid: int | None = None) -> None:
     set_single_thread_environment(force=True)
     limit_loaded_blas()
+    if parent_pid is not None:  # a local pool worker: never outlive the experiment
+        die_with_parent(parent_pid)
 
 
 Job = tuple[Mapping[str, Any], int, str]
@@ -336,7 +339,10 @@ def _run_pool(task: TaskFunction, jobs: Sequence[Job], workers: int) -> Iterator
     # The spawned children inherit this environment: one BLAS thread each.
     set_single_thread_environment()
     context = multiprocessing.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init)
+    pool = cf.ProcessPoolExecutor(
+        max_workers=workers, mp_context=context, initializer=_worker_init,
+        initargs=(os.getpid(),),
+    )
     futures = [pool.submit(execute, task, *job) for job in jobs]
     try:
         for future in cf.as_completed(futures):
@@ -470,19 +476,66 @@ def run_experiment(
     manifest = _manifest(scenario_dict, settings)
     if directory.exists() and not directory.is_dir():
         raise ValueError(f"--out {directory}: exists and is not a directory")
-    if resume:
-        if manifest_path.exists():
-            _check_manifest(manifest_path, manifest)
-        elif results.exists():
-            raise ValueError(f"--resume: {directory} has results but no {MANIFEST}")
-    elif results.exists() or manifest_path.exists():
-        raise ValueError(
-            f"--out {directory} already holds an experiment; pass --resume to continue it or "
-            "choose a new directory"
-        )
+    created = not directory.exists()
     directory.mkdir(parents=True, exist_ok=True)
-    _atomic_write(manifest_path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    lock = DirectoryLock(directory)
+    try:
+        lock.__enter__()
+    except BaseException:
+        if created:
+            _remove_fresh(directory, created=True)
+        raise
+    fresh = False
+    try:
+        if resume:
+            if manifest_path.exists():
+                _check_manifest(manifest_path, manifest)
+            elif results.exists():
+                raise ValueError(f"--resume: {directory} has results but no {MANIFEST}")
+        elif results.exists() or manifest_path.exists():
+            raise ValueError(
+                f"--out {directory} already holds an experiment; pass --resume to continue it "
+                "or choose a new directory"
+            )
+        fresh = not manifest_path.exists() and not results.exists()
+        _atomic_write(manifest_path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+        outcome = _run_experiment_locked(
+            directory, scenario_dict, runs, seed_start, rules, retry_failed, task, progress,
+            label, scheduler, workers,
+        )
+    except BaseException:
+        if fresh and not read_results(results):
+            _remove_fresh(directory, created=created)  # a failed start leaves nothing behind
+        lock.release(remove=created and not directory.exists())
+        raise
+    lock.release()
+    return outcome
 
+
+def _remove_fresh(directory: Path, *, created: bool) -> None:
+    """Remove what a failed start of a new experiment wrote (and the folder if it made it)."""
+    for name in (MANIFEST, RESULTS, TIMINGS, LOCK_NAME):
+        (directory / name).unlink(missing_ok=True)
+    if created:
+        with suppress(OSError):  # something else is in it now: leave it
+            directory.rmdir()
+
+
+def _run_experiment_locked(
+    directory: Path,
+    scenario_dict: dict[str, Any],
+    runs: int,
+    seed_start: int,
+    rules: tuple[str, ...],
+    retry_failed: bool,
+    task: TaskFunction,
+    progress: bool,
+    label: str,
+    scheduler: str | None,
+    workers: int,
+) -> ExperimentResult:
+    """The experiment proper, with the directory locked and the manifest written."""
+    results = directory / RESULTS
     existing = read_results(results, repair=True)
     done: dict[str, dict[str, Any]] = {line["key"]: line for line in existing}
     wanted = [(s, r) for s in range(seed_start, seed_start + runs) for r in rules]
