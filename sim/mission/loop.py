@@ -55,6 +55,7 @@ from rmipp.planning.meetings import (
 from rmipp.planning.paths import plan_team
 from rmipp.resilience.consensus import run_consensus
 from rmipp.resilience.probability import probability_rs_robust
+from rmipp.sim.mission.faults import MissionFaults
 from rmipp.sim.mission.meeting import (
     RetryOutcome,
     capped_rounds,
@@ -467,6 +468,7 @@ class _Mission:
         return int(self.free[int(np.argmin(d))])
 
     def drive_area(self, area: int, paths: list[NDArray[np.intp]]) -> None:
+        paths = self.faults.before_drive(self, area, paths)  # failed or stuck robots stay
         readings: list[list[tuple[NDArray, NDArray, float]]] = [[] for _ in range(self.n)]
         start = self.t
 
@@ -491,6 +493,7 @@ class _Mission:
                 tick_every=1.0 / self.sc.recording.pose_rate,
             )
         self.t += max(rep.time for rep in reports)
+        self.faults.after_drive(self, start, readings)  # no readings after a failure
         with self.timer("sensing"):
             for i, (robot, rep) in enumerate(zip(self.robots, reports, strict=True)):
                 robot.distance += rep.distance
@@ -516,6 +519,7 @@ class _Mission:
                 )
             self.poses = np.array([rep.final_pose for rep in reports], dtype=float)
             self.est_poses = np.array([rep.final_est_pose for rep in reports], dtype=float)
+            self.faults.freeze_poses(self)
 
     def fit_all(self) -> None:
         sc = self.sc
@@ -560,6 +564,8 @@ class _Mission:
 
     def meet(self, area: int) -> None:
         """Communication rounds until the union is robust, then consensus (paper V)."""
+        if self.faults.affects(area):  # robots absent or the radio blacked out
+            return self.faults.meet(self, area)
         sc = self.sc
         rng = np.random.default_rng(self.streams["rounds"].spawn(1)[0])
         positions = self.poses[:, :2].copy()
@@ -707,6 +713,7 @@ class _Mission:
     def run(self) -> MissionResult:
         try:
             self.setup()
+            self.faults = MissionFaults(self.sc.faults, self.n)
             self.log_maps()  # the initial knowledge (paper Fig. 6b): prior + pilot readings
             m = len(self.areas)
             for area in range(m):
@@ -733,6 +740,7 @@ class _Mission:
                 comm_map_error=self.comm_error,
                 sim_time=float(self.t),
                 timings=dict(self.timer.seconds),
+                faults=list(self.faults.log),
             )
             self.obs.on_metrics(t=self.t, metrics=result.summary)
             return result

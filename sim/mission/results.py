@@ -155,6 +155,9 @@ class MissionResult:
     comm_map_error: float
     sim_time: float
     timings: dict[str, float] = field(default_factory=dict, compare=False)
+    #: Fault events of a scenario with a ``[faults]`` table (sim.mission.faults); absent from
+    #: the JSON when there were none.
+    faults: list[dict[str, Any]] = field(default_factory=list)
 
     # ---------------------------------------------------------------- summaries
     @property
@@ -189,6 +192,8 @@ class MissionResult:
     # ---------------------------------------------------------------- serialisation
     def to_dict(self) -> dict[str, Any]:
         data = dataclasses.asdict(self)
+        if not data["faults"]:
+            data.pop("faults")  # records of missions without faults are as before
         data["summary"] = self.summary
         return data
 

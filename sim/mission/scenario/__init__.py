@@ -25,7 +25,7 @@ The package has one module per concept:
 - one module per group of tables: :mod:`.world` (with the occupancy grid), :mod:`.team`
   (team and attack), :mod:`.sensing` (field and knowledge), :mod:`.planning` (planning and
   consensus), :mod:`.motion` (motion and localization), :mod:`.comms` (radio and survey),
-  :mod:`.recording`;
+  :mod:`.recording`, :mod:`.faults`;
 - :mod:`.schema`: the :class:`Scenario` that holds them;
 - :mod:`.consistency`: the checks across keys;
 - :mod:`.loading`: files and mappings in, overrides, the scenario back to plain data.
@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from rmipp.sim.mission.scenario.comms import RadioConfig, SurveyConfig
 from rmipp.sim.mission.scenario.errors import ScenarioError
+from rmipp.sim.mission.scenario.faults import Blackout, FaultsConfig, RobotFailure, StuckRobot
 from rmipp.sim.mission.scenario.loading import (
     list_scenarios,
     load_scenario,
@@ -52,7 +53,9 @@ from rmipp.sim.mission.scenario.world import Obstacle, WorldConfig
 
 __all__ = [
     "AttackConfig",
+    "Blackout",
     "ConsensusConfig",
+    "FaultsConfig",
     "FieldConfig",
     "KnowledgeConfig",
     "LocalizationConfig",
@@ -61,8 +64,10 @@ __all__ = [
     "PlanningConfig",
     "RadioConfig",
     "RecordingConfig",
+    "RobotFailure",
     "Scenario",
     "ScenarioError",
+    "StuckRobot",
     "SurveyConfig",
     "TeamConfig",
     "WorldConfig",

@@ -14,6 +14,7 @@ from rmipp.sim.mission.scenario.checks import (
     Report,
     _num,
 )
+from rmipp.sim.mission.scenario.faults import check_faults
 from rmipp.sim.mission.scenario.feasibility import (
     check_limits,
     check_reachable,
@@ -70,6 +71,7 @@ def _cross_check(tables: dict[str, dict[str, Any]], report: Report) -> dict[str,
         )
 
     check_limits(tables, report)
+    check_faults(tables["faults"], n, planning.get("areas"), report)
     motion = tables["motion"]
     if (
         "control_rate" in motion

@@ -160,6 +160,8 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         "seed": scenario.seed,
     }
     for table in _TABLES:
+        if table == "faults" and not scenario.faults.any:
+            continue  # no fault: written exactly as before the table existed
         out[table] = _dump_fields(getattr(scenario, table))
     return out
 

@@ -38,6 +38,9 @@ SHIPPED = {
     "paper_n7_f2",
     "walls",
     "noisy_motion",
+    "fault_robot_failure",
+    "fault_radio_blackout",
+    "fault_stuck_robot",
 }
 
 #: Malformed file -> a fragment (regex) its error message must contain.
