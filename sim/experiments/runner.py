@@ -35,7 +35,6 @@ import logging
 import math
 import multiprocessing
 import os
-import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -45,6 +44,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from rmipp.sim.experiments.processes import LOCK_NAME, DirectoryLock, die_with_parent
+from rmipp.sim.experiments.progress import Progress
 from rmipp.sim.mission.scenario import Scenario, parse_scenario, scenario_to_dict
 from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
 
@@ -245,77 +245,6 @@ def _differing_keys(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = ""
         elif x != y:
             out.append(f"{prefix}{key}")
     return out
-
-
-# ------------------------------------------------------------------------------ progress
-class Progress:
-    """A small progress line on a stream: carriage-return updates on a TTY, log lines otherwise.
-
-    Elapsed time and the ETA are wall-clock (display only).
-    """
-
-    def __init__(
-        self,
-        total: int,
-        *,
-        label: str = "",
-        stream: TextIO | None = None,
-        enabled: bool = True,
-        every: float = 30.0,
-    ) -> None:
-        self.total = total
-        self.label = label
-        self.stream = stream if stream is not None else sys.stderr
-        self.enabled = enabled
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.every = every
-        self.done = 0
-        self.failed = 0
-        self.start = time.monotonic()
-        self._last = -math.inf
-        self._step = max(1, total // 20)
-
-    def text(self) -> str:
-        elapsed = time.monotonic() - self.start
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else math.nan
-        pct = 100.0 * self.done / self.total if self.total else 100.0
-        eta_s = "?" if math.isnan(eta) else _clock(eta)
-        fail = f", {self.failed} failed" if self.failed else ""
-        return (
-            f"{self.label}{self.done}/{self.total} runs ({pct:.0f}%{fail}), "
-            f"{_clock(elapsed)} elapsed, ETA {eta_s}"
-        )
-
-    def update(self, ok: bool = True) -> None:
-        self.done += 1
-        self.failed += int(not ok)
-        if not self.enabled:
-            return
-        now = time.monotonic()
-        if self.tty:
-            self.stream.write("\r" + self.text() + "\x1b[K")
-            self.stream.flush()
-        elif self.done % self._step == 0 or now - self._last >= self.every or self.finished:
-            self.stream.write(self.text() + "\n")
-            self.stream.flush()
-            self._last = now
-
-    @property
-    def finished(self) -> bool:
-        return self.done >= self.total
-
-    def close(self) -> None:
-        if self.enabled and self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
-def _clock(seconds: float) -> str:
-    seconds = round(seconds)
-    h, rest = divmod(seconds, 3600)
-    m, s = divmod(rest, 60)
-    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
 
 
 # ------------------------------------------------------------------------------ executors
