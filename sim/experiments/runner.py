@@ -35,15 +35,16 @@ import logging
 import math
 import multiprocessing
 import os
-import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from contextlib import closing
+from contextlib import closing, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from rmipp.sim.experiments.processes import LOCK_NAME, DirectoryLock, die_with_parent
+from rmipp.sim.experiments.progress import Progress
 from rmipp.sim.mission.scenario import Scenario, parse_scenario, scenario_to_dict
 from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
 
@@ -246,81 +247,12 @@ def _differing_keys(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = ""
     return out
 
 
-# ------------------------------------------------------------------------------ progress
-class Progress:
-    """A small progress line on a stream: carriage-return updates on a TTY, log lines otherwise.
-
-    Elapsed time and the ETA are wall-clock (display only).
-    """
-
-    def __init__(
-        self,
-        total: int,
-        *,
-        label: str = "",
-        stream: TextIO | None = None,
-        enabled: bool = True,
-        every: float = 30.0,
-    ) -> None:
-        self.total = total
-        self.label = label
-        self.stream = stream if stream is not None else sys.stderr
-        self.enabled = enabled
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.every = every
-        self.done = 0
-        self.failed = 0
-        self.start = time.monotonic()
-        self._last = -math.inf
-        self._step = max(1, total // 20)
-
-    def text(self) -> str:
-        elapsed = time.monotonic() - self.start
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else math.nan
-        pct = 100.0 * self.done / self.total if self.total else 100.0
-        eta_s = "?" if math.isnan(eta) else _clock(eta)
-        fail = f", {self.failed} failed" if self.failed else ""
-        return (
-            f"{self.label}{self.done}/{self.total} runs ({pct:.0f}%{fail}), "
-            f"{_clock(elapsed)} elapsed, ETA {eta_s}"
-        )
-
-    def update(self, ok: bool = True) -> None:
-        self.done += 1
-        self.failed += int(not ok)
-        if not self.enabled:
-            return
-        now = time.monotonic()
-        if self.tty:
-            self.stream.write("\r" + self.text() + "\x1b[K")
-            self.stream.flush()
-        elif self.done % self._step == 0 or now - self._last >= self.every or self.finished:
-            self.stream.write(self.text() + "\n")
-            self.stream.flush()
-            self._last = now
-
-    @property
-    def finished(self) -> bool:
-        return self.done >= self.total
-
-    def close(self) -> None:
-        if self.enabled and self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
-def _clock(seconds: float) -> str:
-    seconds = round(seconds)
-    h, rest = divmod(seconds, 3600)
-    m, s = divmod(rest, 60)
-    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
-
-
 # ------------------------------------------------------------------------------ executors
-def _worker_init() -> None:
+def _worker_init(parent_pid: int | None = None) -> None:
     set_single_thread_environment(force=True)
     limit_loaded_blas()
+    if parent_pid is not None:  # a local pool worker: never outlive the experiment
+        die_with_parent(parent_pid)
 
 
 Job = tuple[Mapping[str, Any], int, str]
@@ -336,7 +268,10 @@ def _run_pool(task: TaskFunction, jobs: Sequence[Job], workers: int) -> Iterator
     # The spawned children inherit this environment: one BLAS thread each.
     set_single_thread_environment()
     context = multiprocessing.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init)
+    pool = cf.ProcessPoolExecutor(
+        max_workers=workers, mp_context=context, initializer=_worker_init,
+        initargs=(os.getpid(),),
+    )
     futures = [pool.submit(execute, task, *job) for job in jobs]
     try:
         for future in cf.as_completed(futures):
@@ -470,19 +405,66 @@ def run_experiment(
     manifest = _manifest(scenario_dict, settings)
     if directory.exists() and not directory.is_dir():
         raise ValueError(f"--out {directory}: exists and is not a directory")
-    if resume:
-        if manifest_path.exists():
-            _check_manifest(manifest_path, manifest)
-        elif results.exists():
-            raise ValueError(f"--resume: {directory} has results but no {MANIFEST}")
-    elif results.exists() or manifest_path.exists():
-        raise ValueError(
-            f"--out {directory} already holds an experiment; pass --resume to continue it or "
-            "choose a new directory"
-        )
+    created = not directory.exists()
     directory.mkdir(parents=True, exist_ok=True)
-    _atomic_write(manifest_path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    lock = DirectoryLock(directory)
+    try:
+        lock.__enter__()
+    except BaseException:
+        if created:
+            _remove_fresh(directory, created=True)
+        raise
+    fresh = False
+    try:
+        if resume:
+            if manifest_path.exists():
+                _check_manifest(manifest_path, manifest)
+            elif results.exists():
+                raise ValueError(f"--resume: {directory} has results but no {MANIFEST}")
+        elif results.exists() or manifest_path.exists():
+            raise ValueError(
+                f"--out {directory} already holds an experiment; pass --resume to continue it "
+                "or choose a new directory"
+            )
+        fresh = not manifest_path.exists() and not results.exists()
+        _atomic_write(manifest_path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+        outcome = _run_experiment_locked(
+            directory, scenario_dict, runs, seed_start, rules, retry_failed, task, progress,
+            label, scheduler, workers,
+        )
+    except BaseException:
+        if fresh and not read_results(results):
+            _remove_fresh(directory, created=created)  # a failed start leaves nothing behind
+        lock.release(remove=created and not directory.exists())
+        raise
+    lock.release()
+    return outcome
 
+
+def _remove_fresh(directory: Path, *, created: bool) -> None:
+    """Remove what a failed start of a new experiment wrote (and the folder if it made it)."""
+    for name in (MANIFEST, RESULTS, TIMINGS, LOCK_NAME):
+        (directory / name).unlink(missing_ok=True)
+    if created:
+        with suppress(OSError):  # something else is in it now: leave it
+            directory.rmdir()
+
+
+def _run_experiment_locked(
+    directory: Path,
+    scenario_dict: dict[str, Any],
+    runs: int,
+    seed_start: int,
+    rules: tuple[str, ...],
+    retry_failed: bool,
+    task: TaskFunction,
+    progress: bool,
+    label: str,
+    scheduler: str | None,
+    workers: int,
+) -> ExperimentResult:
+    """The experiment proper, with the directory locked and the manifest written."""
+    results = directory / RESULTS
     existing = read_results(results, repair=True)
     done: dict[str, dict[str, Any]] = {line["key"]: line for line in existing}
     wanted = [(s, r) for s in range(seed_start, seed_start + runs) for r in rules]

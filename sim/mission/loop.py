@@ -58,6 +58,7 @@ from rmipp.planning.meetings import AreaMeeting, assign_goals
 from rmipp.planning.paths import plan_team
 from rmipp.resilience.probability import probability_rs_robust
 from rmipp.sim.mission.cache import cache_directory
+from rmipp.sim.mission.faults import MissionFaults
 from rmipp.sim.mission.meeting import (
     RetryOutcome,
     hyperparameter_consensus,
@@ -120,6 +121,7 @@ class _Mission:
         """Algorithm 1: the offline meeting plan, then plan, drive, meet and replan per area."""
         try:
             self.setup()  # lines 1-8: areas, subareas, comm GPs, meeting plan; the team
+            self.faults = MissionFaults(self.sc.faults, self.n)  # scenario [faults], if any
             self.log_maps()  # the initial knowledge (paper Fig. 6b): prior + pilot readings
             m = len(self.areas)
             for area in range(m):  # line 18: repeat until the end of the environment
@@ -286,6 +288,7 @@ class _Mission:
 
     def drive_area(self, area: int, paths: list[NDArray[np.intp]]) -> None:
         """Algorithm 1, line 17: drive the agreed plan and measure at every planned cell."""
+        paths = self.faults.before_drive(self, area, paths)  # failed or stuck robots stay
         readings: list[list[tuple[NDArray, NDArray, float]]] = [[] for _ in range(self.n)]
         start = self.t
 
@@ -310,6 +313,7 @@ class _Mission:
                 tick_every=1.0 / self.sc.recording.pose_rate,
             )
         self.t += max(rep.time for rep in reports)
+        self.faults.after_drive(self, start, readings)  # no readings after a failure
         with self.timer("sensing"):
             for i, (robot, rep) in enumerate(zip(self.robots, reports, strict=True)):
                 robot.distance += rep.distance
@@ -335,6 +339,7 @@ class _Mission:
                 )
             self.poses = np.array([rep.final_pose for rep in reports], dtype=float)
             self.est_poses = np.array([rep.final_est_pose for rep in reports], dtype=float)
+            self.faults.freeze_poses(self)
 
     def fit_all(self) -> None:
         """Algorithm 1, line 11: every robot fits its GP hyperparameters to its own readings."""
@@ -380,6 +385,8 @@ class _Mission:
 
     def meet(self, area: int) -> None:
         """Algorithm 1, line 12: rounds until the union is robust, then consensus (paper V)."""
+        if self.faults.affects(area):  # robots absent or the radio blacked out
+            return self.faults.meet(self, area)
         rng = np.random.default_rng(self.streams["rounds"].spawn(1)[0])
         positions = self.poses[:, :2].copy()
         with self.timer("communication"):
@@ -489,6 +496,7 @@ class _Mission:
             comm_map_error=self.comm_error,
             sim_time=float(self.t),
             timings=dict(self.timer.seconds),
+            faults=list(self.faults.log),
         )
         self.obs.on_metrics(t=self.t, metrics=result.summary)
         return result
