@@ -76,6 +76,7 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
         rrb.TextDocumentView(name="Map colours", origin="maps/legend"),
         row_shares=[5, 1], name="Maps")
     comms = rrb.Tabs(
+        rrb.GraphView(name="Rounds and union (latest meeting)", origin="comm/rounds"),
         rrb.GraphView(name="Realised links", origin="comm/graph"),
         rrb.GraphView(name="Union of rounds", origin="comm/union"),
         name="Communication")

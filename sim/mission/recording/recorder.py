@@ -116,6 +116,7 @@ class RerunRecorder:
         self._setup = False
         self._poses: PoseTrack | None = None
         self._truth: tuple[float, float] | None = None
+        self._rounds: dict[int, list[tuple[int, np.ndarray]]] = {}  # realised graphs per meeting
         self._consensus_next: dict[int, int] = {}
         self._metric_keys: set[str] = set()  # keys with per-robot series
         self._styled: set[str] = set()
@@ -405,9 +406,11 @@ class RerunRecorder:
         for label, mat in (("realised", real), ("union", uni)):
             if mat.shape != (n, n):
                 raise ValueError(f"{label} has shape {mat.shape}; expected ({n}, {n})")
-        log_round(rec, names=self._display, colours=self._colours, positions=pos,
+        history = self._rounds.setdefault(m, [])
+        history.append((k, real.copy()))
+        log_round(rec, labels=self._labels, colours=self._colours, positions=pos,
                   probabilities=prob, realised=real, union=uni, robust=bool(robust),
-                  z=float(self._size[2]) + 0.3)
+                  z=float(self._size[2]) + 0.3, history=history)
 
     def on_consensus(
         self,

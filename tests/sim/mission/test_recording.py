@@ -272,17 +272,41 @@ def test_plans_measurements_maps(recording) -> None:
             assert "Image:buffer" in ents[f"/maps/{e}/{kind}"]["temporal"]
 
 
+def _links(edges: list[dict]) -> set[tuple[str, str]]:
+    """Links of a drawn graph: every edge is split at a label node ``<prefix>u-v``."""
+    return {tuple(e["second"].rsplit(":", 1)[-1].split("-")) for e in edges
+            if "-" in e["second"]}
+
+
 def test_communication(recording) -> None:
     _, ents = recording
     graph = ents["/comm/graph"]
     assert {"GraphNodes:node_ids", "GraphEdges:edges"} <= graph["temporal"]
     assert {"sim_time", "comm_round"} <= graph["timelines"]
-    edges = [[(e["first"], e["second"]) for e in row] for row in _column(graph, "GraphEdges:edges")]
+    edges = _column(graph, "GraphEdges:edges")
     assert len(edges) == ROUNDS
-    assert sorted(edges[0]) == [("r0", "r1"), ("r1", "robot two")]
+    assert _links(edges[0]) == {("0", "1"), ("1", "2")}  # one edge per link
+    assert all(len(row) == 2 * len(_links(row)) for row in edges)
     union = _column(ents["/comm/union"], "GraphEdges:edges")
-    assert {"first": "robot two", "second": "r0"} in union[-1]
-    assert {"first": "robot two", "second": "r0"} not in union[0]
+    assert ("0", "2") in _links(union[-1])
+    assert ("0", "2") not in _links(union[0])
+    ids = _column(ents["/comm/union"], "GraphNodes:node_ids")[-1]
+    labels = dict(zip(ids, _column(ents["/comm/union"], "GraphNodes:labels")[-1], strict=True))
+    assert labels["0-1"] == "0.60 >"  # only 0 -> 1 got through
+    assert labels["0-2"] == "0.60 <"
+    assert labels["1"] == "r1 (attacked)"
+    # A fixed layout: robots on a circle, far apart, at the same place in every round.
+    positions = _column(graph, "GraphNodes:positions")
+    first = np.array(positions[0][:3])
+    for row in positions:
+        np.testing.assert_allclose(np.array(row[:3]), first)
+    gaps = [np.hypot(*(first[a] - first[b])) for a in range(3) for b in range(a)]
+    radius = _column(graph, "GraphNodes:radii")[0][0]
+    assert min(gaps) > 4 * radius
+    # Every round of the meeting side by side, then their union.
+    rounds = _column(ents["/comm/rounds"], "GraphNodes:labels")[-1]
+    assert [x for x in rounds if x.startswith(("round", "union"))] == [
+        *[f"round {k}" for k in range(ROUNDS)], f"union of {ROUNDS}: robust"]
     links = _column(ents["/comm/links"], "LineStrips3D:strips")
     assert len(links[0]) == 6  # every ordered pair has P = 0.6
     robust = [r[0] for r in _column(ents["/comm/robust"], "Scalars:scalars")]
