@@ -100,8 +100,8 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
         grid_columns=1, name="Meetings")
     plots = [rrb.TextDocumentView(name="Summary", origin="metrics/summary"), consensus, meetings]
     if facts.metric_keys:
-        plots.append(rrb.Grid(*[rrb.TimeSeriesView(name=key, origin=f"metrics/{key}",
-                                                   contents=["+ $origin/**"], axis_x=mission)
+        plots.append(rrb.Grid(*[rrb.BarChartView(name=f"{key} per robot (index)",
+                                                 origin=f"metrics/final/{key}")
                                 for key in facts.metric_keys],
                               name="Final errors"))
     plots += [rrb.TimeSeriesView(name="Pose error", origin="metrics/pose_error", axis_x=mission),

@@ -116,6 +116,7 @@ class RerunRecorder:
         self._setup = False
         self._poses: PoseTrack | None = None
         self._truth: tuple[float, float] | None = None
+        self._learned: np.ndarray | None = None  # (n, 2) after the latest consensus
         self._rounds: dict[int, list[tuple[int, np.ndarray]]] = {}  # realised graphs per meeting
         self._consensus_next: dict[int, int] = {}
         self._metric_keys: set[str] = set()  # keys with per-robot series
@@ -430,6 +431,7 @@ class RerunRecorder:
         info = self._meetings.setdefault(m, {})
         info["probability"] = None if probability is None else float(probability)
         if len(vals):
+            self._learned = vals[-1].copy()
             log_meeting(self._rec, t=float(t), names=self._names, values=vals,
                         planned=self._planned[m] if 0 <= m < len(self._planned) else None,
                         realised=info["probability"], rounds=info.get("rounds"))
@@ -473,8 +475,14 @@ class RerunRecorder:
             else:
                 self._metric_keys.add(part)
                 entity = f"metrics/{part}/{self._names[robot]}"
-                self._per_robot.setdefault(str(key), {})[robot] = number
+                per = self._per_robot.setdefault(str(key), {})
+                per[robot] = number
                 self._style(entity, self._display[robot], self._colours[robot], points=True)
+                # The final errors as bars, robot index on the x axis.
+                bars = [per.get(j) for j in range(self._n)]
+                self._rec.log(f"metrics/final/{part}", rr.BarChart(
+                    np.array([0.0 if b is None else b for b in bars], dtype=float),
+                    color=[70, 110, 160]))
             if number is not None:
                 self._rec.log(entity, rr.Scalars(number))
         self._log_summary()
@@ -482,7 +490,8 @@ class RerunRecorder:
     def _log_summary(self) -> None:
         """Markdown tables of everything reported so far, at the current time."""
         text = summary_markdown(t_end=self._t_end, labels=self._labels, per_robot=self._per_robot,
-                                team=self._team, meetings=self._meetings, planned=self._planned)
+                                team=self._team, meetings=self._meetings, planned=self._planned,
+                                truth=self._truth, learned=self._learned)
         self._rec.log("metrics/summary", rr.TextDocument(text, media_type="text/markdown"))
 
     def on_metrics(self, *, t: float, metrics: Mapping[str, float | None]) -> None:

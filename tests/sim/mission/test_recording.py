@@ -616,21 +616,36 @@ def test_summary_tables(recording) -> None:
     assert docs[0][0].startswith("No metrics yet")
     text = docs[-1][0]
     lines = text.splitlines()
+    assert f"s_k = {TRUE_SK[0]:.4g}, l_k = {TRUE_SK[1]:.4g}" in text  # the truth
     robot_rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
                   for line in lines if line.startswith("| r")}
     header = [c.strip() for c in next(li for li in lines if li.startswith("| robot ")).split("|")]
-    assert header[2:4] == ["err_signal", "err_length"]
-    for j, name in enumerate(NAMES):
+    assert header[2:6] == ["s_k", "l_k", "err_signal", "err_length"]
+    for j, name in enumerate(NAMES):  # learned = after the last consensus, then the errors
         label = f"{name} (attacked)" if ATTACKED[j] else name
-        assert robot_rows[label] == [f"{0.1 * j:.4g}", f"{0.2:.4g}"]
+        learned = [1 + 0.1 * ITERATIONS + j, 2 - 0.1 * ITERATIONS + j]
+        assert robot_rows[label] == [f"{v:.4g}" for v in (*learned, 0.1 * j, 0.2)]
     assert "| rmse | 0.5 |" in text
     assert "| err_field | 0.25 |" in text
     meeting = next(li for li in lines if li.startswith("| 0 |"))
     cells = [c.strip() for c in meeting.split("|")[1:-1]]
     honest = [j for j, a in enumerate(ATTACKED) if not a]
     s_final = np.mean([1 + 0.1 * ITERATIONS + j for j in honest])
-    assert cells == ["0", "0.93", str(ROUNDS), "yes", "W-MSR", str(ITERATIONS), "yes",
-                     f"{s_final:.4g}", f"{np.mean([2 - 0.1 * ITERATIONS + j for j in honest]):.4g}"]
+    assert cells == ["0", "0.93", f"{P_REALISED:.4g}", str(ROUNDS), "yes", "W-MSR",
+                     str(ITERATIONS), "yes", f"{s_final:.4g}",
+                     f"{np.mean([2 - 0.1 * ITERATIONS + j for j in honest]):.4g}"]
+
+
+def test_final_errors_are_bars(recording) -> None:
+    path, ents = recording
+    for key, expected in (("err_signal", [0.0, 0.1, 0.2]), ("err_length", [0.2] * 3)):
+        [tensor] = _column(ents[f"/metrics/final/{key}"], "BarChart:values")[-1]
+        assert tensor["shape"] == [len(NAMES)]
+        np.testing.assert_allclose(tensor["buffer"], expected)
+    views = {v["ViewBlueprint:display_name"][0]: v for v in _blueprint(path).values()
+             if "ViewBlueprint:display_name" in v}
+    assert views["err_signal per robot (index)"]["ViewBlueprint:class_identifier"] == [
+        "BarChart"]
 
 
 def test_default_blueprint_layout(recording) -> None:
