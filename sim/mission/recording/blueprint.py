@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import rerun.blueprint as rrb
 
 from rmipp.sim.mission.recording.consensus import QUANTITIES
+from rmipp.sim.mission.recording.style import FLOOR
 
 __all__ = ["Layout", "default_blueprint"]
 
@@ -63,15 +64,18 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
                             look_target=[w / 2, d / 2, 0.0], eye_up=[0.0, 1.0, 0.0])
     world = rrb.Spatial3DView(name="World", origin="/",
                               contents=["+ /world/**", "+ /comm/links"], overrides=history,
-                              eye_controls=eye)
+                              eye_controls=eye, background=FLOOR, line_grid=False)
     logs = rrb.TextLogView(name="Log", origin="/")
     cols = 3 if len(pairs) > 3 else 2
     maps = rrb.Vertical(
         rrb.Tabs(
-            rrb.Grid(rrb.Spatial2DView(name="true field", origin="maps/true_field"),
-                     *[rrb.Spatial2DView(name=f"{d} mean", origin=f"maps/{s}/mean")
+            rrb.Grid(rrb.Spatial2DView(name="true field", origin="maps/true_field",
+                                       background=FLOOR),
+                     *[rrb.Spatial2DView(name=f"{d} mean", origin=f"maps/{s}/mean",
+                                       background=FLOOR)
                        for s, d in pairs], grid_columns=cols, name="Mean"),
-            rrb.Grid(*[rrb.Spatial2DView(name=f"{d} variance", origin=f"maps/{s}/variance")
+            rrb.Grid(*[rrb.Spatial2DView(name=f"{d} variance", origin=f"maps/{s}/variance",
+                                       background=FLOOR)
                        for s, d in pairs], grid_columns=cols, name="Variance")),
         rrb.TextDocumentView(name="Map colours", origin="maps/legend"),
         row_shares=[5, 1], name="Maps")
@@ -113,5 +117,7 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
                          row_shares=[1, 1]),
             column_shares=[3, 2]),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(timeline="sim_time", state="expanded"), collapse_panels=False)
+        # Following: the cursor starts at the end of the mission, where every view has data.
+        rrb.TimePanel(timeline="sim_time", state="expanded", play_state="following"),
+        collapse_panels=False)
 

@@ -26,6 +26,7 @@ class PoseTrack:
     ----------
     rec : the recording stream.
     names, labels : entity-path names and box labels of the robots.
+    attacked : per robot; an attacked robot gets a red ring (``<robot>/attacked``) under it.
     size : (length, width, height) of a robot's box, metres.
     flush_every, trail_stride, trail_points : see :class:`RerunRecorder`.
     style : ``style(entity, robot)`` names and colours a robot's series once.
@@ -38,6 +39,7 @@ class PoseTrack:
         labels: list[str],
         size: np.ndarray,
         *,
+        attacked: list[bool] | None = None,
         flush_every: int,
         trail_stride: int,
         trail_points: int,
@@ -48,6 +50,7 @@ class PoseTrack:
         self._flush_every, self._stride = flush_every, trail_stride
         self._trail_points = trail_points
         self._style_series = style
+        self._attacked = list(attacked) if attacked is not None else [False] * n
         self._buf_t: list[float] = []
         self._buf_true: list[np.ndarray] = []
         self._buf_est: list[np.ndarray] = []
@@ -99,6 +102,10 @@ class PoseTrack:
                                     half_sizes=np.tile(self._size / 2, (m, 1)),
                                     labels=[self._labels[j]] * m),
                 *rr.Arrows3D.columns(origins=np.column_stack([x, y, za]), vectors=head)])
+            if self._attacked[j]:
+                rec.send_columns(f"world/robots/{name}/attacked", indexes=index,
+                                 columns=rr.Points3D.columns(
+                                     positions=np.column_stack([x, y, np.full(m, 0.004)])))
             ex, ey, eyaw = est[:, j, 0], est[:, j, 1], est[:, j, 2]
             ehead = 0.8 * length * np.column_stack([np.cos(eyaw), np.sin(eyaw), np.zeros(m)])
             epos = np.column_stack([ex, ey, za])

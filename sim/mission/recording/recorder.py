@@ -30,6 +30,7 @@ from rmipp.sim.mission.recording.poses import PoseTrack
 from rmipp.sim.mission.recording.scene import check_meetings, log_scene
 from rmipp.sim.mission.recording.style import (
     COMM_ROUND_STRIDE,
+    LABEL,
     LEVEL_ALIASES,
     LEVELS,
     MAP_BLOCKED,
@@ -39,6 +40,7 @@ from rmipp.sim.mission.recording.style import (
     Z_MEAS,
     Z_PLAN,
     check_array,
+    colour_bar,
     colour_map,
 )
 from rmipp.sim.mission.recording.summary import summary_markdown
@@ -162,6 +164,15 @@ class RerunRecorder:
                      if points else rr.SeriesLines(names=[name], colors=[colour]))
             self._rec.log(entity, style, static=True)
 
+    def _scale(self, entity: str, lo: float, hi: float) -> None:
+        """A numeric colour scale beside the map ``entity`` (static, at ``<entity>/scale``)."""
+        ny, nx = self._shape
+        img, ticks, labels = colour_bar(lo, hi, ny, width=max(1, nx // 16))
+        self._rec.log(f"{entity}/scale", rr.Transform3D(translation=[nx + 0.5, 0.0, 0.0]),
+                      rr.Image(img), static=True)
+        self._rec.log(f"{entity}/scale/ticks", rr.Points2D(
+            ticks, radii=0.05, colors=[LABEL], labels=labels, show_labels=True), static=True)
+
     def _image(self, values: np.ndarray, lo: float, hi: float) -> rr.Image:
         img = np.zeros((*self._shape, 3), dtype=np.uint8)
         colours = colour_map(values, lo, hi)
@@ -220,8 +231,7 @@ class RerunRecorder:
         self._display = [str(s) for s in robot_names]
         self._names = [rr.escape_entity_path_part(s) for s in self._display]
         self._attacked = [bool(a) for a in attacked]
-        self._colours = np.array([RED if a else PALETTE[i % len(PALETTE)]
-                                  for i, a in enumerate(self._attacked)], dtype=np.uint8)
+        self._colours = PALETTE[np.arange(n) % len(PALETTE)]  # by index, never by role
         self._blocked = blocked.copy()
         lo, hi = (float(true_field.min()), float(true_field.max())) if ncell else (0.0, 1.0)
         self._mean_range = self._mean_range or (lo, hi)
@@ -232,7 +242,8 @@ class RerunRecorder:
         known = true_signal is not None and true_length is not None
         self._truth = (float(true_signal), float(true_length)) if known else None
         self._poses = PoseTrack(
-            rec, self._names, self._labels, self._size, flush_every=self._flush_every,
+            rec, self._names, self._labels, self._size, attacked=self._attacked,
+            flush_every=self._flush_every,
             trail_stride=self._stride, trail_points=self._trail_points,
             style=lambda entity, j: self._style(entity, self._display[j], self._colours[j]))
         self._setup = True
@@ -255,10 +266,16 @@ class RerunRecorder:
             rec.log(f"world/robots/{name}/estimate", rr.Points3D.from_fields(
                 colors=[pale], radii=0.08), rr.Arrows3D.from_fields(colors=[pale], radii=0.02),
                 static=True)
-            rec.log(f"world/trails/{name}", rr.LineStrips3D.from_fields(colors=[col], radii=0.045),
-                    static=True)
+            rec.log(f"world/trails/{name}", rr.LineStrips3D.from_fields(
+                colors=[np.append(col, 150).astype(np.uint8)], radii=0.035), static=True)
+            if self._attacked[j]:  # a red ring around the robot, travelling with its pose
+                rec.log(f"world/robots/{name}/attacked", rr.Points3D.from_fields(
+                    colors=[RED], radii=0.42), static=True)
         if ncell:
             rec.log("maps/true_field", self._image(true_field, *self._mean_range), static=True)
+            self._scale("maps/true_field", *self._mean_range)
+            for name in self._names:
+                self._scale(f"maps/{name}/mean", *self._mean_range)
         for entity, label in (("comm/robust", "robust"), ("comm/edges/realised", "realised"),
                               ("comm/edges/union", "union")):
             rec.log(entity, rr.SeriesPoints(names=[label], marker_sizes=[4.0]), static=True)
@@ -366,6 +383,8 @@ class RerunRecorder:
         if self._var_range is None:
             self._var_range = (0.0, float(np.nanmax(var)) if ncell else 1.0)
             self._log_legend()
+            for other in self._names:
+                self._scale(f"maps/{other}/variance", *self._var_range)
         name = self._names[j]
         self._rec.log(f"maps/{name}/mean", self._image(mean, *self._mean_range))
         self._rec.log(f"maps/{name}/variance", self._image(var, *self._var_range))
@@ -428,6 +447,7 @@ class RerunRecorder:
         self._time(t)
         vals = check_array("values", values, (None, self._n, 2))
         m = int(meeting)
+        self._rec.log("world/plans", rr.Clear(recursive=True))  # the area's plans are done
         info = self._meetings.setdefault(m, {})
         info["probability"] = None if probability is None else float(probability)
         if len(vals):

@@ -14,8 +14,11 @@ from rmipp.sim.mission.observer import Obstacle
 from rmipp.sim.mission.recording.style import (
     AREA,
     BLOCKED,
+    FLAT,
     FREE,
+    LABEL,
     MEETING,
+    OBSTACLE,
     SUBAREA,
     Z_GRID,
     rect,
@@ -55,10 +58,11 @@ def log_scene(
         half = np.array([np.asarray(o[1], dtype=float) for o in obstacles])
         height = np.array([float(o[2]) for o in obstacles])
         yaw = np.array([float(o[3]) for o in obstacles])
+        flat = np.full(len(ctr), FLAT / 2)
         rec.log("world/obstacles", rr.Boxes3D(
-            centers=np.column_stack([ctr, height / 2]),
-            half_sizes=np.column_stack([half, height / 2]),
-            quaternions=yaw_quaternions(yaw), colors=[[150, 150, 160]], fill_mode="solid",
+            centers=np.column_stack([ctr, flat]), half_sizes=np.column_stack([half, flat]),
+            quaternions=yaw_quaternions(yaw), colors=[OBSTACLE], fill_mode="solid",
+            labels=[f"obstacle, {z:.2g} m high" for z in height], show_labels=False,
         ), static=True)
     rec.log("world/grid", rr.Points3D(np.column_stack([centres, np.full(ncell, Z_GRID)]),
                                       colors=np.where(blocked[:, None], BLOCKED, FREE),
@@ -136,7 +140,7 @@ def _log_meetings(rec: rr.RecordingStream, centres: np.ndarray, h: float,
         # do not write over each other.
         anchors = [[0.5 * (r[0, 0] + r[1, 0]), (r[2, 1] + 0.35 * h) if i % 2 == 0
                     else (r[0, 1] - 0.35 * h), 0.02] for i, r in enumerate(met)]
-        rec.log("world/meetings/labels", rr.Points3D(anchors, colors=[MEETING], radii=0.01,
+        rec.log("world/meetings/labels", rr.Points3D(anchors, colors=[LABEL], radii=0.01,
                                                      labels=labels), static=True)
     if meeting_subareas and meeting_subareas[-1] is None:
         final = rect(goals, h / 2, 0.01)
@@ -145,4 +149,4 @@ def _log_meetings(rec: rr.RecordingStream, centres: np.ndarray, h: float,
             show_labels=False), static=True)
         anchor = [0.5 * (final[0, 0] + final[1, 0]), final[0, 1] - 0.35 * h, 0.02]
         rec.log("world/meetings/final/label", rr.Points3D(
-            [anchor], colors=[MEETING], radii=0.01, labels=["final meeting"]), static=True)
+            [anchor], colors=[LABEL], radii=0.01, labels=["final meeting"]), static=True)

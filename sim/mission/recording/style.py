@@ -10,11 +10,15 @@ __all__ = [
     "AREA",
     "BLOCKED",
     "COMM_ROUND_STRIDE",
+    "FLAT",
+    "FLOOR",
     "FREE",
+    "LABEL",
     "LEVELS",
     "LEVEL_ALIASES",
     "MAP_BLOCKED",
     "MEETING",
+    "OBSTACLE",
     "PALETTE",
     "RED",
     "SUBAREA",
@@ -24,6 +28,7 @@ __all__ = [
     "Z_PLAN",
     "Z_TRAIL",
     "check_array",
+    "colour_bar",
     "colour_map",
     "rect",
     "yaw_quaternions",
@@ -31,28 +36,37 @@ __all__ = [
 
 LEVELS = {"TRACE", "DEBUG", "INFO", "WARN", "ERROR", "CRITICAL"}
 LEVEL_ALIASES = {"WARNING": "WARN", "FATAL": "CRITICAL"}
-RED = np.array([230, 45, 45], dtype=np.uint8)
-# Colours of honest robots, bright on the dark background: no red (attacked robots), no yellow
-# (meetings), no grey (areas) and no brown.
+RED = np.array([215, 30, 30], dtype=np.uint8)  # attacked robots and their readings only
+#: One colour per robot *index*, the same in every recording (robot i is always PALETTE[i]),
+#: whether or not it is attacked (attacked robots are marked by a red ring instead). Saturated
+#: mid tones that stay readable as label text on the light and the dark theme; no red (attack),
+#: no amber (meetings), no grey (areas).
 PALETTE = np.array(
     [
-        [80, 170, 255],
-        [255, 150, 40],
-        [70, 210, 100],
-        [190, 130, 255],
-        [255, 110, 200],
-        [40, 220, 220],
-        [170, 230, 60],
-        [130, 140, 255],
-        [255, 190, 150],
+        [31, 119, 180],  # blue
+        [230, 110, 0],  # orange
+        [30, 140, 30],  # green
+        [130, 80, 180],  # purple
+        [0, 140, 140],  # teal
+        [200, 50, 150],  # magenta
+        [140, 86, 75],  # brown
+        [110, 120, 0],  # olive
+        [40, 60, 150],  # navy
     ],
     dtype=np.uint8,
 )
-TEAM = np.array([225, 225, 225], dtype=np.uint8)  # team series: light grey, not black
-MEETING = np.array([255, 225, 40], dtype=np.uint8)
-AREA, SUBAREA = np.array([150, 150, 150], np.uint8), np.array([85, 85, 85], np.uint8)
-FREE, BLOCKED = np.array([95, 95, 95], np.uint8), np.array([120, 30, 30], np.uint8)
+TEAM = np.array([110, 110, 110], dtype=np.uint8)  # team series: mid grey on either theme
+MEETING = np.array([235, 170, 0], dtype=np.uint8)  # meeting outlines: amber
+LABEL = np.array([35, 35, 35], dtype=np.uint8)  # label anchors: dark text on the light floor
+AREA, SUBAREA = np.array([120, 120, 120], np.uint8), np.array([175, 175, 175], np.uint8)
+FREE, BLOCKED = np.array([150, 150, 150], np.uint8), np.array([70, 70, 90], np.uint8)
+OBSTACLE = np.array([105, 105, 120], dtype=np.uint8)
 MAP_BLOCKED = np.array([90, 90, 90], dtype=np.uint8)
+#: Background of the world view: a light floor, the same in the light and the dark theme.
+FLOOR = np.array([246, 246, 242], dtype=np.uint8)
+#: Height at which obstacles are drawn: flat footprints, so that the top-down perspective view
+#: shows them exactly where they stand (their true height is in their label).
+FLAT = 0.04
 Z_GRID, Z_TRAIL, Z_PLAN, Z_MEAS = 0.01, 0.02, 0.03, 0.05
 #: Stride of the ``comm_round`` timeline between meetings: round k of meeting m is 1000 m + k.
 COMM_ROUND_STRIDE = 1000
@@ -95,3 +109,16 @@ def check_array(name: str, value: object, shape: tuple[int | None, ...]) -> np.n
         want = "(" + ", ".join("k" if s is None else str(s) for s in shape) + ")"
         raise ValueError(f"{name} has shape {arr.shape}; expected {want}")
     return arr
+
+
+def colour_bar(lo: float, hi: float, height: int, width: int = 2, ticks: int = 5,
+               cmap: str = "viridis") -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """A vertical colour scale: a (height, width, 3) image, high values at the top, and the
+    (ticks, 2) pixel positions and labels of its tick marks (to the right of the bar)."""
+    height = max(int(height), 2)
+    rows = np.linspace(hi, lo, height)
+    img = np.repeat(colour_map(rows, lo, hi, cmap)[:, None, :], width, axis=1)
+    values = np.linspace(hi, lo, ticks)
+    y = 0.5 + (height - 1) * (hi - values) / (hi - lo if hi > lo else 1.0)
+    positions = np.column_stack([np.full(ticks, width + 0.4), y])
+    return img, positions, [f"{v:.3g}" for v in values]

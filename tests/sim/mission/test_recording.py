@@ -30,6 +30,7 @@ from rmipp.sim.mission.observer import (
     NullObserver,
 )
 from rmipp.sim.mission.recording import RerunRecorder
+from rmipp.sim.mission.recording.style import PALETTE, RED
 
 NAMES = ["r0", "r1", "robot two"]  # a space: entity path parts must be escaped
 ATTACKED = [False, True, False]
@@ -203,8 +204,14 @@ def test_static_scene(recording) -> None:
     assert {"Boxes3D:centers", "Boxes3D:half_sizes"} <= obstacles["static"]
     [centres] = _column(obstacles, "Boxes3D:centers", static=True)
     [halves] = _column(obstacles, "Boxes3D:half_sizes", static=True)
-    np.testing.assert_allclose(centres, [[3.5, 2.5, 0.75], [6.0, 5.0, 0.4]], rtol=1e-6)
-    np.testing.assert_allclose(halves, [[0.5, 1.0, 0.75], [0.4, 0.2, 0.4]], rtol=1e-6)
+    # Flat footprints (a top-down perspective view shows them where they stand); the true
+    # height is in the label.
+    np.testing.assert_allclose(np.array(centres)[:, :2], [[3.5, 2.5], [6.0, 5.0]], rtol=1e-6)
+    np.testing.assert_allclose(np.array(halves)[:, :2], [[0.5, 1.0], [0.4, 0.2]], rtol=1e-6)
+    assert max(np.array(halves)[:, 2]) < 0.05
+    assert max(np.array(centres)[:, 2]) < 0.05
+    assert _column(obstacles, "Boxes3D:labels", static=True) == [
+        ["obstacle, 1.5 m high", "obstacle, 0.8 m high"]]
     [grid] = _column(ents["/world/grid"], "Points3D:positions", static=True)
     assert len(grid) == NY * NX
     [colours] = _column(ents["/world/grid"], "Points3D:colors", static=True)
@@ -216,10 +223,51 @@ def test_static_scene(recording) -> None:
     [starts] = _column(ents["/world/starts"], "Points3D:positions", static=True)
     np.testing.assert_allclose(np.array(starts)[:, :2], _setup_data()["starts"])
     [robot_colours] = _column(ents["/world/starts"], "Points3D:colors", static=True)
-    red = [c for c, a in zip(robot_colours, ATTACKED, strict=True) if a]
-    honest = [c for c, a in zip(robot_colours, ATTACKED, strict=True) if not a]
-    assert len(set(red)) == 1
-    assert not set(red) & set(honest)
+    # One colour per robot index, whatever its role: robot i is PALETTE[i] in every recording.
+    packed = [int.from_bytes(bytes([*c, 255]), "big") for c in PALETTE[:len(NAMES)].tolist()]
+    assert robot_colours == packed
+    assert len(set(robot_colours)) == len(NAMES)
+    red = int.from_bytes(bytes([*RED.tolist(), 255]), "big")
+    assert red not in robot_colours  # red marks the attack, not a robot
+    blocked_colour = {c for c, b in zip(colours, _setup_data()["blocked"], strict=True) if b}
+    assert red not in blocked_colour
+
+
+def test_attacked_robot_has_a_ring(recording) -> None:
+    _, ents = recording
+    for j, name in enumerate(NAMES):
+        ring = f"/world/robots/{_ent(name)}/attacked"
+        assert (ring in ents) == ATTACKED[j], name
+        if ATTACKED[j]:
+            rows = _column(ents[ring], "Points3D:positions")
+            assert len(rows) == POSES  # travels with the pose
+            robot = _column(ents[f"/world/robots/{_ent(name)}"], "Boxes3D:centers")
+            np.testing.assert_allclose(np.array(rows)[:, 0, :2], np.array(robot)[:, 0, :2])
+            [[radius]] = _column(ents[ring], "Points3D:radii", static=True)
+            assert radius > 0.36 / 2  # wider than the robot's box: a ring around it
+
+
+def test_plans_are_cleared_after_each_meeting(recording) -> None:
+    _, ents = recording
+    clears = [t.total_seconds() for _, b in ents["/world/plans"]["batches"]
+              if "Clear:is_recursive" in b.schema.names
+              for t in b.column("sim_time").to_pylist()]
+    assert clears == [pytest.approx(MEETING_T)]
+
+
+def test_maps_have_a_numeric_scale(recording) -> None:
+    _, ents = recording
+    lo, hi = _setup_data()["true_field"].min(), _setup_data()["true_field"].max()
+    for entity in ("/maps/true_field", f"/maps/{_ent(NAMES[0])}/mean",
+                   f"/maps/{_ent(NAMES[2])}/variance"):
+        assert "Image:buffer" in ents[f"{entity}/scale"]["static"], entity
+        [labels] = _column(ents[f"{entity}/scale/ticks"], "Points2D:labels", static=True)
+        assert len(labels) == 5
+        if "variance" not in entity:
+            assert [float(x) for x in (labels[0], labels[-1])] == pytest.approx(
+                [hi, lo], rel=1e-2)
+        else:
+            assert float(labels[-1]) == 0.0
 
 
 def test_true_field_image_is_north_up(recording) -> None:
@@ -607,7 +655,7 @@ def test_plan_gain_and_final_metrics_are_points(recording) -> None:
     assert "SeriesLines:names" in ents[f"/metrics/pose_error/{_ent(NAMES[0])}"]["static"]
     [[team]] = _column(ents["/metrics/rmse"], "SeriesPoints:colors", static=True)
     rgb = [(team >> s) & 255 for s in (24, 16, 8)]
-    assert min(rgb) >= 200  # light on the dark theme
+    assert 80 <= min(rgb) <= max(rgb) <= 170  # mid grey: readable on the light and dark theme
 
 
 def test_summary_tables(recording) -> None:
