@@ -13,6 +13,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from rmipp.sim.experiments.recording import record_experiment
 from rmipp.sim.experiments.runner import RULES, ExperimentResult, run_experiment
 from rmipp.sim.experiments.tables import (
     load_paper_values,
@@ -31,6 +32,8 @@ __all__ = [
     "SUMMARY_METRICS",
     "add_arguments",
     "add_experiment_arguments",
+    "add_record_argument",
+    "check_record",
     "experiment_options",
     "parse_rules",
     "run",
@@ -121,6 +124,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="motion backend (default: the scenario's)",
     )
+    add_record_argument(parser)
+
+
+def add_record_argument(parser: argparse.ArgumentParser) -> None:
+    """``--record FILE.rrd``: the per-run metrics as a rerun recording (timeline ``run``)."""
+    parser.add_argument(
+        "--record",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="also write the per-run metrics to this rerun recording (.rrd; timeline 'run')",
+    )
+
+
+def check_record(path: Path | None) -> None:
+    """Refuse a ``--record`` path that is not an .rrd file before any run starts."""
+    if path is not None and (path.suffix != ".rrd" or path.is_dir()):
+        raise ValueError(f"--record {str(path)!r}: expected a file name ending in '.rrd'")
 
 
 def summary_markdown(scenario: Scenario, result: ExperimentResult) -> str:
@@ -151,6 +172,7 @@ def run(args: argparse.Namespace) -> int:
     if args.backend is not None:
         scenario = with_overrides(scenario, {"motion.backend": args.backend})
     out = args.out if args.out is not None else Path("runs") / f"mc-{scenario.name}"
+    check_record(args.record)
     result = run_experiment(
         scenario, out=out, retry_failed=args.retry_failed, **experiment_options(args)
     )
@@ -158,4 +180,7 @@ def run(args: argparse.Namespace) -> int:
     (out / "summary.md").write_text(text)
     print(text)
     print(f"results: {result.results_path} ({result.ran} run now, {result.skipped} already done)")
+    if args.record is not None and result.lines:
+        record_experiment(args.record, result.lines, name=f"montecarlo {scenario.name}")
+        print(f"recording: {args.record}  (view: rmipp view {args.record})")
     return 1 if result.failed and not result.ok else 0

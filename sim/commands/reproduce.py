@@ -20,8 +20,14 @@ import logging
 from importlib import resources
 from pathlib import Path
 
-from rmipp.sim.commands.montecarlo import add_experiment_arguments, experiment_options
+from rmipp.sim.commands.montecarlo import (
+    add_experiment_arguments,
+    add_record_argument,
+    check_record,
+    experiment_options,
+)
 from rmipp.sim.experiments.figures import fig6_data, plot_fig6, plot_table_one, plot_table_two
+from rmipp.sim.experiments.recording import record_experiment
 from rmipp.sim.experiments.runner import run_experiment
 from rmipp.sim.experiments.tables import (
     load_paper_values,
@@ -89,6 +95,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--figure-seed", type=int, default=0, help="seed of the Fig. 6 run (default 0)"
     )
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    add_record_argument(parser)
 
 
 def tables_markdown(lines: list[dict], runs: int, backend: str) -> str:
@@ -128,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
     directory = args.scenarios if args.scenarios is not None else default_scenarios()
     scenarios = [_prepare(p, args.backend) for p in paper_scenarios(directory)]
     options = experiment_options(args)  # checks --rules before any run starts
+    check_record(args.record)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     lines: list[dict] = []
@@ -158,5 +166,8 @@ def run(args: argparse.Namespace) -> int:
             plot_table_two(two, out / "table2.png")
         figure = next((s for s in scenarios if s.name == "paper_n4_f1"), scenarios[0])
         plot_fig6(fig6_data(figure, seed=args.figure_seed), out / "fig6.png")
+    if args.record is not None and lines:
+        record_experiment(args.record, lines, name="reproduce")
+        print(f"recording: {args.record}  (view: rmipp view {args.record})")
     print(f"tables and figures in {out}")
     return 0
