@@ -29,6 +29,8 @@ class Layout:
     metric_keys : per-robot metric names (escaped entity-path parts), sorted.
     comm_base : first ``comm_round`` of every meeting with recorded rounds.
     comm_rounds : rounds recorded per meeting.
+    active_tabs : the tab shown first on the right: (0 maps or 1 communication, plot tab index
+        with 0 the Summary, 1 consensus, 2 meetings, 3 final errors, 4 pose error, 5 plan gain).
     """
 
     names: list[str] = field(default_factory=list)
@@ -39,6 +41,7 @@ class Layout:
     metric_keys: list[str] = field(default_factory=list)
     comm_base: dict[int, int] = field(default_factory=dict)
     comm_rounds: dict[int, int] = field(default_factory=dict)
+    active_tabs: tuple[int, int] = (0, 0)
 
 
 def default_blueprint(facts: Layout) -> rrb.Blueprint:
@@ -113,7 +116,8 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(world, logs, row_shares=[3, 1]),
-            rrb.Vertical(rrb.Tabs(maps, comms), rrb.Tabs(*plots, name="Plots"),
+            rrb.Vertical(rrb.Tabs(maps, comms, active_tab=facts.active_tabs[0]),
+                         rrb.Tabs(*plots, name="Plots", active_tab=facts.active_tabs[1]),
                          row_shares=[1, 1]),
             column_shares=[3, 2]),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),

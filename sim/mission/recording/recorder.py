@@ -65,6 +65,7 @@ class RerunRecorder:
     mean_range, variance_range : colour ranges of the maps; by default the true field's range
         and [0, largest variance of the first map received].
     name : recording name shown by the viewer (for example the scenario and seed).
+    active_tabs : tabs the default layout opens on the right (see :class:`.blueprint.Layout`).
 
     Notes
     -----
@@ -87,6 +88,7 @@ class RerunRecorder:
         mean_range: tuple[float, float] | None = None,
         variance_range: tuple[float, float] | None = None,
         name: str | None = None,
+        active_tabs: tuple[int, int] = (0, 0),
     ) -> None:
         self.path = Path(path)
         if self.path.suffix != ".rrd":
@@ -103,6 +105,7 @@ class RerunRecorder:
         os.close(fd)
         self.temporary_path = Path(tmp)
         self._blueprint = blueprint
+        self._active_tabs = (int(active_tabs[0]), int(active_tabs[1]))
         self._flush_every, self._stride = int(flush_every), int(trail_stride)
         self._trail_points = int(trail_points)
         self._size = np.asarray(robot_size, dtype=float)
@@ -266,8 +269,9 @@ class RerunRecorder:
             rec.log(f"world/robots/{name}/estimate", rr.Points3D.from_fields(
                 colors=[pale], radii=0.08), rr.Arrows3D.from_fields(colors=[pale], radii=0.02),
                 static=True)
+            faded = (0.55 * col + 0.45 * 255).astype(np.uint8)  # opaque: lines do not blend
             rec.log(f"world/trails/{name}", rr.LineStrips3D.from_fields(
-                colors=[np.append(col, 150).astype(np.uint8)], radii=0.035), static=True)
+                colors=[faded], radii=0.035), static=True)
             if self._attacked[j]:  # a red ring around the robot, travelling with its pose
                 rec.log(f"world/robots/{name}/attacked", rr.Points3D.from_fields(
                     colors=[RED], radii=0.42), static=True)
@@ -318,7 +322,7 @@ class RerunRecorder:
         path = check_array("path", path, (None, 2))
         q = check_array("q", q, (2,))
         name, col = self._names[j], self._colours[j]
-        faint = np.append(col, 150).astype(np.uint8)  # thinner and translucent vs the trail
+        faint = (0.7 * col + 0.3 * 255).astype(np.uint8)  # thinner and lighter than the trail
         self._rec.log(f"world/plans/{name}", rr.LineStrips3D(
             [np.column_stack([path, np.full(len(path), Z_PLAN)])], colors=[faint], radii=0.02,
             labels=[f"{self._display[j]} area {int(area)}"], show_labels=False))
@@ -545,6 +549,7 @@ class RerunRecorder:
             metric_keys=sorted(self._metric_keys),
             comm_base=dict(self._comm_base),
             comm_rounds={m: int(info.get("rounds", 1)) for m, info in self._meetings.items()},
+            active_tabs=self._active_tabs,
         ))
 
     def close(self) -> None:

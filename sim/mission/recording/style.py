@@ -120,5 +120,5 @@ def colour_bar(lo: float, hi: float, height: int, width: int = 2, ticks: int = 5
     img = np.repeat(colour_map(rows, lo, hi, cmap)[:, None, :], width, axis=1)
     values = np.linspace(hi, lo, ticks)
     y = 0.5 + (height - 1) * (hi - values) / (hi - lo if hi > lo else 1.0)
-    positions = np.column_stack([np.full(ticks, width + 0.4), y])
+    positions = np.column_stack([np.full(ticks, width + 0.5 + 0.12 * height), y])
     return img, positions, [f"{v:.3g}" for v in values]
