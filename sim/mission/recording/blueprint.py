@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import rerun.blueprint as rrb
 
 from rmipp.sim.mission.recording.consensus import QUANTITIES
+from rmipp.sim.mission.recording.style import FLOOR
 
 __all__ = ["Layout", "default_blueprint"]
 
@@ -28,6 +29,8 @@ class Layout:
     metric_keys : per-robot metric names (escaped entity-path parts), sorted.
     comm_base : first ``comm_round`` of every meeting with recorded rounds.
     comm_rounds : rounds recorded per meeting.
+    active_tabs : the tab shown first on the right: (0 maps or 1 communication, plot tab index
+        with 0 the Summary, 1 consensus, 2 meetings, 3 final errors, 4 pose error, 5 plan gain).
     """
 
     names: list[str] = field(default_factory=list)
@@ -38,6 +41,7 @@ class Layout:
     metric_keys: list[str] = field(default_factory=list)
     comm_base: dict[int, int] = field(default_factory=dict)
     comm_rounds: dict[int, int] = field(default_factory=dict)
+    active_tabs: tuple[int, int] = (0, 0)
 
 
 def default_blueprint(facts: Layout) -> rrb.Blueprint:
@@ -63,19 +67,23 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
                             look_target=[w / 2, d / 2, 0.0], eye_up=[0.0, 1.0, 0.0])
     world = rrb.Spatial3DView(name="World", origin="/",
                               contents=["+ /world/**", "+ /comm/links"], overrides=history,
-                              eye_controls=eye)
+                              eye_controls=eye, background=FLOOR, line_grid=False)
     logs = rrb.TextLogView(name="Log", origin="/")
     cols = 3 if len(pairs) > 3 else 2
     maps = rrb.Vertical(
         rrb.Tabs(
-            rrb.Grid(rrb.Spatial2DView(name="true field", origin="maps/true_field"),
-                     *[rrb.Spatial2DView(name=f"{d} mean", origin=f"maps/{s}/mean")
+            rrb.Grid(rrb.Spatial2DView(name="true field", origin="maps/true_field",
+                                       background=FLOOR),
+                     *[rrb.Spatial2DView(name=f"{d} mean", origin=f"maps/{s}/mean",
+                                       background=FLOOR)
                        for s, d in pairs], grid_columns=cols, name="Mean"),
-            rrb.Grid(*[rrb.Spatial2DView(name=f"{d} variance", origin=f"maps/{s}/variance")
+            rrb.Grid(*[rrb.Spatial2DView(name=f"{d} variance", origin=f"maps/{s}/variance",
+                                       background=FLOOR)
                        for s, d in pairs], grid_columns=cols, name="Variance")),
         rrb.TextDocumentView(name="Map colours", origin="maps/legend"),
         row_shares=[5, 1], name="Maps")
     comms = rrb.Tabs(
+        rrb.GraphView(name="Rounds and union (latest meeting)", origin="comm/rounds"),
         rrb.GraphView(name="Realised links", origin="comm/graph"),
         rrb.GraphView(name="Union of rounds", origin="comm/union"),
         name="Communication")
@@ -99,8 +107,8 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
         grid_columns=1, name="Meetings")
     plots = [rrb.TextDocumentView(name="Summary", origin="metrics/summary"), consensus, meetings]
     if facts.metric_keys:
-        plots.append(rrb.Grid(*[rrb.TimeSeriesView(name=key, origin=f"metrics/{key}",
-                                                   contents=["+ $origin/**"], axis_x=mission)
+        plots.append(rrb.Grid(*[rrb.BarChartView(name=f"{key} per robot (index)",
+                                                 origin=f"metrics/final/{key}")
                                 for key in facts.metric_keys],
                               name="Final errors"))
     plots += [rrb.TimeSeriesView(name="Pose error", origin="metrics/pose_error", axis_x=mission),
@@ -108,9 +116,12 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(world, logs, row_shares=[3, 1]),
-            rrb.Vertical(rrb.Tabs(maps, comms), rrb.Tabs(*plots, name="Plots"),
+            rrb.Vertical(rrb.Tabs(maps, comms, active_tab=facts.active_tabs[0]),
+                         rrb.Tabs(*plots, name="Plots", active_tab=facts.active_tabs[1]),
                          row_shares=[1, 1]),
             column_shares=[3, 2]),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(timeline="sim_time", state="expanded"), collapse_panels=False)
+        # Following: the cursor starts at the end of the mission, where every view has data.
+        rrb.TimePanel(timeline="sim_time", state="expanded", play_state="following"),
+        collapse_panels=False)
 

@@ -30,6 +30,7 @@ from rmipp.sim.mission.recording.poses import PoseTrack
 from rmipp.sim.mission.recording.scene import check_meetings, log_scene
 from rmipp.sim.mission.recording.style import (
     COMM_ROUND_STRIDE,
+    LABEL,
     LEVEL_ALIASES,
     LEVELS,
     MAP_BLOCKED,
@@ -39,6 +40,7 @@ from rmipp.sim.mission.recording.style import (
     Z_MEAS,
     Z_PLAN,
     check_array,
+    colour_bar,
     colour_map,
 )
 from rmipp.sim.mission.recording.summary import summary_markdown
@@ -63,6 +65,7 @@ class RerunRecorder:
     mean_range, variance_range : colour ranges of the maps; by default the true field's range
         and [0, largest variance of the first map received].
     name : recording name shown by the viewer (for example the scenario and seed).
+    active_tabs : tabs the default layout opens on the right (see :class:`.blueprint.Layout`).
 
     Notes
     -----
@@ -85,6 +88,7 @@ class RerunRecorder:
         mean_range: tuple[float, float] | None = None,
         variance_range: tuple[float, float] | None = None,
         name: str | None = None,
+        active_tabs: tuple[int, int] = (0, 0),
     ) -> None:
         self.path = Path(path)
         if self.path.suffix != ".rrd":
@@ -101,6 +105,7 @@ class RerunRecorder:
         os.close(fd)
         self.temporary_path = Path(tmp)
         self._blueprint = blueprint
+        self._active_tabs = (int(active_tabs[0]), int(active_tabs[1]))
         self._flush_every, self._stride = int(flush_every), int(trail_stride)
         self._trail_points = int(trail_points)
         self._size = np.asarray(robot_size, dtype=float)
@@ -116,6 +121,8 @@ class RerunRecorder:
         self._setup = False
         self._poses: PoseTrack | None = None
         self._truth: tuple[float, float] | None = None
+        self._learned: np.ndarray | None = None  # (n, 2) after the latest consensus
+        self._rounds: dict[int, list[tuple[int, np.ndarray]]] = {}  # realised graphs per meeting
         self._consensus_next: dict[int, int] = {}
         self._metric_keys: set[str] = set()  # keys with per-robot series
         self._styled: set[str] = set()
@@ -159,6 +166,15 @@ class RerunRecorder:
             style = (rr.SeriesPoints(names=[name], colors=[colour], marker_sizes=[5.0])
                      if points else rr.SeriesLines(names=[name], colors=[colour]))
             self._rec.log(entity, style, static=True)
+
+    def _scale(self, entity: str, lo: float, hi: float) -> None:
+        """A numeric colour scale beside the map ``entity`` (static, at ``<entity>/scale``)."""
+        ny, nx = self._shape
+        img, ticks, labels = colour_bar(lo, hi, ny, width=max(1, nx // 16))
+        self._rec.log(f"{entity}/scale", rr.Transform3D(translation=[nx + 0.5, 0.0, 0.0]),
+                      rr.Image(img), static=True)
+        self._rec.log(f"{entity}/scale/ticks", rr.Points2D(
+            ticks, radii=0.05, colors=[LABEL], labels=labels, show_labels=True), static=True)
 
     def _image(self, values: np.ndarray, lo: float, hi: float) -> rr.Image:
         img = np.zeros((*self._shape, 3), dtype=np.uint8)
@@ -218,8 +234,7 @@ class RerunRecorder:
         self._display = [str(s) for s in robot_names]
         self._names = [rr.escape_entity_path_part(s) for s in self._display]
         self._attacked = [bool(a) for a in attacked]
-        self._colours = np.array([RED if a else PALETTE[i % len(PALETTE)]
-                                  for i, a in enumerate(self._attacked)], dtype=np.uint8)
+        self._colours = PALETTE[np.arange(n) % len(PALETTE)]  # by index, never by role
         self._blocked = blocked.copy()
         lo, hi = (float(true_field.min()), float(true_field.max())) if ncell else (0.0, 1.0)
         self._mean_range = self._mean_range or (lo, hi)
@@ -230,7 +245,8 @@ class RerunRecorder:
         known = true_signal is not None and true_length is not None
         self._truth = (float(true_signal), float(true_length)) if known else None
         self._poses = PoseTrack(
-            rec, self._names, self._labels, self._size, flush_every=self._flush_every,
+            rec, self._names, self._labels, self._size, attacked=self._attacked,
+            flush_every=self._flush_every,
             trail_stride=self._stride, trail_points=self._trail_points,
             style=lambda entity, j: self._style(entity, self._display[j], self._colours[j]))
         self._setup = True
@@ -253,10 +269,17 @@ class RerunRecorder:
             rec.log(f"world/robots/{name}/estimate", rr.Points3D.from_fields(
                 colors=[pale], radii=0.08), rr.Arrows3D.from_fields(colors=[pale], radii=0.02),
                 static=True)
-            rec.log(f"world/trails/{name}", rr.LineStrips3D.from_fields(colors=[col], radii=0.045),
-                    static=True)
+            faded = (0.55 * col + 0.45 * 255).astype(np.uint8)  # opaque: lines do not blend
+            rec.log(f"world/trails/{name}", rr.LineStrips3D.from_fields(
+                colors=[faded], radii=0.035), static=True)
+            if self._attacked[j]:  # a red ring around the robot, travelling with its pose
+                rec.log(f"world/robots/{name}/attacked", rr.Points3D.from_fields(
+                    colors=[RED], radii=0.42), static=True)
         if ncell:
             rec.log("maps/true_field", self._image(true_field, *self._mean_range), static=True)
+            self._scale("maps/true_field", *self._mean_range)
+            for name in self._names:
+                self._scale(f"maps/{name}/mean", *self._mean_range)
         for entity, label in (("comm/robust", "robust"), ("comm/edges/realised", "realised"),
                               ("comm/edges/union", "union")):
             rec.log(entity, rr.SeriesPoints(names=[label], marker_sizes=[4.0]), static=True)
@@ -299,7 +322,7 @@ class RerunRecorder:
         path = check_array("path", path, (None, 2))
         q = check_array("q", q, (2,))
         name, col = self._names[j], self._colours[j]
-        faint = np.append(col, 150).astype(np.uint8)  # thinner and translucent vs the trail
+        faint = (0.7 * col + 0.3 * 255).astype(np.uint8)  # thinner and lighter than the trail
         self._rec.log(f"world/plans/{name}", rr.LineStrips3D(
             [np.column_stack([path, np.full(len(path), Z_PLAN)])], colors=[faint], radii=0.02,
             labels=[f"{self._display[j]} area {int(area)}"], show_labels=False))
@@ -364,6 +387,8 @@ class RerunRecorder:
         if self._var_range is None:
             self._var_range = (0.0, float(np.nanmax(var)) if ncell else 1.0)
             self._log_legend()
+            for other in self._names:
+                self._scale(f"maps/{other}/variance", *self._var_range)
         name = self._names[j]
         self._rec.log(f"maps/{name}/mean", self._image(mean, *self._mean_range))
         self._rec.log(f"maps/{name}/variance", self._image(var, *self._var_range))
@@ -405,9 +430,11 @@ class RerunRecorder:
         for label, mat in (("realised", real), ("union", uni)):
             if mat.shape != (n, n):
                 raise ValueError(f"{label} has shape {mat.shape}; expected ({n}, {n})")
-        log_round(rec, names=self._display, colours=self._colours, positions=pos,
+        history = self._rounds.setdefault(m, [])
+        history.append((k, real.copy()))
+        log_round(rec, labels=self._labels, colours=self._colours, positions=pos,
                   probabilities=prob, realised=real, union=uni, robust=bool(robust),
-                  z=float(self._size[2]) + 0.3)
+                  z=float(self._size[2]) + 0.3, history=history)
 
     def on_consensus(
         self,
@@ -424,9 +451,11 @@ class RerunRecorder:
         self._time(t)
         vals = check_array("values", values, (None, self._n, 2))
         m = int(meeting)
+        self._rec.log("world/plans", rr.Clear(recursive=True))  # the area's plans are done
         info = self._meetings.setdefault(m, {})
         info["probability"] = None if probability is None else float(probability)
         if len(vals):
+            self._learned = vals[-1].copy()
             log_meeting(self._rec, t=float(t), names=self._names, values=vals,
                         planned=self._planned[m] if 0 <= m < len(self._planned) else None,
                         realised=info["probability"], rounds=info.get("rounds"))
@@ -470,8 +499,14 @@ class RerunRecorder:
             else:
                 self._metric_keys.add(part)
                 entity = f"metrics/{part}/{self._names[robot]}"
-                self._per_robot.setdefault(str(key), {})[robot] = number
+                per = self._per_robot.setdefault(str(key), {})
+                per[robot] = number
                 self._style(entity, self._display[robot], self._colours[robot], points=True)
+                # The final errors as bars, robot index on the x axis.
+                bars = [per.get(j) for j in range(self._n)]
+                self._rec.log(f"metrics/final/{part}", rr.BarChart(
+                    np.array([0.0 if b is None else b for b in bars], dtype=float),
+                    color=[70, 110, 160]))
             if number is not None:
                 self._rec.log(entity, rr.Scalars(number))
         self._log_summary()
@@ -479,7 +514,8 @@ class RerunRecorder:
     def _log_summary(self) -> None:
         """Markdown tables of everything reported so far, at the current time."""
         text = summary_markdown(t_end=self._t_end, labels=self._labels, per_robot=self._per_robot,
-                                team=self._team, meetings=self._meetings, planned=self._planned)
+                                team=self._team, meetings=self._meetings, planned=self._planned,
+                                truth=self._truth, learned=self._learned)
         self._rec.log("metrics/summary", rr.TextDocument(text, media_type="text/markdown"))
 
     def on_metrics(self, *, t: float, metrics: Mapping[str, float | None]) -> None:
@@ -513,6 +549,7 @@ class RerunRecorder:
             metric_keys=sorted(self._metric_keys),
             comm_base=dict(self._comm_base),
             comm_rounds={m: int(info.get("rounds", 1)) for m, info in self._meetings.items()},
+            active_tabs=self._active_tabs,
         ))
 
     def close(self) -> None:

@@ -30,6 +30,7 @@ from rmipp.sim.mission.observer import (
     NullObserver,
 )
 from rmipp.sim.mission.recording import RerunRecorder
+from rmipp.sim.mission.recording.style import PALETTE, RED
 
 NAMES = ["r0", "r1", "robot two"]  # a space: entity path parts must be escaped
 ATTACKED = [False, True, False]
@@ -203,8 +204,14 @@ def test_static_scene(recording) -> None:
     assert {"Boxes3D:centers", "Boxes3D:half_sizes"} <= obstacles["static"]
     [centres] = _column(obstacles, "Boxes3D:centers", static=True)
     [halves] = _column(obstacles, "Boxes3D:half_sizes", static=True)
-    np.testing.assert_allclose(centres, [[3.5, 2.5, 0.75], [6.0, 5.0, 0.4]], rtol=1e-6)
-    np.testing.assert_allclose(halves, [[0.5, 1.0, 0.75], [0.4, 0.2, 0.4]], rtol=1e-6)
+    # Flat footprints (a top-down perspective view shows them where they stand); the true
+    # height is in the label.
+    np.testing.assert_allclose(np.array(centres)[:, :2], [[3.5, 2.5], [6.0, 5.0]], rtol=1e-6)
+    np.testing.assert_allclose(np.array(halves)[:, :2], [[0.5, 1.0], [0.4, 0.2]], rtol=1e-6)
+    assert max(np.array(halves)[:, 2]) < 0.05
+    assert max(np.array(centres)[:, 2]) < 0.05
+    assert _column(obstacles, "Boxes3D:labels", static=True) == [
+        ["obstacle, 1.5 m high", "obstacle, 0.8 m high"]]
     [grid] = _column(ents["/world/grid"], "Points3D:positions", static=True)
     assert len(grid) == NY * NX
     [colours] = _column(ents["/world/grid"], "Points3D:colors", static=True)
@@ -216,10 +223,51 @@ def test_static_scene(recording) -> None:
     [starts] = _column(ents["/world/starts"], "Points3D:positions", static=True)
     np.testing.assert_allclose(np.array(starts)[:, :2], _setup_data()["starts"])
     [robot_colours] = _column(ents["/world/starts"], "Points3D:colors", static=True)
-    red = [c for c, a in zip(robot_colours, ATTACKED, strict=True) if a]
-    honest = [c for c, a in zip(robot_colours, ATTACKED, strict=True) if not a]
-    assert len(set(red)) == 1
-    assert not set(red) & set(honest)
+    # One colour per robot index, whatever its role: robot i is PALETTE[i] in every recording.
+    packed = [int.from_bytes(bytes([*c, 255]), "big") for c in PALETTE[:len(NAMES)].tolist()]
+    assert robot_colours == packed
+    assert len(set(robot_colours)) == len(NAMES)
+    red = int.from_bytes(bytes([*RED.tolist(), 255]), "big")
+    assert red not in robot_colours  # red marks the attack, not a robot
+    blocked_colour = {c for c, b in zip(colours, _setup_data()["blocked"], strict=True) if b}
+    assert red not in blocked_colour
+
+
+def test_attacked_robot_has_a_ring(recording) -> None:
+    _, ents = recording
+    for j, name in enumerate(NAMES):
+        ring = f"/world/robots/{_ent(name)}/attacked"
+        assert (ring in ents) == ATTACKED[j], name
+        if ATTACKED[j]:
+            rows = _column(ents[ring], "Points3D:positions")
+            assert len(rows) == POSES  # travels with the pose
+            robot = _column(ents[f"/world/robots/{_ent(name)}"], "Boxes3D:centers")
+            np.testing.assert_allclose(np.array(rows)[:, 0, :2], np.array(robot)[:, 0, :2])
+            [[radius]] = _column(ents[ring], "Points3D:radii", static=True)
+            assert radius > 0.36 / 2  # wider than the robot's box: a ring around it
+
+
+def test_plans_are_cleared_after_each_meeting(recording) -> None:
+    _, ents = recording
+    clears = [t.total_seconds() for _, b in ents["/world/plans"]["batches"]
+              if "Clear:is_recursive" in b.schema.names
+              for t in b.column("sim_time").to_pylist()]
+    assert clears == [pytest.approx(MEETING_T)]
+
+
+def test_maps_have_a_numeric_scale(recording) -> None:
+    _, ents = recording
+    lo, hi = _setup_data()["true_field"].min(), _setup_data()["true_field"].max()
+    for entity in ("/maps/true_field", f"/maps/{_ent(NAMES[0])}/mean",
+                   f"/maps/{_ent(NAMES[2])}/variance"):
+        assert "Image:buffer" in ents[f"{entity}/scale"]["static"], entity
+        [labels] = _column(ents[f"{entity}/scale/ticks"], "Points2D:labels", static=True)
+        assert len(labels) == 5
+        if "variance" not in entity:
+            assert [float(x) for x in (labels[0], labels[-1])] == pytest.approx(
+                [hi, lo], rel=1e-2)
+        else:
+            assert float(labels[-1]) == 0.0
 
 
 def test_true_field_image_is_north_up(recording) -> None:
@@ -272,17 +320,41 @@ def test_plans_measurements_maps(recording) -> None:
             assert "Image:buffer" in ents[f"/maps/{e}/{kind}"]["temporal"]
 
 
+def _links(edges: list[dict]) -> set[tuple[str, str]]:
+    """Links of a drawn graph: every edge is split at a label node ``<prefix>u-v``."""
+    return {tuple(e["second"].rsplit(":", 1)[-1].split("-")) for e in edges
+            if "-" in e["second"]}
+
+
 def test_communication(recording) -> None:
     _, ents = recording
     graph = ents["/comm/graph"]
     assert {"GraphNodes:node_ids", "GraphEdges:edges"} <= graph["temporal"]
     assert {"sim_time", "comm_round"} <= graph["timelines"]
-    edges = [[(e["first"], e["second"]) for e in row] for row in _column(graph, "GraphEdges:edges")]
+    edges = _column(graph, "GraphEdges:edges")
     assert len(edges) == ROUNDS
-    assert sorted(edges[0]) == [("r0", "r1"), ("r1", "robot two")]
+    assert _links(edges[0]) == {("0", "1"), ("1", "2")}  # one edge per link
+    assert all(len(row) == 2 * len(_links(row)) for row in edges)
     union = _column(ents["/comm/union"], "GraphEdges:edges")
-    assert {"first": "robot two", "second": "r0"} in union[-1]
-    assert {"first": "robot two", "second": "r0"} not in union[0]
+    assert ("0", "2") in _links(union[-1])
+    assert ("0", "2") not in _links(union[0])
+    ids = _column(ents["/comm/union"], "GraphNodes:node_ids")[-1]
+    labels = dict(zip(ids, _column(ents["/comm/union"], "GraphNodes:labels")[-1], strict=True))
+    assert labels["0-1"] == "0.60 >"  # only 0 -> 1 got through
+    assert labels["0-2"] == "0.60 <"
+    assert labels["1"] == "r1 (attacked)"
+    # A fixed layout: robots on a circle, far apart, at the same place in every round.
+    positions = _column(graph, "GraphNodes:positions")
+    first = np.array(positions[0][:3])
+    for row in positions:
+        np.testing.assert_allclose(np.array(row[:3]), first)
+    gaps = [np.hypot(*(first[a] - first[b])) for a in range(3) for b in range(a)]
+    radius = _column(graph, "GraphNodes:radii")[0][0]
+    assert min(gaps) > 4 * radius
+    # Every round of the meeting side by side, then their union.
+    rounds = _column(ents["/comm/rounds"], "GraphNodes:labels")[-1]
+    assert [x for x in rounds if x.startswith(("round", "union"))] == [
+        *[f"round {k}" for k in range(ROUNDS)], f"union of {ROUNDS}: robust"]
     links = _column(ents["/comm/links"], "LineStrips3D:strips")
     assert len(links[0]) == 6  # every ordered pair has P = 0.6
     robust = [r[0] for r in _column(ents["/comm/robust"], "Scalars:scalars")]
@@ -583,7 +655,7 @@ def test_plan_gain_and_final_metrics_are_points(recording) -> None:
     assert "SeriesLines:names" in ents[f"/metrics/pose_error/{_ent(NAMES[0])}"]["static"]
     [[team]] = _column(ents["/metrics/rmse"], "SeriesPoints:colors", static=True)
     rgb = [(team >> s) & 255 for s in (24, 16, 8)]
-    assert min(rgb) >= 200  # light on the dark theme
+    assert 80 <= min(rgb) <= max(rgb) <= 170  # mid grey: readable on the light and dark theme
 
 
 def test_summary_tables(recording) -> None:
@@ -592,21 +664,36 @@ def test_summary_tables(recording) -> None:
     assert docs[0][0].startswith("No metrics yet")
     text = docs[-1][0]
     lines = text.splitlines()
+    assert f"s_k = {TRUE_SK[0]:.4g}, l_k = {TRUE_SK[1]:.4g}" in text  # the truth
     robot_rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
                   for line in lines if line.startswith("| r")}
     header = [c.strip() for c in next(li for li in lines if li.startswith("| robot ")).split("|")]
-    assert header[2:4] == ["err_signal", "err_length"]
-    for j, name in enumerate(NAMES):
+    assert header[2:6] == ["s_k", "l_k", "err_signal", "err_length"]
+    for j, name in enumerate(NAMES):  # learned = after the last consensus, then the errors
         label = f"{name} (attacked)" if ATTACKED[j] else name
-        assert robot_rows[label] == [f"{0.1 * j:.4g}", f"{0.2:.4g}"]
+        learned = [1 + 0.1 * ITERATIONS + j, 2 - 0.1 * ITERATIONS + j]
+        assert robot_rows[label] == [f"{v:.4g}" for v in (*learned, 0.1 * j, 0.2)]
     assert "| rmse | 0.5 |" in text
     assert "| err_field | 0.25 |" in text
     meeting = next(li for li in lines if li.startswith("| 0 |"))
     cells = [c.strip() for c in meeting.split("|")[1:-1]]
     honest = [j for j, a in enumerate(ATTACKED) if not a]
     s_final = np.mean([1 + 0.1 * ITERATIONS + j for j in honest])
-    assert cells == ["0", "0.93", str(ROUNDS), "yes", "W-MSR", str(ITERATIONS), "yes",
-                     f"{s_final:.4g}", f"{np.mean([2 - 0.1 * ITERATIONS + j for j in honest]):.4g}"]
+    assert cells == ["0", "0.93", f"{P_REALISED:.4g}", str(ROUNDS), "yes", "W-MSR",
+                     str(ITERATIONS), "yes", f"{s_final:.4g}",
+                     f"{np.mean([2 - 0.1 * ITERATIONS + j for j in honest]):.4g}"]
+
+
+def test_final_errors_are_bars(recording) -> None:
+    path, ents = recording
+    for key, expected in (("err_signal", [0.0, 0.1, 0.2]), ("err_length", [0.2] * 3)):
+        [tensor] = _column(ents[f"/metrics/final/{key}"], "BarChart:values")[-1]
+        assert tensor["shape"] == [len(NAMES)]
+        np.testing.assert_allclose(tensor["buffer"], expected)
+    views = {v["ViewBlueprint:display_name"][0]: v for v in _blueprint(path).values()
+             if "ViewBlueprint:display_name" in v}
+    assert views["err_signal per robot (index)"]["ViewBlueprint:class_identifier"] == [
+        "BarChart"]
 
 
 def test_default_blueprint_layout(recording) -> None:
