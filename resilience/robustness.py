@@ -26,8 +26,17 @@ import logging
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rmipp.resilience.milp import (
+    degree_certificate,
+    degree_conditions,
+    milp_violating_pair,
+    rs_robust_milp,
+)
+
 __all__ = [
+    "ENUMERATION_MAX_NODES",
     "MAX_NODES",
+    "PAIR_LIST_MAX_NODES",
     "disjoint_subset_pairs",
     "is_rs_robust",
     "max_robustness",
@@ -41,8 +50,18 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: Largest team size accepted: the checker enumerates all 2**n node subsets.
+#: Largest team size accepted.
 MAX_NODES = 20
+
+#: Above this many nodes :func:`is_rs_robust` would use the MILP of :mod:`rmipp.resilience.milp`
+#: instead of enumerating all 2**n subsets. Measured here, the enumeration wins up to
+#: :data:`MAX_NODES` (n = 20: about 0.3 s a graph; the MILP 0.03 s to tens of seconds, slowest
+#: when the graph is robust or nearly so), so it is used throughout.
+ENUMERATION_MAX_NODES = MAX_NODES
+
+#: Above this many nodes :func:`violating_pair` does not scan the list of all 3**n / 2 pairs:
+#: it takes a degree certificate or the MILP's pair.
+PAIR_LIST_MAX_NODES = 14
 
 #: Number of float32 entries of one chunk of in-neighbour counts (small chunks stay in cache).
 _CHUNK_ENTRIES = 1 << 16
@@ -231,6 +250,12 @@ def is_rs_robust(adjacency: ArrayLike, r: int, s: int) -> bool | NDArray[np.bool
     all :func:`pair_count` ``(n)`` pairs, the worst partner of each S1, the minimum of ``v`` over
     nonempty subsets of its complement, comes from a subset-minimum transform in ``n`` passes.
     Cost O(M n^2 2^n) time and O(chunk n 2^n) memory.
+
+    Before that, the in-degree conditions of :func:`rmipp.resilience.milp.degree_conditions`
+    settle the graphs they can (O(n^2) each). Above :data:`ENUMERATION_MAX_NODES` nodes the
+    graphs left over go to the mixed-integer programme of Usevitch and Panagou (Automatica
+    2020, :func:`rmipp.resilience.milp.rs_robust_milp`) instead of the enumeration; both are
+    exact, so the answer does not depend on the route.
     """
     arr = validate_adjacency(adjacency)
     n = arr.shape[-1]
@@ -239,12 +264,21 @@ def is_rs_robust(adjacency: ArrayLike, r: int, s: int) -> bool | NDArray[np.bool
     stack = arr[None] if single else arr
     if stack.shape[0] == 0:
         return np.zeros(0, dtype=bool)
-    m = stack.shape[0]
-    result = np.empty(m, dtype=bool)
-    step = max(1, (_CHUNK_ENTRIES * 16) // ((1 << n) * n))
-    for start in range(0, m, step):
-        block = stack[start : start + step]
-        result[start : start + block.shape[0]] = _robust_from_values(subset_values(block, r), s)
+    if n > ENUMERATION_MAX_NODES:
+        result = rs_robust_milp(stack, r, s)
+        return bool(result[0]) if single else result
+    verdict = degree_conditions(stack, r, s)
+    result = verdict == 1
+    todo = np.flatnonzero(verdict < 0)
+    if todo.size:
+        rest = stack[todo] if todo.size < stack.shape[0] else stack
+        m = rest.shape[0]
+        step = max(1, (_CHUNK_ENTRIES * 16) // ((1 << n) * n))
+        for start in range(0, m, step):
+            block = rest[start : start + step]
+            result[todo[start : start + block.shape[0]]] = _robust_from_values(
+                subset_values(block, r), s
+            )
     return bool(result[0]) if single else result
 
 
@@ -255,13 +289,17 @@ def violating_pair(
 
     The pair is a certificate: none of the three conditions of LeBlanc et al. 2013, Def. 5 holds
     for it. ``adjacency`` is one (n, n) matrix. Scans all :func:`disjoint_subset_pairs` and
-    returns the first failing pair in that order.
+    returns the first failing pair in that order. Above :data:`PAIR_LIST_MAX_NODES` nodes the
+    pair is a degree certificate (:func:`rmipp.resilience.milp.degree_certificate`) or the
+    MILP's (:func:`rmipp.resilience.milp.milp_violating_pair`).
     """
     arr = validate_adjacency(adjacency)
     if arr.ndim != 2:
         raise ValueError(f"violating_pair takes one (n, n) matrix, got shape {arr.shape}")
     n = arr.shape[-1]
     r, s = validate_rs(r, s, n)
+    if n > PAIR_LIST_MAX_NODES:
+        return degree_certificate(arr, r, s) or milp_violating_pair(arr, r, s)
     values = subset_values(arr[None], r)[:, 0].astype(np.int16)
     first, second = disjoint_subset_pairs(n)
     bad = np.flatnonzero(values[first] + values[second] < s)
