@@ -11,7 +11,7 @@ Section IV; union criterion of Saldana et al., ACC 2017).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +22,9 @@ __all__ = ["check_samples", "estimate_probability", "sample_chunks", "simulate_r
 
 #: Graphs per Monte Carlo chunk (bounds the memory of one sampled stack).
 CHUNK = 1 << 15
+
+Progress = Callable[[int, int], None]
+"""``progress(done, total)``: called as sampling advances (for a progress bar)."""
 
 
 def check_samples(samples: int) -> int:
@@ -42,14 +45,24 @@ def sample_chunks(
 
 
 def estimate_probability(
-    P: NDArray[np.float64], r: int, s: int, samples: int, rng: np.random.Generator
+    P: NDArray[np.float64],
+    r: int,
+    s: int,
+    samples: int,
+    rng: np.random.Generator,
+    progress: Progress | None = None,
 ) -> tuple[float, float]:
     """``(p, stderr)``: the fraction of ``samples`` graphs that are (r, s)-robust.
 
     ``stderr = sqrt(p (1 - p) / samples)``. ``P`` must be validated
     (:func:`rmipp.resilience.diagram.validate_probabilities`).
     """
-    hits = sum(int(np.count_nonzero(is_rs_robust(g, r, s))) for g in sample_chunks(P, samples, rng))
+    hits = done = 0
+    for g in sample_chunks(P, samples, rng):
+        hits += int(np.count_nonzero(is_rs_robust(g, r, s)))
+        done += g.shape[0]
+        if progress is not None:
+            progress(done, samples)
     p = hits / samples
     return p, math.sqrt(p * (1.0 - p) / samples)
 
@@ -61,11 +74,12 @@ def simulate_rounds(
     samples: int,
     max_rounds: int,
     rng: np.random.Generator,
+    progress: Progress | None = None,
 ) -> tuple[NDArray[np.int64], int]:
     """Rounds until the union is robust in ``samples`` independent runs, capped at ``max_rounds``.
 
     Returns the rounds of every run (``max_rounds`` for a run not robust by then) and the number
-    of such unfinished runs.
+    of such unfinished runs. ``progress(finished runs, samples)`` after every round.
     """
     n = P.shape[0]
     rounds = np.full(samples, max_rounds, dtype=np.int64)
@@ -76,6 +90,8 @@ def simulate_rounds(
         done = is_rs_robust(union[active], r, s)
         rounds[active[done]] = k
         active = active[~done]
+        if progress is not None:
+            progress(samples - int(active.size), samples)
         if active.size == 0:
             break
     return rounds, int(active.size)

@@ -36,7 +36,7 @@ from rmipp.resilience.diagram import (
     select_diagram,
     validate_probabilities,
 )
-from rmipp.resilience.montecarlo import check_samples, estimate_probability
+from rmipp.resilience.montecarlo import Progress, check_samples, estimate_probability
 from rmipp.resilience.robustness import validate_rs
 from rmipp.resilience.rounds import ExpectedRounds, expected_rounds
 
@@ -92,6 +92,7 @@ def probability_rs_robust(
     seed: int | np.random.Generator | None = None,
     node_budget: int | None = None,
     backend: str = "auto",
+    progress: Progress | None = None,
 ) -> RobustnessProbability:
     """Probability that the random digraph with edge probabilities ``P`` is (r, s)-robust.
 
@@ -114,6 +115,8 @@ def probability_rs_robust(
         Node budget of ``auto`` (default :data:`DEFAULT_NODE_BUDGET`).
     backend : {"auto", "cudd", "autoref"}
         BDD package of the exact method.
+    progress : callable, optional
+        ``progress(done, total)`` as Monte Carlo samples are checked.
 
     Returns
     -------
@@ -129,7 +132,7 @@ def probability_rs_robust(
         value = float(diagram.probability(arr))
         return RobustnessProbability(value, 0.0, "exact", 0, diagram.node_count)
     samples = check_samples(samples)
-    p, stderr = estimate_probability(arr, r, s, samples, np.random.default_rng(seed))
+    p, stderr = estimate_probability(arr, r, s, samples, np.random.default_rng(seed), progress)
     return RobustnessProbability(p, stderr, "monte_carlo", samples, 0)
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rmipp.resilience.diagram import Method, check_method, select_diagram, validate_probabilities
-from rmipp.resilience.montecarlo import check_samples, simulate_rounds
+from rmipp.resilience.montecarlo import Progress, check_samples, simulate_rounds
 from rmipp.resilience.robustness import is_rs_robust, validate_rs
 
 __all__ = ["ExpectedRounds", "expected_rounds"]
@@ -79,6 +79,7 @@ def expected_rounds(
     tol: float = 1e-12,
     node_budget: int | None = None,
     backend: str = "auto",
+    progress: Progress | None = None,
 ) -> ExpectedRounds:
     """Expected number of i.i.d. rounds ``T`` until the union of realised graphs is robust.
 
@@ -107,6 +108,8 @@ def expected_rounds(
         Number of simulated runs and their randomness (Monte Carlo).
     tol : float
         Stopping tolerance of the exact sum.
+    progress : callable, optional
+        ``progress(finished runs, samples)`` after every simulated round (Monte Carlo).
 
     Returns
     -------
@@ -144,7 +147,7 @@ def expected_rounds(
         )
     samples = check_samples(samples)
     rounds, unfinished = simulate_rounds(
-        arr, r, s, samples, max_rounds, np.random.default_rng(seed)
+        arr, r, s, samples, max_rounds, np.random.default_rng(seed), progress
     )
     tail = unfinished / samples
     stderr = float(rounds.std(ddof=1) / math.sqrt(samples)) if samples > 1 else math.nan

@@ -23,6 +23,7 @@ from rmipp.resilience.probability import (
     validate_probabilities,
 )
 from rmipp.resilience.robustness import is_rs_robust, violating_pair
+from rmipp.sim.commands.progress import Progress
 
 __all__ = ["HELP", "NAME", "add_arguments", "load_matrix", "random_meeting", "run"]
 
@@ -89,6 +90,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=int, default=100_000, help="Monte Carlo samples")
     parser.add_argument("--max-rounds", type=int, default=1000, help="cap on rounds")
     parser.add_argument("--top", type=int, default=5, help="number of weakest links shown")
+    parser.add_argument("--no-progress", action="store_true", help="no progress on standard error")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -107,9 +109,17 @@ def run(args: argparse.Namespace) -> int:
     uncertain = int(np.count_nonzero((P > 0) & (P < 1)))
     print(f"{source}: n = {n}, {uncertain} uncertain links, (r, s) = ({r}, {s})")
 
-    prob = probability_rs_robust(
-        P, r, s, method=args.method, samples=args.samples, seed=np.random.default_rng(mc_seed)
-    )
+    show = not getattr(args, "no_progress", False)
+    with Progress("P_r samples", show) as report:
+        prob = probability_rs_robust(
+            P,
+            r,
+            s,
+            method=args.method,
+            samples=args.samples,
+            seed=np.random.default_rng(mc_seed),
+            progress=report,
+        )
     detail = (
         f"{prob.node_count} diagram nodes"
         if prob.method == "exact"
@@ -117,15 +127,17 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"P_r = {prob.value:.6f}  [{prob.method}, {detail}]")
 
-    rounds = expected_rounds(
-        P,
-        r,
-        s,
-        method=args.method,
-        max_rounds=args.max_rounds,
-        samples=min(args.samples, 20_000),
-        seed=np.random.default_rng(rounds_seed),
-    )
+    with Progress("rounds runs", show, unit="runs") as report:
+        rounds = expected_rounds(
+            P,
+            r,
+            s,
+            method=args.method,
+            max_rounds=args.max_rounds,
+            samples=min(args.samples, 20_000),
+            seed=np.random.default_rng(rounds_seed),
+            progress=report,
+        )
     if not rounds.possible:
         print("expected rounds = inf  [even the union of all possible links is not robust]")
     else:
