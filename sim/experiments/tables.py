@@ -35,6 +35,8 @@ import numpy as np
 from scipy import stats
 
 __all__ = [
+    "EXTRA_METRICS",
+    "ROBOT_METRICS",
     "RULE_LABELS",
     "TABLE1_METRICS",
     "TABLE2_METRICS",
@@ -66,6 +68,33 @@ TABLE1_METRICS: dict[str, str] = {
     "err_signal": "err(s_k)",
     "err_length": "err(l_k)",
     "err_field": "err(y)",
+}
+
+#: Per-robot record fields that :func:`per_run_metrics` averages over the normal robots.
+ROBOT_METRICS: tuple[str, ...] = (
+    "err_signal",
+    "err_length",
+    "err_field",
+    "rmse",
+    "tracking_error",
+    "localization_error",
+    "err_signal_oracle",
+    "err_length_oracle",
+    "rel_err_signal",
+    "rel_err_length",
+    "smse",
+    "nlpd",
+)
+
+#: The metrics beside the paper's (Table I b): record attribute -> label.
+EXTRA_METRICS: dict[str, str] = {
+    "err_signal_oracle": "err(s_k) vs full-field fit",
+    "err_length_oracle": "err(l_k) vs full-field fit",
+    "rel_err_signal": "err(s_k) / s_k",
+    "rel_err_length": "err(l_k) / l_k",
+    "rmse": "RMSE(y)",
+    "smse": "SMSE(y)",
+    "nlpd": "NLPD(y)",
 }
 
 #: Table II metrics: name -> (label, key at sb*, key at sb^r, realised key at sb*).
@@ -159,24 +188,20 @@ def _number(value: Any) -> float:
 def per_run_metrics(record: Mapping[str, Any]) -> dict[str, float]:
     """One run's numbers: averages over its normal robots and over its meetings.
 
-    Robot metrics (``err_signal``, ``err_length``, ``err_field``, ``rmse``, ``tracking_error``,
-    ``localization_error``) are means over the robots with ``attacked`` false. Meeting metrics
+    Robot metrics (:data:`ROBOT_METRICS`) are means over the robots with ``attacked`` false
+    (NaN where a record predates a metric); run-level ``baselines`` numbers, when a record has
+    them, come as ``baselines.<name>``. Meeting metrics
     (``planned_probability``, ``planned_rounds``, ``random_probability``, ``random_rounds``, and
     the realised ``probability`` and ``rounds``) are means over the meetings held at a subarea
     (``subarea`` not null); the final meeting at the goals has no sb*/sb^r and is left out.
     """
     normal = [r for r in record["robots"] if not r["attacked"]]
     out: dict[str, float] = {}
-    for key in (
-        "err_signal",
-        "err_length",
-        "err_field",
-        "rmse",
-        "tracking_error",
-        "localization_error",
-    ):
-        values = [_number(r[key]) for r in normal]
+    for key in ROBOT_METRICS:
+        values = [_number(r.get(key)) for r in normal]
         out[key] = float(np.mean(values)) if values else math.nan
+    for key, value in (record.get("baselines") or {}).items():
+        out[f"baselines.{key}"] = _number(value)
     held = [m for m in record["meetings"] if m.get("subarea") is not None]
     for key in (
         "planned_probability",
@@ -228,7 +253,7 @@ class TableOneRow:
 
     @property
     def label(self) -> str:
-        return TABLE1_METRICS.get(self.metric, self.metric)
+        return TABLE1_METRICS.get(self.metric, EXTRA_METRICS.get(self.metric, self.metric))
 
     @property
     def ratio_resilient(self) -> float:

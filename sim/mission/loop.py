@@ -66,6 +66,7 @@ from rmipp.sim.mission.meeting import (
 )
 from rmipp.sim.mission.metrics import Timer, robot_errors, score_robot
 from rmipp.sim.mission.observer import MissionObserver, NullObserver
+from rmipp.sim.mission.oracle import oracle_fit
 from rmipp.sim.mission.results import MeetingOutcome, MissionResult, RobotOutcome
 from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.mission.setup import (
@@ -461,10 +462,13 @@ class _Mission:
         """err(s_k), err(l_k), err(y) of every robot (paper section V)."""
         cells = self.grid.centres[self.free]
         truth = self.field.value(cells)
+        with self.timer("oracle"):
+            self.oracle = oracle_fit(self.sc, self.seed, cells, truth, self.true_signal,
+                                     self.true_length)
         outcomes = []
         for i, robot in enumerate(self.robots):
             outcome = score_robot(robot, self.posterior(robot), cells, truth,
-                                  self.true_signal, self.true_length)
+                                  self.true_signal, self.true_length, self.oracle)
             outcomes.append(outcome)
             self.obs.on_robot_metrics(t=self.t, robot=i, metrics=robot_errors(outcome))
         return outcomes
@@ -485,6 +489,8 @@ class _Mission:
             meetings=self.meetings,
             comm_map_error=self.comm_error,
             sim_time=float(self.t),
+            oracle_signal=self.oracle.signal,
+            oracle_length=self.oracle.length,
             timings=dict(self.timer.seconds),
         )
         self.obs.on_metrics(t=self.t, metrics=result.summary)

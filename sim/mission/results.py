@@ -61,6 +61,20 @@ class RobotOutcome:
         Fits that could not run and kept the previous estimate.
     stuck : int
         Areas in which the robot reported it could not make progress.
+    err_signal_oracle, err_length_oracle : float
+        ``|s_k - s_oracle|`` and ``|l_k - l_oracle|`` against the maximum-likelihood fit to one
+        noisy reading at every free cell (:mod:`rmipp.sim.mission.oracle`): the error the
+        algorithm adds to what the field itself determines.
+    rel_err_signal, rel_err_length : float
+        ``err(s_k) / s_k_true`` and ``err(l_k) / l_k_true``: comparable across fields.
+    smse : float
+        Mean squared error of the predicted mean over the variance of the true field on the free
+        cells (R&W 2.5; 1 = no better than predicting the field's mean everywhere).
+    nlpd : float
+        Mean negative log predictive density of the true field under the robot's posterior
+        marginals (R&W 2.5; :func:`rmipp.planning.scores.map_scores`).
+
+    The last six default to NaN so that records written before they existed still load.
     """
 
     name: str
@@ -79,6 +93,12 @@ class RobotOutcome:
     fits_converged: int
     fits_fallback: int
     stuck: int
+    err_signal_oracle: float = math.nan
+    err_length_oracle: float = math.nan
+    rel_err_signal: float = math.nan
+    rel_err_length: float = math.nan
+    smse: float = math.nan
+    nlpd: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -139,7 +159,11 @@ class MeetingOutcome:
 
 @dataclass(frozen=True)
 class MissionResult:
-    """The whole record of a run (JSON-serialisable with :meth:`to_dict`)."""
+    """The whole record of a run (JSON-serialisable with :meth:`to_dict`).
+
+    ``oracle_signal`` and ``oracle_length`` are the full-field maximum-likelihood fit
+    (:mod:`rmipp.sim.mission.oracle`) the ``*_oracle`` errors are measured against.
+    """
 
     scenario: str
     seed: int
@@ -154,6 +178,8 @@ class MissionResult:
     meetings: list[MeetingOutcome]
     comm_map_error: float
     sim_time: float
+    oracle_signal: float = math.nan
+    oracle_length: float = math.nan
     timings: dict[str, float] = field(default_factory=dict, compare=False)
 
     # ---------------------------------------------------------------- summaries
@@ -175,6 +201,12 @@ class MissionResult:
             "err_length": self.mean_over_normal("err_length"),
             "err_field": self.mean_over_normal("err_field"),
             "rmse": self.mean_over_normal("rmse"),
+            "err_signal_oracle": self.mean_over_normal("err_signal_oracle"),
+            "err_length_oracle": self.mean_over_normal("err_length_oracle"),
+            "rel_err_signal": self.mean_over_normal("rel_err_signal"),
+            "rel_err_length": self.mean_over_normal("rel_err_length"),
+            "smse": self.mean_over_normal("smse"),
+            "nlpd": self.mean_over_normal("nlpd"),
             "planned_probability": mean([m.planned_probability for m in held]),
             "planned_rounds": mean([m.planned_rounds for m in held]),
             "random_probability": mean([m.random_probability for m in held]),

@@ -1,0 +1,94 @@
+"""The oracle hyperparameters: a maximum-likelihood fit to the whole noisy field.
+
+The paper scores err(s_k) and err(l_k) against the hyperparameters the field was drawn from. One
+25 x 25 m draw of a Gaussian process does not determine them: even a robot that measured every
+location would not recover them exactly (the likelihood of one finite realisation is flat in
+l_k and s_k jointly; Rasmussen & Williams 2006, section 5.4). The oracle separates the algorithm's
+error from that floor: it fits the SE kernel by maximum likelihood (R&W section 5.4.1,
+:func:`rmipp.planning.gp.fit_hyperparameters`) to one noisy reading at every free cell,
+``y = f(x) + e``, ``e ~ N(0, noise^2)`` with the scenario's sensor noise. ``err_signal_oracle``
+and ``err_length_oracle`` compare a robot's estimate with these values.
+
+The readings come from their own random stream (:data:`ORACLE_SPAWN_KEY`, outside the mission's
+named streams), so that computing the oracle never changes any other number of the run; the
+result depends only on the world, the field table and the seed, and the resilient and
+non-resilient runs of one seed share it (memoised in this process).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rmipp.planning.gp import Hyperparameters, fit_hyperparameters
+from rmipp.sim.mission.cache import offline, world_key
+from rmipp.sim.mission.scenario import Scenario
+
+__all__ = ["ORACLE_RESTARTS", "ORACLE_SPAWN_KEY", "OracleFit", "fit_full_field", "oracle_fit"]
+
+#: Spawn key of the oracle's random stream (a child of ``SeedSequence(seed)`` that the
+#: mission's named streams never reach: they use the keys 0 .. len(STREAMS) - 1).
+ORACLE_SPAWN_KEY = 1000
+#: Random restarts of the oracle fit besides its warm start at the true hyperparameters.
+ORACLE_RESTARTS = 2
+
+
+@dataclass(frozen=True)
+class OracleFit:
+    """The full-field fit: its hyperparameters and whether the optimiser converged."""
+
+    signal: float
+    length: float
+    converged: bool
+
+
+def fit_full_field(
+    cells: NDArray[np.float64],
+    truth: NDArray[np.float64],
+    noise: float,
+    true_hyper: Hyperparameters,
+    rng: np.random.Generator,
+    restarts: int = ORACLE_RESTARTS,
+) -> OracleFit:
+    """Maximum-likelihood (s_k, l_k) of one noisy reading at every cell in ``cells``.
+
+    Parameters
+    ----------
+    cells : (k, 2) locations (all free cells).
+    truth : (k,) the latent field there.
+    noise : sensor noise standard deviation (kept fixed in the fit, as the robots keep it).
+    true_hyper : the warm start (the hyperparameters the field was drawn from).
+    rng : source of the sensor noise and of the restarts.
+    restarts : random restarts besides the warm start.
+    """
+    cells = np.asarray(cells, dtype=float)
+    truth = np.asarray(truth, dtype=float)
+    if cells.ndim != 2 or cells.shape[0] != truth.shape[0]:
+        raise ValueError(
+            f"cells must be (k, 2) and truth (k,), got {cells.shape} and {truth.shape}"
+        )
+    y = truth + rng.normal(0.0, noise, size=truth.shape) if noise > 0 else truth.copy()
+    initial = Hyperparameters(true_hyper.signal, true_hyper.length, max(noise, 1e-4))
+    fit = fit_hyperparameters(cells, y, initial=initial, restarts=restarts, seed=rng)
+    return OracleFit(float(fit.hyper.signal), float(fit.hyper.length), bool(fit.converged))
+
+
+def oracle_fit(
+    scenario: Scenario,
+    seed: int,
+    cells: NDArray[np.float64],
+    truth: NDArray[np.float64],
+    true_signal: float,
+    true_length: float,
+) -> OracleFit:
+    """:func:`fit_full_field` for one run, memoised by world, field table and seed."""
+    noise = float(scenario.field.noise)
+
+    def build() -> OracleFit:
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(ORACLE_SPAWN_KEY,)))
+        true_hyper = Hyperparameters(true_signal, true_length, max(noise, 1e-4))
+        return fit_full_field(cells, truth, noise, true_hyper, rng)
+
+    return offline("oracle", world_key(scenario, "world", "field", extra=(seed,)), build)
