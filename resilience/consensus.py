@@ -520,6 +520,7 @@ def run_consensus(
     weights: ArrayLike | None = None,
     check_robustness: bool | None = None,
     seed: int | None = None,
+    beyond_tolerance: bool = False,
 ) -> ConsensusResult:
     """Run consensus rounds until the normal robots agree within ``tol``.
 
@@ -555,6 +556,9 @@ def run_consensus(
         Default: check when ``n <= MAX_NODES`` of that module, skip otherwise.
     seed : int, optional
         Seeds the attackers' generators (one stream per robot via ``SeedSequence.spawn``).
+    beyond_tolerance : bool
+        Accept more than ``F`` attackers (W-MSR still trims ``F`` values each side, so its
+        guarantee is void): for experiments that show where it ends. Default False.
 
     Returns
     -------
@@ -564,7 +568,8 @@ def run_consensus(
     ------
     ValueError
         Non-finite or mis-shaped values or graphs, bad ``F`` / ``window`` / ``rule`` /
-        ``tol`` / ``max_rounds``, more than ``F`` attackers, attackers outside the team.
+        ``tol`` / ``max_rounds``, more than ``F`` attackers (unless ``beyond_tolerance``),
+        attackers outside the team.
 
     Notes
     -----
@@ -604,7 +609,7 @@ def run_consensus(
                 f"attacker of robot {robot} must provide start/send/update, got "
                 f"{type(behaviour).__name__}"
             )
-    if len(attackers) > F:
+    if len(attackers) > F and not beyond_tolerance:
         raise ValueError(
             f"{len(attackers)} attackers {sorted(attackers)} exceed F={F} "
             "(F-total model: at most F compromised robots)"

@@ -56,6 +56,11 @@ METRICS = (
     "err_signal",
     "err_length",
     "rmse",
+    "err_signal_oracle",
+    "err_length_oracle",
+    "nlpd",
+    "rounds",
+    "robust",
 )
 
 #: Plotted against the swept value.
@@ -67,7 +72,8 @@ PLOT_METRICS = {
 
 
 def parse_value(text: str) -> Any:
-    """A TOML scalar (number, boolean, quoted string); a bare word is a string."""
+    """A TOML scalar (number, boolean, quoted string) or an array of scalars (``[2, 4]``, for
+    ranges such as ``attack.injection``); a bare word is a string."""
     token = text.strip()
     if not token:
         raise ValueError("empty value")
@@ -75,19 +81,35 @@ def parse_value(text: str) -> Any:
         value = tomllib.loads(f"v = {token}")["v"]
     except tomllib.TOMLDecodeError:
         return token
-    if isinstance(value, dict | list):
-        raise ValueError(f"{token!r} is not a scalar (number, string or boolean)")
+    if isinstance(value, dict) or (
+        isinstance(value, list) and any(isinstance(v, dict | list) for v in value)
+    ):
+        raise ValueError(f"{token!r} is not a scalar or an array of scalars")
     return value
 
 
+def _split_values(text: str) -> list[str]:
+    """Split ``V1,V2,...`` at the commas outside brackets (``[2,4],[8,16]`` -> two values)."""
+    parts, depth, current = [], 0, ""
+    for char in text:
+        depth += (char == "[") - (char == "]")
+        if char == "," and depth == 0:
+            parts.append(current)
+            current = ""
+        else:
+            current += char
+    return [*parts, current]
+
+
 def parse_param(text: str) -> tuple[str, list[Any]]:
-    """``"motion.noise_scale=0,0.5,1"`` -> ``("motion.noise_scale", [0, 0.5, 1])``."""
+    """``"motion.noise_scale=0,0.5,1"`` -> ``("motion.noise_scale", [0, 0.5, 1])``;
+    ``"attack.injection=[2,4],[8,16]"`` -> ``("attack.injection", [[2, 4], [8, 16]])``."""
     key, sep, values = text.partition("=")
     key = key.strip()
     if not sep or not key or not values.strip():
         raise ValueError(f"--param {text!r}: expected KEY=V1,V2,... (e.g. motion.noise_scale=0,1)")
     try:
-        parsed = [parse_value(v) for v in values.split(",")]
+        parsed = [parse_value(v) for v in _split_values(values)]
     except ValueError as exc:
         raise ValueError(f"--param {key}: {exc}") from None
     if len(set(map(repr, parsed))) != len(parsed):
@@ -107,8 +129,15 @@ def grid_points(params: Sequence[tuple[str, list[Any]]]) -> list[dict[str, Any]]
 
 def point_directory(point: dict[str, Any]) -> str:
     """Subdirectory name of a grid point, e.g. ``motion.noise_scale=0.5``."""
-    parts = [f"{k}={v}" for k, v in point.items()]
+    parts = [f"{k}={_plain(v)}" for k, v in point.items()]
     return "__".join(parts).replace("/", "_").replace(" ", "_")
+
+
+def _plain(value: Any) -> str:
+    """A value as it appears in names: an array ``[2, 4]`` as ``2-4``."""
+    if isinstance(value, list):
+        return "-".join(str(v) for v in value)
+    return str(value)
 
 
 def _scenario_at(base: Scenario, point: dict[str, Any]) -> Scenario:

@@ -192,7 +192,8 @@ def per_run_metrics(record: Mapping[str, Any]) -> dict[str, float]:
     (NaN where a record predates a metric); run-level ``baselines`` numbers, when a record has
     them, come as ``baselines.<name>``. Meeting metrics
     (``planned_probability``, ``planned_rounds``, ``random_probability``, ``random_rounds``, and
-    the realised ``probability`` and ``rounds``) are means over the meetings held at a subarea
+    the realised ``probability`` and ``rounds``, and ``robust``, the fraction of them whose union
+    became robust within the round cap) are means over the meetings held at a subarea
     (``subarea`` not null); the final meeting at the goals has no sb*/sb^r and is left out.
     """
     normal = [r for r in record["robots"] if not r["attacked"]]
@@ -210,6 +211,7 @@ def per_run_metrics(record: Mapping[str, Any]) -> dict[str, float]:
         "random_rounds",
         "probability",
         "rounds",
+        "robust",
     ):
         values = [_number(m[key]) for m in held]
         out[key] = float(np.mean(values)) if values else math.nan

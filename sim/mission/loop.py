@@ -80,6 +80,7 @@ from rmipp.sim.mission.setup import (
     random_subareas,
     spawn_streams,
 )
+from rmipp.sim.mission.venue import attacker_indices, meeting_cells, placement_rng
 from rmipp.sim.physics.control import drive
 from rmipp.sim.physics.field import GaussianField
 from rmipp.sim.physics.world import World
@@ -110,7 +111,9 @@ class _Mission:
         self.n = scenario.team.n
         self.F = scenario.consensus.F
         self.r, self.s = scenario.robustness
-        self.attacked = [i in set(scenario.attackers) for i in range(self.n)]
+        self.attackers = attacker_indices(scenario, seed)
+        self.attacked = [i in set(self.attackers) for i in range(self.n)]
+        self.placement_rng = placement_rng(seed)
         self.names = [f"robot{i}" for i in range(self.n)]
         self.t = 0.0
         self.meetings: list[MeetingOutcome] = []
@@ -240,7 +243,10 @@ class _Mission:
         if choice is None:
             targets = np.asarray(self.sc.team.goal_positions, dtype=float)
             return self.grid.index_of(targets)
-        return assign_goals(self.grid, starts, choice.placement)
+        pl = self.sc.planning
+        _, cells = meeting_cells(choice, self.random_subareas[area], meeting=pl.meeting,
+                                 placement=pl.placement, rng=self.placement_rng)
+        return assign_goals(self.grid, starts, cells)
 
     def plan_area(self, area: int) -> list[NDArray[np.intp]]:
         """Algorithm 1, lines 13-16: each robot in turn picks q of highest MI and plans its path.
@@ -482,7 +488,7 @@ class _Mission:
             backend=self.sc.motion.backend,
             n=self.n,
             F=self.F,
-            attackers=list(self.sc.attackers),
+            attackers=list(self.attackers),
             true_signal=float(self.true_signal),
             true_length=float(self.true_length),
             robots=robots,

@@ -166,6 +166,7 @@ def hyperparameter_consensus(
         max_rounds=sc.consensus.iterations,
         tol=sc.consensus.tolerance,
         seed=seed,
+        beyond_tolerance=sc.attack.beyond_tolerance,
     )
     return result, used
 

@@ -12,6 +12,7 @@ Randomness comes from one :class:`numpy.random.SeedSequence` split into the name
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -183,7 +184,10 @@ def meeting_plan(
             probability_options={"samples": pl.probability_samples},
         )
 
-    key = world_key(scenario, "world", "team", "radio", "survey", "planning", extra=(F,))
+    # Where the team meets within the plan (planning.meeting, .placement) does not change it.
+    neutral = dataclasses.replace(pl, meeting="planned", placement="best")
+    key = world_key(dataclasses.replace(scenario, planning=neutral), "world", "team", "radio",
+                    "survey", "planning", extra=(F,))
     return offline("meetings", key, build)
 
 

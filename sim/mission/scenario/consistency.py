@@ -56,13 +56,20 @@ def _cross_check(tables: dict[str, dict[str, Any]], report: Report) -> dict[str,
                     f"attack.robots[{i}]",
                     f"robot index {r} is out of range for team.n = {n} (expected 0..{n - 1})",
                 )
-    if "robots" in attack and f_total is not None and len(attack["robots"]) > f_total:
-        report(
-            "attack.robots",
-            f"{len(attack['robots'])} attackers but consensus.F = {f_total}: W-MSR with "
-            f"(F+1, F+1)-robust meetings tolerates at most F attackers; raise consensus.F or "
-            f"remove attackers",
-        )
+    beyond = attack.get("beyond_tolerance", False) is True
+    count = attack.get("count")
+    if count is not None and n is not None and count > n:
+        report("attack.count", f"{count} attackers drawn from a team of team.n = {n}")
+    for key, many in (("robots", len(attack.get("robots", ()))), ("count", count)):
+        if key in attack and many is not None and f_total is not None and many > f_total:
+            if beyond:
+                continue
+            report(
+                f"attack.{key}",
+                f"{many} attackers but consensus.F = {f_total}: W-MSR with "
+                f"(F+1, F+1)-robust meetings tolerates at most F attackers; raise consensus.F, "
+                f"remove attackers or set attack.beyond_tolerance = true",
+            )
 
     motion = tables["motion"]
     if (

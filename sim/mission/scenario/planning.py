@@ -40,6 +40,12 @@ class PlanningConfig:
         ``"auto"`` (default), ``"exact"`` (BDD) or ``"monte_carlo"``.
     probability_samples : int
         Monte Carlo samples for the probability of robustness (>= 1). Default 20000.
+    meeting : str
+        ``"planned"`` (default): meet at sb* (Algorithm 1, line 7); ``"random"``: at the
+        per-run random subarea sb^r (an experiment switch, :mod:`rmipp.sim.mission.venue`).
+    placement : str
+        ``"best"`` (default): the sampled placement of highest P_r in the subarea;
+        ``"random"``: one of the K sampled placements, drawn per run.
     """
 
     areas: int = field(default=3, metadata=_meta(_Int(1)))
@@ -51,6 +57,8 @@ class PlanningConfig:
         default="auto", metadata=_meta(_Choice("auto", "exact", "monte_carlo"))
     )
     probability_samples: int = field(default=20000, metadata=_meta(_Int(1)))
+    meeting: str = field(default="planned", metadata=_meta(_Choice("planned", "random")))
+    placement: str = field(default="best", metadata=_meta(_Choice("best", "random")))
 
 
 @dataclass(frozen=True, slots=True)

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from rmipp.resilience.robustness import MAX_NODES
 from rmipp.sim.mission.scenario.checks import (
     Point,
+    _Bool,
     _Choice,
     _Indices,
     _Int,
@@ -74,6 +75,12 @@ class AttackConfig:
         ``(signal, length)`` estimate, each receiver getting one or the other at random
         (:class:`resilience.consensus.ByzantineAttacker`). Default (0.25, 4.0). Ignored unless
         behaviour is ``"byzantine"``.
+    count : int or None
+        Draw this many attacker indices per run from the seed instead of using ``robots``
+        (:func:`rmipp.sim.mission.venue.attacker_indices`). Default None: use ``robots``.
+    beyond_tolerance : bool
+        Allow more attackers than consensus.F (default false): W-MSR still trims F values, so
+        its guarantee no longer holds; for experiments that show where it ends.
     """
 
     robots: tuple[int, ...] = field(default=(0,), metadata=_meta(_Indices()))
@@ -91,3 +98,5 @@ class AttackConfig:
         default=(0.25, 4.0),
         metadata=_meta(_Vector(2, _Real(0.0, lo_open=True), "factors > 0 [low, high]")),
     )
+    count: int | None = field(default=None, metadata=_meta(_Optional(_Int(0))))
+    beyond_tolerance: bool = field(default=False, metadata=_meta(_Bool()))
