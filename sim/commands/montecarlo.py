@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from rmipp import scenarios as shipped
+from rmipp.sim.experiments.intervals import interval_note
 from rmipp.sim.experiments.runner import RULES, ExperimentResult, run_experiment
 from rmipp.sim.experiments.tables import (
     load_paper_values,
@@ -126,6 +127,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _runs_per_rule(per_rule: dict) -> int:
+    return min((max(e.n for e in m.values()) for m in per_rule.values()), default=0)
+
+
 def summary_markdown(scenario: Scenario, result: ExperimentResult) -> str:
     """Per-rule means [95 % CI] of the run metrics, then Tables I and II of this scenario."""
     per_rule = rule_summary(result.lines, SUMMARY_METRICS)
@@ -138,6 +143,7 @@ def summary_markdown(scenario: Scenario, result: ExperimentResult) -> str:
         f"{result.ok} runs ok, {result.failed} failed "
         f"(backend {scenario.motion.backend}); means with 95 % confidence intervals.",
         "",
+        *([note, ""] if (note := interval_note(_runs_per_rule(per_rule))) else []),
         markdown_table(header, rows),
     ]
     one = table_one(result.lines, paper)

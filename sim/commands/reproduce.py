@@ -22,6 +22,7 @@ from pathlib import Path
 from rmipp import scenarios as shipped
 from rmipp.sim.commands.montecarlo import add_experiment_arguments, experiment_options
 from rmipp.sim.experiments.figures import fig6_data, plot_fig6, plot_table_one, plot_table_two
+from rmipp.sim.experiments.intervals import interval_note
 from rmipp.sim.experiments.runner import run_experiment
 from rmipp.sim.experiments.tables import (
     EXTRA_METRICS,
@@ -103,8 +104,10 @@ def tables_markdown(lines: list[dict], runs: int, backend: str) -> str:
             f"{runs} runs per configuration and rule (the paper: {paper['runs']}), backend "
             f"{backend}. Ours: mean [95 % t confidence interval] over runs of the per-run "
             "averages over well-behaving robots; paper values copied from the paper; "
-            "ours/paper is the ratio of the means. NR - R is the paired difference over seeds.",
+            "ours/paper is the ratio of the means. NR - R is the paired difference over seeds. "
+            "Proportions (P_r) carry Wilson intervals, inside [0, 1].",
             "",
+            *([interval_note(runs), ""] if interval_note(runs) else []),
             "## Table I: resilient (R) and non-resilient (NR) MIPP",
             "",
             markdown_table_one(one),

@@ -22,6 +22,7 @@ from typing import Any
 from rmipp import scenarios as shipped
 from rmipp.sim.commands.montecarlo import add_experiment_arguments, experiment_options
 from rmipp.sim.experiments.figures import plot_sweep
+from rmipp.sim.experiments.intervals import interval_note
 from rmipp.sim.experiments.runner import run_experiment
 from rmipp.sim.experiments.tables import (
     markdown_table,
@@ -241,8 +242,10 @@ def run(args: argparse.Namespace) -> int:
         [
             f"# Sweep of {base.name}: {', '.join(k for k, _ in params)}",
             "",
-            f"{args.runs} runs per point and rule; mean [95 % CI].",
+            f"{args.runs} runs per point and rule; mean [95 % CI] (Wilson for the proportions "
+            "robust and P_r, t otherwise).",
             "",
+            *([interval_note(args.runs), ""] if interval_note(args.runs) else []),
             markdown_table(header, md_rows),
         ]
     )

@@ -16,7 +16,9 @@ Table II: the probability of resilience P_r (eq. 6) and the expected number of c
 rounds #_t at the chosen subarea sb* (eq. 9) and at a random subarea sb^r, averaged over the
 meetings that have a subarea within a run, then over runs (resilient runs; the offline choice does
 not depend on the rule). The realised P_r and rounds at sb* (under the true radio at the robots'
-actual positions) are reported next to them.
+actual positions) are reported next to them. Proportions (:data:`PROPORTIONS`: P_r and the
+fraction of robust meetings) get Wilson intervals (:mod:`rmipp.sim.experiments.intervals`),
+which stay inside [0, 1]; every other metric a t interval.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from scipy import stats
 
 __all__ = [
     "EXTRA_METRICS",
+    "PROPORTIONS",
     "ROBOT_METRICS",
     "RULE_LABELS",
     "TABLE1_METRICS",
@@ -96,6 +99,12 @@ EXTRA_METRICS: dict[str, str] = {
     "smse": "SMSE(y)",
     "nlpd": "NLPD(y)",
 }
+
+#: Per-run metrics that are proportions in [0, 1]: summarised with Wilson intervals
+#: (:mod:`rmipp.sim.experiments.intervals`), never outside [0, 1].
+PROPORTIONS = frozenset(
+    {"probability", "planned_probability", "random_probability", "robust"}
+)
 
 #: Table II metrics: name -> (label, key at sb*, key at sb^r, realised key at sb*).
 TABLE2_METRICS: dict[str, tuple[str, str, str, str]] = {
@@ -213,7 +222,7 @@ def per_run_metrics(record: Mapping[str, Any]) -> dict[str, float]:
         "rounds",
         "robust",
     ):
-        values = [_number(m[key]) for m in held]
+        values = [_number(m.get(key)) for m in held]
         out[key] = float(np.mean(values)) if values else math.nan
     return out
 
@@ -352,14 +361,15 @@ def table_two(
         for metric, (_label, star, rand, real) in TABLE2_METRICS.items():
             a = {s: v[star] for s, v in runs.items()}
             b = {s: v[rand] for s, v in runs.items()}
+            estimate = _estimator(metric)
             rows.append(
                 TableTwoRow(
                     configuration=config,
                     metric=metric,
-                    best=mean_ci(a.values(), confidence),
-                    random=mean_ci(b.values(), confidence),
+                    best=estimate(a.values(), confidence),
+                    random=estimate(b.values(), confidence),
                     difference=paired_difference(a, b, confidence),
-                    realised=mean_ci([v[real] for v in runs.values()], confidence),
+                    realised=estimate([v[real] for v in runs.values()], confidence),
                     paper_best=float(ref.get(metric, {}).get("sb_star", math.nan)),
                     paper_random=float(ref.get(metric, {}).get("sb_random", math.nan)),
                 )
@@ -378,8 +388,17 @@ def rule_summary(
     out: dict[str, dict[str, Estimate]] = {}
     for rule in sorted({line["rule"] for line in ok}):
         runs = [per_run_metrics(line["record"]) for line in ok if line["rule"] == rule]
-        out[rule] = {m: mean_ci([r[m] for r in runs], confidence) for m in metrics}
+        out[rule] = {m: _estimator(m)([r[m] for r in runs], confidence) for m in metrics}
     return out
+
+
+def _estimator(metric: str):
+    """Wilson intervals for the :data:`PROPORTIONS`, t intervals for the other metrics."""
+    if metric in PROPORTIONS:
+        from rmipp.sim.experiments.intervals import wilson_mean
+
+        return wilson_mean
+    return mean_ci
 
 
 # ------------------------------------------------------------------------------ writers

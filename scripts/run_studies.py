@@ -1,0 +1,51 @@
+"""The experiments of docs/results.md as ``rmipp sweep`` calls, in one process.
+
+One process, so that the offline meeting plan of the world (minutes to compute, memoised in
+the process) is computed once for all studies. Kinematic backend, one worker, resumable::
+
+    nice -n 10 .venv/bin/python scripts/run_studies.py --runs 20 [--scenario paper_n4_f1]
+
+Every study is a directory of ``--out`` with ``summary.csv``, ``summary.md`` and ``sweep.png``;
+``scripts/plot_studies.py`` draws the comparison figures from them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from rmipp.sim.commands.cli import main as rmipp
+
+#: Study name -> the ``--param`` options of its sweep.
+STUDIES: dict[str, list[str]] = {
+    "budget": ["consensus.max_rounds=1,3", "planning.meeting=planned,random"],
+    "injection": ["attack.injection=[0.5,1.0],[2.0,4.0],[8.0,16.0]"],
+    "behaviour": ["attack.behaviour=stubborn,byzantine"],
+    "attackers": ["attack.count=1,2,0", "attack.beyond_tolerance=true"],
+}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=20)
+    parser.add_argument("--budget-runs", type=int, default=None, help="runs of the budget study")
+    parser.add_argument("--scenario", default="paper_n4_f1")
+    parser.add_argument("--out", default="docs/experiments")
+    parser.add_argument("--only", default=None, help="comma-separated study names")
+    args = parser.parse_args()
+    names = args.only.split(",") if args.only else list(STUDIES)
+    for name in names:
+        runs = args.budget_runs if name == "budget" and args.budget_runs else args.runs
+        argv = ["sweep", args.scenario, "--runs", str(runs), "--workers", "1",
+                "--backend", "kinematic", "--resume", "--no-progress",
+                "--out", f"{args.out}/{name}-{args.scenario}"]
+        for param in STUDIES[name]:
+            argv += ["--param", param]
+        start = time.perf_counter()
+        code = rmipp(argv)
+        print(f"study {name}: exit {code}, {time.perf_counter() - start:.0f} s wall", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
