@@ -25,6 +25,15 @@ STUDIES: dict[str, list[str]] = {
 }
 
 
+#: Study name -> the metrics of its figure.
+PLOTS: dict[str, str] = {
+    "budget": "err_signal,err_length,err_field,robust",
+    "injection": "err_signal,err_length,err_field,err_length_oracle",
+    "behaviour": "err_signal,err_length,err_field,err_length_oracle",
+    "attackers": "err_signal,err_length,err_field,err_length_oracle",
+}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=20)
@@ -41,6 +50,7 @@ def main() -> int:
                 "--out", f"{args.out}/{name}-{args.scenario}"]
         for param in STUDIES[name]:
             argv += ["--param", param]
+        argv += ["--plot", PLOTS[name]]
         start = time.perf_counter()
         code = rmipp(argv)
         print(f"study {name}: exit {code}, {time.perf_counter() - start:.0f} s wall", flush=True)

@@ -36,11 +36,13 @@ from rmipp.sim.mission.scenario import Scenario, ScenarioError, load_scenario, w
 __all__ = [
     "HELP",
     "METRICS",
+    "METRIC_LABELS",
     "NAME",
     "PLOT_METRICS",
     "add_arguments",
     "grid_points",
     "parse_param",
+    "parse_plot",
     "parse_value",
     "point_directory",
     "run",
@@ -64,12 +66,35 @@ METRICS = (
     "robust",
 )
 
-#: Plotted against the swept value.
+#: Plotted against the swept value (the default of ``--plot``).
 PLOT_METRICS = {
     "tracking_error": "tracking error (m)",
     "localization_error": "localization error (m)",
     "err_field": "err(y)",
 }
+
+#: Titles of the metrics ``--plot`` can choose (any of :data:`METRICS`).
+METRIC_LABELS = PLOT_METRICS | {
+    "err_signal": "err(s_k)",
+    "err_length": "err(l_k)",
+    "rmse": "RMSE(y)",
+    "err_signal_oracle": "err(s_k) vs full-field fit",
+    "err_length_oracle": "err(l_k) vs full-field fit",
+    "nlpd": "NLPD(y)",
+    "rounds": "rounds per meeting",
+    "robust": "fraction of robust meetings",
+}
+
+
+def parse_plot(text: str | None) -> dict[str, str]:
+    """``--plot err_signal,robust`` -> their titles; None -> :data:`PLOT_METRICS`."""
+    if text is None:
+        return dict(PLOT_METRICS)
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    unknown = [n for n in names if n not in METRICS]
+    if unknown or not names:
+        raise ValueError(f"--plot {text!r}: expected metrics among {', '.join(METRICS)}")
+    return {n: METRIC_LABELS[n] for n in names}
 
 
 def parse_value(text: str) -> Any:
@@ -166,6 +191,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
     parser.add_argument(
+        "--plot", default=None, metavar="M1,M2,...",
+        help="metrics of sweep.png (default tracking_error,localization_error,err_field)",
+    )
+    parser.add_argument(
         "--backend",
         choices=("physics", "kinematic"),
         default=None,
@@ -185,6 +214,7 @@ def run(args: argparse.Namespace) -> int:
     points = grid_points(params)
     scenarios = [_scenario_at(base, point) for point in points]  # validate all before running
     options = experiment_options(args)  # checks --rules before any run starts
+    plot_metrics = parse_plot(getattr(args, "plot", None))
     out = args.out if args.out is not None else Path("runs") / f"sweep-{base.name}"
     out.mkdir(parents=True, exist_ok=True)
 
@@ -253,7 +283,7 @@ def run(args: argparse.Namespace) -> int:
     plot_sweep(
         plot_points,
         first_key,
-        PLOT_METRICS,
+        plot_metrics,
         out / "sweep.png",
         tick_labels=None if numeric else [str(v) for v in first_values],
     )
