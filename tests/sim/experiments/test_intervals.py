@@ -94,3 +94,18 @@ def test_tables_use_wilson_for_proportions() -> None:
     assert summary["robust"].mean == 0.5
     assert (summary["robust"].low, summary["robust"].high) == wilson_interval(0.5, 2)
     assert math.isnan(summary["err_field"].low) is False
+
+
+def test_reproduce_tables_state_the_runs_and_warn_below_ten() -> None:
+    from rmipp.sim.commands.reproduce import tables_markdown
+
+    lines = [_line(0, 0.991, True), _line(1, 0.9998, True)]
+    for line in lines:
+        line["scenario"] = "paper_n4_f1"
+    lines += [dict(line, rule="linear") for line in lines]
+    big = tables_markdown(lines, 1000, "kinematic")
+    assert "1000 runs per configuration" in big
+    assert "not informative" not in big
+    small = tables_markdown(lines, 2, "kinematic")
+    assert "not informative" in small
+    assert "Table I b" in small
