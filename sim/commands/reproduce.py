@@ -27,9 +27,11 @@ from rmipp.sim.commands.montecarlo import (
     experiment_options,
 )
 from rmipp.sim.experiments.figures import fig6_data, plot_fig6, plot_table_one, plot_table_two
+from rmipp.sim.experiments.intervals import interval_note
 from rmipp.sim.experiments.recording import record_experiment
 from rmipp.sim.experiments.runner import run_experiment
 from rmipp.sim.experiments.tables import (
+    EXTRA_METRICS,
     load_paper_values,
     markdown_table_one,
     markdown_table_two,
@@ -109,11 +111,20 @@ def tables_markdown(lines: list[dict], runs: int, backend: str) -> str:
             f"{runs} runs per configuration and rule (the paper: {paper['runs']}), backend "
             f"{backend}. Ours: mean [95 % t confidence interval] over runs of the per-run "
             "averages over well-behaving robots; paper values copied from the paper; "
-            "ours/paper is the ratio of the means. NR - R is the paired difference over seeds.",
+            "ours/paper is the ratio of the means. NR - R is the paired difference over seeds. "
+            "Proportions (P_r) carry Wilson intervals, inside [0, 1].",
             "",
+            *([interval_note(runs), ""] if interval_note(runs) else []),
             "## Table I: resilient (R) and non-resilient (NR) MIPP",
             "",
             markdown_table_one(one),
+            "## Table I b: the same runs under metrics beside the paper's",
+            "",
+            "err(s_k), err(l_k) against a maximum-likelihood fit to one noisy reading at every "
+            "free cell (what the field itself determines), relative errors err / true value, "
+            "and the map's RMSE, SMSE and NLPD against the true field (docs/experiments.md).",
+            "",
+            markdown_table_one(table_one(lines, None, metrics=tuple(EXTRA_METRICS))),
             "## Table II: communication at sb* (best subarea) and sb^r (random subarea)",
             "",
             "P_r = probability of (r,s)-robustness (eq. 6) averaged over a run's meetings, "

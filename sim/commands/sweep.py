@@ -22,6 +22,7 @@ from typing import Any
 from rmipp import scenarios as shipped
 from rmipp.sim.commands.montecarlo import add_experiment_arguments, experiment_options
 from rmipp.sim.experiments.figures import plot_sweep
+from rmipp.sim.experiments.intervals import interval_note
 from rmipp.sim.experiments.runner import run_experiment
 from rmipp.sim.experiments.tables import (
     markdown_table,
@@ -35,11 +36,13 @@ from rmipp.sim.mission.scenario import Scenario, ScenarioError, load_scenario, w
 __all__ = [
     "HELP",
     "METRICS",
+    "METRIC_LABELS",
     "NAME",
     "PLOT_METRICS",
     "add_arguments",
     "grid_points",
     "parse_param",
+    "parse_plot",
     "parse_value",
     "point_directory",
     "run",
@@ -56,18 +59,47 @@ METRICS = (
     "err_signal",
     "err_length",
     "rmse",
+    "err_signal_oracle",
+    "err_length_oracle",
+    "nlpd",
+    "rounds",
+    "robust",
 )
 
-#: Plotted against the swept value.
+#: Plotted against the swept value (the default of ``--plot``).
 PLOT_METRICS = {
     "tracking_error": "tracking error (m)",
     "localization_error": "localization error (m)",
     "err_field": "err(y)",
 }
 
+#: Titles of the metrics ``--plot`` can choose (any of :data:`METRICS`).
+METRIC_LABELS = PLOT_METRICS | {
+    "err_signal": "err(s_k)",
+    "err_length": "err(l_k)",
+    "rmse": "RMSE(y)",
+    "err_signal_oracle": "err(s_k) vs full-field fit",
+    "err_length_oracle": "err(l_k) vs full-field fit",
+    "nlpd": "NLPD(y)",
+    "rounds": "rounds per meeting",
+    "robust": "fraction of robust meetings",
+}
+
+
+def parse_plot(text: str | None) -> dict[str, str]:
+    """``--plot err_signal,robust`` -> their titles; None -> :data:`PLOT_METRICS`."""
+    if text is None:
+        return dict(PLOT_METRICS)
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    unknown = [n for n in names if n not in METRICS]
+    if unknown or not names:
+        raise ValueError(f"--plot {text!r}: expected metrics among {', '.join(METRICS)}")
+    return {n: METRIC_LABELS[n] for n in names}
+
 
 def parse_value(text: str) -> Any:
-    """A TOML scalar (number, boolean, quoted string); a bare word is a string."""
+    """A TOML scalar (number, boolean, quoted string) or an array of scalars (``[2, 4]``, for
+    ranges such as ``attack.injection``); a bare word is a string."""
     token = text.strip()
     if not token:
         raise ValueError("empty value")
@@ -75,19 +107,35 @@ def parse_value(text: str) -> Any:
         value = tomllib.loads(f"v = {token}")["v"]
     except tomllib.TOMLDecodeError:
         return token
-    if isinstance(value, dict | list):
-        raise ValueError(f"{token!r} is not a scalar (number, string or boolean)")
+    if isinstance(value, dict) or (
+        isinstance(value, list) and any(isinstance(v, dict | list) for v in value)
+    ):
+        raise ValueError(f"{token!r} is not a scalar or an array of scalars")
     return value
 
 
+def _split_values(text: str) -> list[str]:
+    """Split ``V1,V2,...`` at the commas outside brackets (``[2,4],[8,16]`` -> two values)."""
+    parts, depth, current = [], 0, ""
+    for char in text:
+        depth += (char == "[") - (char == "]")
+        if char == "," and depth == 0:
+            parts.append(current)
+            current = ""
+        else:
+            current += char
+    return [*parts, current]
+
+
 def parse_param(text: str) -> tuple[str, list[Any]]:
-    """``"motion.noise_scale=0,0.5,1"`` -> ``("motion.noise_scale", [0, 0.5, 1])``."""
+    """``"motion.noise_scale=0,0.5,1"`` -> ``("motion.noise_scale", [0, 0.5, 1])``;
+    ``"attack.injection=[2,4],[8,16]"`` -> ``("attack.injection", [[2, 4], [8, 16]])``."""
     key, sep, values = text.partition("=")
     key = key.strip()
     if not sep or not key or not values.strip():
         raise ValueError(f"--param {text!r}: expected KEY=V1,V2,... (e.g. motion.noise_scale=0,1)")
     try:
-        parsed = [parse_value(v) for v in values.split(",")]
+        parsed = [parse_value(v) for v in _split_values(values)]
     except ValueError as exc:
         raise ValueError(f"--param {key}: {exc}") from None
     if len(set(map(repr, parsed))) != len(parsed):
@@ -107,8 +155,15 @@ def grid_points(params: Sequence[tuple[str, list[Any]]]) -> list[dict[str, Any]]
 
 def point_directory(point: dict[str, Any]) -> str:
     """Subdirectory name of a grid point, e.g. ``motion.noise_scale=0.5``."""
-    parts = [f"{k}={v}" for k, v in point.items()]
+    parts = [f"{k}={_plain(v)}" for k, v in point.items()]
     return "__".join(parts).replace("/", "_").replace(" ", "_")
+
+
+def _plain(value: Any) -> str:
+    """A value as it appears in names: an array ``[2, 4]`` as ``2-4``."""
+    if isinstance(value, list):
+        return "-".join(str(v) for v in value)
+    return str(value)
 
 
 def _scenario_at(base: Scenario, point: dict[str, Any]) -> Scenario:
@@ -136,6 +191,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
     parser.add_argument(
+        "--plot", default=None, metavar="M1,M2,...",
+        help="metrics of sweep.png (default tracking_error,localization_error,err_field)",
+    )
+    parser.add_argument(
         "--backend",
         choices=("physics", "kinematic"),
         default=None,
@@ -155,6 +214,7 @@ def run(args: argparse.Namespace) -> int:
     points = grid_points(params)
     scenarios = [_scenario_at(base, point) for point in points]  # validate all before running
     options = experiment_options(args)  # checks --rules before any run starts
+    plot_metrics = parse_plot(getattr(args, "plot", None))
     out = args.out if args.out is not None else Path("runs") / f"sweep-{base.name}"
     out.mkdir(parents=True, exist_ok=True)
 
@@ -212,8 +272,10 @@ def run(args: argparse.Namespace) -> int:
         [
             f"# Sweep of {base.name}: {', '.join(k for k, _ in params)}",
             "",
-            f"{args.runs} runs per point and rule; mean [95 % CI].",
+            f"{args.runs} runs per point and rule; mean [95 % CI] (Wilson for the proportions "
+            "robust and P_r, t otherwise).",
             "",
+            *([interval_note(args.runs), ""] if interval_note(args.runs) else []),
             markdown_table(header, md_rows),
         ]
     )
@@ -221,7 +283,7 @@ def run(args: argparse.Namespace) -> int:
     plot_sweep(
         plot_points,
         first_key,
-        PLOT_METRICS,
+        plot_metrics,
         out / "sweep.png",
         tick_labels=None if numeric else [str(v) for v in first_values],
     )

@@ -16,7 +16,9 @@ Table II: the probability of resilience P_r (eq. 6) and the expected number of c
 rounds #_t at the chosen subarea sb* (eq. 9) and at a random subarea sb^r, averaged over the
 meetings that have a subarea within a run, then over runs (resilient runs; the offline choice does
 not depend on the rule). The realised P_r and rounds at sb* (under the true radio at the robots'
-actual positions) are reported next to them.
+actual positions) are reported next to them. Proportions (:data:`PROPORTIONS`: P_r and the
+fraction of robust meetings) get Wilson intervals (:mod:`rmipp.sim.experiments.intervals`),
+which stay inside [0, 1]; every other metric a t interval.
 """
 
 from __future__ import annotations
@@ -35,6 +37,9 @@ import numpy as np
 from scipy import stats
 
 __all__ = [
+    "EXTRA_METRICS",
+    "PROPORTIONS",
+    "ROBOT_METRICS",
     "RULE_LABELS",
     "TABLE1_METRICS",
     "TABLE2_METRICS",
@@ -67,6 +72,39 @@ TABLE1_METRICS: dict[str, str] = {
     "err_length": "err(l_k)",
     "err_field": "err(y)",
 }
+
+#: Per-robot record fields that :func:`per_run_metrics` averages over the normal robots.
+ROBOT_METRICS: tuple[str, ...] = (
+    "err_signal",
+    "err_length",
+    "err_field",
+    "rmse",
+    "tracking_error",
+    "localization_error",
+    "err_signal_oracle",
+    "err_length_oracle",
+    "rel_err_signal",
+    "rel_err_length",
+    "smse",
+    "nlpd",
+)
+
+#: The metrics beside the paper's (Table I b): record attribute -> label.
+EXTRA_METRICS: dict[str, str] = {
+    "err_signal_oracle": "err(s_k) vs full-field fit",
+    "err_length_oracle": "err(l_k) vs full-field fit",
+    "rel_err_signal": "err(s_k) / s_k",
+    "rel_err_length": "err(l_k) / l_k",
+    "rmse": "RMSE(y)",
+    "smse": "SMSE(y)",
+    "nlpd": "NLPD(y)",
+}
+
+#: Per-run metrics that are proportions in [0, 1]: summarised with Wilson intervals
+#: (:mod:`rmipp.sim.experiments.intervals`), never outside [0, 1].
+PROPORTIONS = frozenset(
+    {"probability", "planned_probability", "random_probability", "robust"}
+)
 
 #: Table II metrics: name -> (label, key at sb*, key at sb^r, realised key at sb*).
 TABLE2_METRICS: dict[str, tuple[str, str, str, str]] = {
@@ -159,24 +197,21 @@ def _number(value: Any) -> float:
 def per_run_metrics(record: Mapping[str, Any]) -> dict[str, float]:
     """One run's numbers: averages over its normal robots and over its meetings.
 
-    Robot metrics (``err_signal``, ``err_length``, ``err_field``, ``rmse``, ``tracking_error``,
-    ``localization_error``) are means over the robots with ``attacked`` false. Meeting metrics
+    Robot metrics (:data:`ROBOT_METRICS`) are means over the robots with ``attacked`` false
+    (NaN where a record predates a metric); run-level ``baselines`` numbers, when a record has
+    them, come as ``baselines.<name>``. Meeting metrics
     (``planned_probability``, ``planned_rounds``, ``random_probability``, ``random_rounds``, and
-    the realised ``probability`` and ``rounds``) are means over the meetings held at a subarea
+    the realised ``probability`` and ``rounds``, and ``robust``, the fraction of them whose union
+    became robust within the round cap) are means over the meetings held at a subarea
     (``subarea`` not null); the final meeting at the goals has no sb*/sb^r and is left out.
     """
     normal = [r for r in record["robots"] if not r["attacked"]]
     out: dict[str, float] = {}
-    for key in (
-        "err_signal",
-        "err_length",
-        "err_field",
-        "rmse",
-        "tracking_error",
-        "localization_error",
-    ):
-        values = [_number(r[key]) for r in normal]
+    for key in ROBOT_METRICS:
+        values = [_number(r.get(key)) for r in normal]
         out[key] = float(np.mean(values)) if values else math.nan
+    for key, value in (record.get("baselines") or {}).items():
+        out[f"baselines.{key}"] = _number(value)
     held = [m for m in record["meetings"] if m.get("subarea") is not None]
     for key in (
         "planned_probability",
@@ -185,8 +220,9 @@ def per_run_metrics(record: Mapping[str, Any]) -> dict[str, float]:
         "random_rounds",
         "probability",
         "rounds",
+        "robust",
     ):
-        values = [_number(m[key]) for m in held]
+        values = [_number(m.get(key)) for m in held]
         out[key] = float(np.mean(values)) if values else math.nan
     return out
 
@@ -228,7 +264,7 @@ class TableOneRow:
 
     @property
     def label(self) -> str:
-        return TABLE1_METRICS.get(self.metric, self.metric)
+        return TABLE1_METRICS.get(self.metric, EXTRA_METRICS.get(self.metric, self.metric))
 
     @property
     def ratio_resilient(self) -> float:
@@ -325,14 +361,15 @@ def table_two(
         for metric, (_label, star, rand, real) in TABLE2_METRICS.items():
             a = {s: v[star] for s, v in runs.items()}
             b = {s: v[rand] for s, v in runs.items()}
+            estimate = _estimator(metric)
             rows.append(
                 TableTwoRow(
                     configuration=config,
                     metric=metric,
-                    best=mean_ci(a.values(), confidence),
-                    random=mean_ci(b.values(), confidence),
+                    best=estimate(a.values(), confidence),
+                    random=estimate(b.values(), confidence),
                     difference=paired_difference(a, b, confidence),
-                    realised=mean_ci([v[real] for v in runs.values()], confidence),
+                    realised=estimate([v[real] for v in runs.values()], confidence),
                     paper_best=float(ref.get(metric, {}).get("sb_star", math.nan)),
                     paper_random=float(ref.get(metric, {}).get("sb_random", math.nan)),
                 )
@@ -351,8 +388,17 @@ def rule_summary(
     out: dict[str, dict[str, Estimate]] = {}
     for rule in sorted({line["rule"] for line in ok}):
         runs = [per_run_metrics(line["record"]) for line in ok if line["rule"] == rule]
-        out[rule] = {m: mean_ci([r[m] for r in runs], confidence) for m in metrics}
+        out[rule] = {m: _estimator(m)([r[m] for r in runs], confidence) for m in metrics}
     return out
+
+
+def _estimator(metric: str):
+    """Wilson intervals for the :data:`PROPORTIONS`, t intervals for the other metrics."""
+    if metric in PROPORTIONS:
+        from rmipp.sim.experiments.intervals import wilson_mean
+
+        return wilson_mean
+    return mean_ci
 
 
 # ------------------------------------------------------------------------------ writers

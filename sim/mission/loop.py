@@ -67,6 +67,7 @@ from rmipp.sim.mission.meeting import (
 )
 from rmipp.sim.mission.metrics import Timer, robot_errors, score_robot
 from rmipp.sim.mission.observer import MissionObserver, NullObserver
+from rmipp.sim.mission.oracle import oracle_fit
 from rmipp.sim.mission.results import MeetingOutcome, MissionResult, RobotOutcome
 from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.mission.setup import (
@@ -80,6 +81,7 @@ from rmipp.sim.mission.setup import (
     random_subareas,
     spawn_streams,
 )
+from rmipp.sim.mission.venue import attacker_indices, meeting_cells, placement_rng
 from rmipp.sim.physics.control import drive
 from rmipp.sim.physics.field import GaussianField
 from rmipp.sim.physics.world import World
@@ -110,7 +112,9 @@ class _Mission:
         self.n = scenario.team.n
         self.F = scenario.consensus.F
         self.r, self.s = scenario.robustness
-        self.attacked = [i in set(scenario.attackers) for i in range(self.n)]
+        self.attackers = attacker_indices(scenario, seed)
+        self.attacked = [i in set(self.attackers) for i in range(self.n)]
+        self.placement_rng = placement_rng(seed)
         self.names = [f"robot{i}" for i in range(self.n)]
         self.t = 0.0
         self.meetings: list[MeetingOutcome] = []
@@ -243,7 +247,10 @@ class _Mission:
         if choice is None:
             targets = np.asarray(self.sc.team.goal_positions, dtype=float)
             return self.grid.index_of(targets)
-        return assign_goals(self.grid, starts, choice.placement)
+        pl = self.sc.planning
+        _, cells = meeting_cells(choice, self.random_subareas[area], meeting=pl.meeting,
+                                 placement=pl.placement, rng=self.placement_rng)
+        return assign_goals(self.grid, starts, cells)
 
     def plan_area(self, area: int) -> list[NDArray[np.intp]]:
         """Algorithm 1, lines 13-16: each robot in turn picks q of highest MI and plans its path.
@@ -471,10 +478,13 @@ class _Mission:
         """err(s_k), err(l_k), err(y) of every robot (paper section V)."""
         cells = self.grid.centres[self.free]
         truth = self.field.value(cells)
+        with self.timer("oracle"):
+            self.oracle = oracle_fit(self.sc, self.seed, cells, truth, self.true_signal,
+                                     self.true_length)
         outcomes = []
         for i, robot in enumerate(self.robots):
             outcome = score_robot(robot, self.posterior(robot), cells, truth,
-                                  self.true_signal, self.true_length)
+                                  self.true_signal, self.true_length, self.oracle)
             outcomes.append(outcome)
             self.obs.on_robot_metrics(t=self.t, robot=i, metrics=robot_errors(outcome))
         return outcomes
@@ -488,13 +498,15 @@ class _Mission:
             backend=self.sc.motion.backend,
             n=self.n,
             F=self.F,
-            attackers=list(self.sc.attackers),
+            attackers=list(self.attackers),
             true_signal=float(self.true_signal),
             true_length=float(self.true_length),
             robots=robots,
             meetings=self.meetings,
             comm_map_error=self.comm_error,
             sim_time=float(self.t),
+            oracle_signal=self.oracle.signal,
+            oracle_length=self.oracle.length,
             timings=dict(self.timer.seconds),
             faults=list(self.faults.log),
         )
