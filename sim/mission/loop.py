@@ -58,6 +58,7 @@ from rmipp.planning.meetings import AreaMeeting, assign_goals
 from rmipp.planning.paths import plan_team
 from rmipp.resilience.probability import probability_rs_robust
 from rmipp.sim.mission.cache import cache_directory
+from rmipp.sim.mission.fusion import start_fusion
 from rmipp.sim.mission.meeting import (
     RetryOutcome,
     hyperparameter_consensus,
@@ -193,6 +194,8 @@ class _Mission:
             self.plan = meeting_plan(sc, self.grid, self.comm, self.n, self.F) if m > 1 else None
             self.random_subareas = random_subareas(self.plan, self.streams["meetings"])
         self.init_robots()
+        self.fusion = start_fusion(sc, self.seed, self.attacked, self.robots, self.grid.centres,
+                                   self.free, self.field.value)  # None unless [fusion] is on
         self.observe_setup()
 
     def init_robots(self) -> None:
@@ -384,6 +387,8 @@ class _Mission:
             retry, actual = self.communicate(area, positions, rng)
         with self.timer("consensus"):
             result, rule = self.consensus(positions, retry.union, rng)
+        if self.fusion is not None:  # beyond the paper: blocks of readings flood the union
+            self.fusion.on_meeting(area, self.robots, retry.union)
         self.obs.on_consensus(
             t=self.t,
             meeting=area,
@@ -486,6 +491,8 @@ class _Mission:
             comm_map_error=self.comm_error,
             sim_time=float(self.t),
             timings=dict(self.timer.seconds),
+            fusion=None if self.fusion is None else self.fusion.finish(self.robots, self.obs,
+                                                                       self.t),
         )
         self.obs.on_metrics(t=self.t, metrics=result.summary)
         return result

@@ -20,7 +20,14 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["OBSERVER_METHODS", "ComposedObserver", "MissionObserver", "NullObserver", "Obstacle"]
+__all__ = [
+    "OBSERVER_METHODS",
+    "ComposedObserver",
+    "FusedMapObserver",
+    "MissionObserver",
+    "NullObserver",
+    "Obstacle",
+]
 
 log = logging.getLogger(__name__)
 
@@ -157,6 +164,22 @@ class MissionObserver(Protocol):
         ...
 
 
+@runtime_checkable
+class FusedMapObserver(Protocol):
+    """The optional observer method of map fusion (``[fusion]``, beyond the paper).
+
+    Not part of :class:`MissionObserver`: an observer without it is never called for fused
+    maps (the mission looks it up with ``getattr``), so existing observers keep working.
+    """
+
+    def on_fused_map(
+        self, *, t: float, robot: int, mean: np.ndarray, variance: np.ndarray
+    ) -> None:
+        """A robot's fused map (N,) at the cell centres, built from its own readings, the
+        pilot readings and the peers' readings it accepted (:mod:`rmipp.sim.mission.fusion`)."""
+        ...
+
+
 class NullObserver:
     """An observer that does nothing: the default when recording is off."""
 
@@ -203,6 +226,11 @@ class NullObserver:
 
     def on_maps(self, *, t: float, robot: int, mean: np.ndarray, variance: np.ndarray) -> None:
         """Ignore maps."""
+
+    def on_fused_map(
+        self, *, t: float, robot: int, mean: np.ndarray, variance: np.ndarray
+    ) -> None:
+        """Ignore a fused map (optional method, :class:`FusedMapObserver`)."""
 
     def on_comm_round(
         self,
@@ -283,6 +311,13 @@ class ComposedObserver:
     def on_maps(self, **kwargs: Any) -> None:
         """Forward maps."""
         self._fan("on_maps", kwargs)
+
+    def on_fused_map(self, **kwargs: Any) -> None:
+        """Forward a fused map to the observers that have the optional method."""
+        for obs in self.observers:
+            method = getattr(obs, "on_fused_map", None)
+            if callable(method):
+                method(**kwargs)
 
     def on_comm_round(self, **kwargs: Any) -> None:
         """Forward a communication round."""

@@ -155,6 +155,12 @@ class MissionResult:
     comm_map_error: float
     sim_time: float
     timings: dict[str, float] = field(default_factory=dict, compare=False)
+    #: Map fusion (``[fusion]``, beyond the paper; :mod:`rmipp.sim.mission.fusion`): None
+    #: when off, and then the record holds no fusion fields (the paper's record, unchanged).
+    #: Otherwise ``{"per_robot": [...], "baselines": {...}, "record": {...}}``; in the JSON the
+    #: per-robot scores (``rmse_fused``, ...) join each robot, ``baselines`` and ``fusion``
+    #: are top-level fields.
+    fusion: dict[str, Any] | None = None
 
     # ---------------------------------------------------------------- summaries
     @property
@@ -190,6 +196,14 @@ class MissionResult:
     def to_dict(self) -> dict[str, Any]:
         data = dataclasses.asdict(self)
         data["summary"] = self.summary
+        fusion = data.pop("fusion")
+        if fusion is not None:
+            for robot, extra in zip(data["robots"], fusion["per_robot"], strict=True):
+                robot.update(extra or {})
+            data["baselines"] = fusion["baselines"]
+            data["fusion"] = fusion["record"]
+            fused = [e["rmse_fused"] for e in fusion["per_robot"] if e]
+            data["summary"]["rmse_fused"] = _mean(fused)
         return data
 
     def numbers(self) -> dict[str, Any]:
@@ -200,8 +214,15 @@ class MissionResult:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> MissionResult:
-        values = {k: v for k, v in data.items() if k != "summary"}
-        values["robots"] = [RobotOutcome(**r) for r in data["robots"]]
+        values = {k: v for k, v in data.items() if k not in ("summary", "baselines")}
+        own = {f.name for f in dataclasses.fields(RobotOutcome)}
+        values["robots"] = [RobotOutcome(**{k: v for k, v in r.items() if k in own})
+                            for r in data["robots"]]
+        if "fusion" in data:
+            per_robot = [{k: v for k, v in r.items() if k not in own} or None
+                         for r in data["robots"]]
+            values["fusion"] = {"per_robot": per_robot, "baselines": data.get("baselines", {}),
+                                "record": data["fusion"]}
         values["meetings"] = [MeetingOutcome(**m) for m in data["meetings"]]
         return cls(**values)
 

@@ -30,6 +30,7 @@ world/measurements/<name>/     Points3D: larger red discs under an attacked robo
 attacked                       readings (a red ring seen from above)
 maps/true_field                Image: true field (viridis, blocked cells grey)            static
 maps/<name>/mean, /variance    Image: learned GP mean and variance (viridis)              maps
+maps/fused/<name>[/variance]   Image: fused map mean and variance ([fusion] on)           maps
 maps/legend                    TextDocument: colour ranges of the maps                    static
 comm/graph, comm/union         GraphNodes + GraphEdges: realised graph, union of rounds   rounds
 comm/links                     LineStrips3D: u -> v half-links coloured by P[u, v];       rounds

@@ -25,7 +25,7 @@ The package has one module per concept:
 - one module per group of tables: :mod:`.world` (with the occupancy grid), :mod:`.team`
   (team and attack), :mod:`.sensing` (field and knowledge), :mod:`.planning` (planning and
   consensus), :mod:`.motion` (motion and localization), :mod:`.comms` (radio and survey),
-  :mod:`.recording`;
+  :mod:`.recording`, :mod:`.fusion` (map fusion, beyond the paper);
 - :mod:`.schema`: the :class:`Scenario` that holds them;
 - :mod:`.consistency`: the checks across keys;
 - :mod:`.loading`: files and mappings in, overrides, the scenario back to plain data.
@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from rmipp.sim.mission.scenario.comms import RadioConfig, SurveyConfig
 from rmipp.sim.mission.scenario.errors import ScenarioError
+from rmipp.sim.mission.scenario.fusion import FusionConfig
 from rmipp.sim.mission.scenario.loading import (
     list_scenarios,
     load_scenario,
@@ -54,6 +55,7 @@ __all__ = [
     "AttackConfig",
     "ConsensusConfig",
     "FieldConfig",
+    "FusionConfig",
     "KnowledgeConfig",
     "LocalizationConfig",
     "MotionConfig",

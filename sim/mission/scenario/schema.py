@@ -15,6 +15,7 @@ from rmipp.sim.mission.scenario.checks import (
     _Text,
 )
 from rmipp.sim.mission.scenario.comms import RadioConfig, SurveyConfig
+from rmipp.sim.mission.scenario.fusion import FusionConfig
 from rmipp.sim.mission.scenario.motion import LocalizationConfig, MotionConfig
 from rmipp.sim.mission.scenario.planning import ConsensusConfig, PlanningConfig
 from rmipp.sim.mission.scenario.recording import RecordingConfig
@@ -41,6 +42,7 @@ _TABLES: dict[str, type] = {
     "radio": RadioConfig,
     "survey": SurveyConfig,
     "recording": RecordingConfig,
+    "fusion": FusionConfig,
 }
 
 _TOP_KEYS: dict[str, Any] = {"name": _Name(), "description": _Text(), "seed": _Int(0)}
@@ -59,7 +61,7 @@ class Scenario:
     seed : int
         Base seed (>= 0) of every random stream of the mission. Default 0.
     world, team, attack, field, knowledge, planning, consensus, motion, localization, radio,
-    survey, recording
+    survey, recording, fusion
         One dataclass per table (see each).
     source : str
         The file the scenario came from (not compared, not written back).
@@ -80,6 +82,7 @@ class Scenario:
     radio: RadioConfig = dataclasses.field(default_factory=RadioConfig)
     survey: SurveyConfig = dataclasses.field(default_factory=SurveyConfig)
     recording: RecordingConfig = dataclasses.field(default_factory=RecordingConfig)
+    fusion: FusionConfig = dataclasses.field(default_factory=FusionConfig)
     source: str = dataclasses.field(default="<string>", compare=False)
 
     @property

@@ -1,0 +1,117 @@
+"""An attacker designed against the screening of :mod:`.screening`.
+
+The attacker is omniscient: it knows the true field, every honest reading, the hyperparameters
+the honest robots screen with, the threshold tau and the test. It reports its true readings plus
+an offset ``c v`` (``v`` a fixed shape over its reading locations) and picks the scale c as large
+as it can while *every* statistic of *every* honest robot's screening stays below
+``(1 - margin) tau``, so that nobody removes anything and its offset enters every fused map.
+
+Two shapes are offered (the attacker takes the one that moves the honest maps most):
+
+- ``"unverifiable"``: ``v_k = var_H(x_k) / s^2``, the honest team's posterior variance at its
+  reading locations: it lies most where no honest robot can check ("small consistent offsets
+  just under the threshold", placed where they are least visible);
+- ``"constant"``: ``v = 1``, the plain bias.
+
+Since the GP mean is linear in the data, every statistic is ``|D0(x) + c D1(x)| / sd(x)`` with
+D0 from the true readings and D1 from the shape alone, so the largest admissible c is found
+exactly, cell by cell (no search).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Hashable, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rmipp.planning.fusion.gain import GainCache, Source
+from rmipp.planning.fusion.screening import EPS
+from rmipp.planning.gp import condition
+
+__all__ = ["SHAPES", "attack_shape", "subthreshold_scale"]
+
+SHAPES = ("unverifiable", "constant")
+
+#: A robot's view: (anchor sources, peers by key, offset shape by attacker key). The attackers'
+#: sources hold the values they would report honestly.
+View = tuple[Sequence[Source], Mapping[Hashable, Source], Mapping[Hashable, NDArray[np.float64]]]
+
+
+def attack_shape(
+    shape: str, honest: Sequence[Source], locations: NDArray[np.float64], cache: GainCache
+) -> NDArray[np.float64]:
+    """The offset shape v at the attacker's reading ``locations`` (module docstring)."""
+    x = np.asarray(locations, dtype=float).reshape(-1, 2)
+    if shape == "constant":
+        return np.ones(x.shape[0])
+    if shape != "unverifiable":
+        raise ValueError(f"shape={shape!r}: expected one of {SHAPES}")
+    xs = [s.x for s in honest if s.size]
+    ys = [s.y for s in honest if s.size]
+    h = cache.hyper
+    if not xs:
+        return np.ones(x.shape[0])
+    post = condition(np.concatenate(xs), np.concatenate(ys), h)
+    return post.variance(x) / h.signal**2
+
+
+def _upper(d0: NDArray, d1: NDArray, bound: NDArray, sign: float) -> float:
+    """Largest c >= 0 with |d0 + sign c d1| <= bound everywhere (0 if violated at c = 0)."""
+    if np.any(np.abs(d0) > bound):
+        return 0.0
+    slope = sign * d1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(slope > 0, (bound - d0) / slope, np.where(slope < 0, (-bound - d0) / slope,
+                                                                 np.inf))
+    return float(np.min(up)) if up.size else float("inf")
+
+
+def subthreshold_scale(
+    cache: GainCache,
+    views: Sequence[View],
+    attackers: Sequence[Hashable],
+    F: int,
+    tau: float,
+    margin: float = 0.02,
+) -> float:
+    """The signed scale c of the largest offset ``c * direction`` no honest robot removes.
+
+    Parameters
+    ----------
+    cache : gains at the cells under the screening hyperparameters.
+    views : every honest robot's (anchor, peers, shape) as it screens; the attackers' sources
+        hold their honest values, the shape gives v per attacker key (one value per reading).
+    attackers : the keys of the attackers' sources.
+    F, tau : the screening's F and threshold.
+    margin : relative safety margin below tau (keeps every statistic strictly inside).
+
+    Returns
+    -------
+    float
+        c with the larger magnitude of the positive and negative admissible scales.
+    """
+    bound_tau = (1.0 - margin) * tau
+    best = {1.0: np.inf, -1.0: np.inf}
+    bad = set(attackers)
+    for anchor, peers, direction in views:
+        keys = sorted(peers, key=repr)
+        vals0 = {s.key: s.y for s in [*anchor, *peers.values()]}
+        vals1 = {s.key: np.zeros(s.size) for s in [*anchor, *peers.values()]}
+        vals1.update({k: direction[k] for k in bad if k in peers})
+        for size in range(1, min(F, len(keys)) + 1):
+            for subset in itertools.combinations(keys, size):
+                rest = [*anchor, *(peers[k] for k in keys if k not in subset)]
+                extra = [peers[k] for k in subset]
+                g_rest, g_all = cache.gain(rest), cache.gain([*rest, *extra])
+                d0 = g_all.mean(cache.stack(g_all, vals0)) - g_rest.mean(cache.stack(g_rest, vals0))
+                d1 = g_all.mean(cache.stack(g_all, vals1)) - g_rest.mean(cache.stack(g_rest, vals1))
+                sd = np.sqrt(np.maximum(g_rest.variance - g_all.variance, 0.0)
+                             + EPS * cache.hyper.signal**2)
+                for sign in (1.0, -1.0):
+                    best[sign] = min(best[sign], _upper(d0, d1, bound_tau * sd, sign))
+    up, down = best[1.0], best[-1.0]
+    if not np.isfinite(up) and not np.isfinite(down):
+        return 0.0
+    return float(up) if up >= down else -float(down)
