@@ -22,11 +22,20 @@ one's own readings and everybody else's: the part of B's map that R can predict 
 R; the part R cannot predict (var_R near the prior) is allowed to move by about its own
 standard deviation only.
 
-The screening. Start from every peer accepted. Repeatedly compute z_B for every subset B of the
-accepted peers with 1 <= |B| <= F, against R = anchor + accepted - B; stop when every z_B <= tau;
-otherwise remove, from the worst subset, the member with the largest single-peer statistic.
-Subsets (not only single peers) are needed because up to F attackers may collude and each mask
-the other's lie. The fused map is the GP posterior of the anchor and the accepted peers.
+The screening, in two phases.
+
+1. Growth from the trusted anchor: A = anchor; repeatedly admit the peer j with the smallest
+   z_{j} against A, if it is at most tau; stop when no remaining peer passes. A peer is always
+   judged against data that is honest or already shown consistent with honest data, so an
+   attacker cannot frame an honest peer whose readings contradict its own (a leave-one-out test
+   against everybody else can: where the attacker's and an honest peer's paths overlap, each
+   looks wrong to a majority that contains the other).
+2. The guard: compute z_B for every subset B of the admitted peers with 1 <= |B| <= F, against
+   R = anchor + admitted - B; while some z_B > tau, remove from the worst subset the member with
+   the largest single-peer statistic. Subsets (not only single peers) are needed because up to F
+   attackers may collude and each mask the other's lie; the guard is what the bound rests on.
+
+The fused map is the GP posterior of the anchor and the accepted peers.
 
 The bound. When the screening stops, every subset of at most F accepted peers passes, so in
 particular the set B* of accepted attackers (|B*| <= F) does: with H = anchor + accepted - B*,
@@ -150,8 +159,8 @@ def screen(
 
     Notes
     -----
-    Each pass evaluates sum_{k<=F} C(p, k) subsets of the p accepted peers, each a GP solve on
-    the remaining data (memoised in ``cache``); at most p passes.
+    Growth evaluates at most p(p + 1) / 2 GP solves for p peers; each pass of the guard
+    sum_{k<=F} C(p, k) subsets, each a GP solve on the remaining data (memoised in ``cache``).
     """
     if F < 0:
         raise ValueError(f"F={F!r}: expected a non-negative integer")
@@ -160,10 +169,22 @@ def screen(
     vals = dict(values) if values is not None else {}
     for s in [*anchor, *peers.values()]:
         vals.setdefault(s.key, s.y)
-    accepted = sorted(peers, key=repr)
+    waiting = sorted(peers, key=repr)
+    accepted: list[Hashable] = []
     removed: list[Hashable] = []
+    while waiting:  # phase 1: growth from the anchor
+        base = [*anchor, *(peers[k] for k in accepted)]
+        z = {k: float(influence(cache, base, [peers[k]], vals).max(initial=0.0))
+             for k in waiting}
+        best = min(z, key=z.__getitem__)
+        if z[best] > tau:
+            break
+        accepted.append(best)
+        waiting.remove(best)
+    removed.extend(sorted(waiting, key=lambda k: -z[k]) if waiting else [])
+    accepted.sort(key=repr)
     stats: dict[tuple[Hashable, ...], float] = {}
-    while True:
+    while True:  # phase 2: the guard over subsets of up to F admitted peers
         stats = {}
         for subset in _subsets(accepted, min(F, len(accepted))):
             rest = [*anchor, *(peers[k] for k in accepted if k not in subset)]

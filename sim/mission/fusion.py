@@ -26,6 +26,7 @@ and with ``method = "none"`` nothing of this runs.
 
 from __future__ import annotations
 
+import copy
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -89,7 +90,9 @@ class TeamFusion:
     free: NDArray[np.intp]
     truth: NDArray[np.float64]
     field_value: Any
+    injections: dict[int, Any] = field(default_factory=dict)
     blocks: dict[Block, tuple[NDArray, NDArray]] = field(default_factory=dict)
+    clean: dict[Block, NDArray] = field(default_factory=dict)
     holdings: list[set[Block]] = field(default_factory=list)
     seen: list[int] = field(default_factory=list)
     meetings: list[dict[str, Any]] = field(default_factory=list)
@@ -104,6 +107,22 @@ class TeamFusion:
         self.tau = self.scenario.fusion.threshold
         self.cells = self.centres[self.free]
         self.union: NDArray[np.bool_] | None = None
+        self._offsets: dict[int, list[NDArray]] = {}
+        for i, injection in self.injections.items():
+            self._watch(i, injection)
+
+    def _watch(self, robot: int, injection: Any) -> None:
+        """Keep the offsets a false-data injection adds (same draws, same values), so that the
+        compromised robots' clean readings are known for counterfactual evaluations
+        (:meth:`finish` with ``attacked``)."""
+        corrupt = injection.corrupt
+
+        def recording(values: Any) -> NDArray[np.float64]:
+            out = corrupt(values)
+            self._offsets.setdefault(robot, []).append(out - np.asarray(values, dtype=float))
+            return out
+
+        injection.corrupt = recording
 
     # ------------------------------------------------------------------ meetings
     def on_meeting(self, area: int, robots: Sequence[RobotState], union: NDArray[np.bool_]) -> None:
@@ -112,8 +131,11 @@ class TeamFusion:
         for i, robot in enumerate(robots):
             new_x, new_y = robot.positions[self.seen[i]:], robot.values[self.seen[i]:]
             self.seen[i] = len(robot.positions)
+            offsets = self._offsets.pop(i, [])
             if new_x:
-                self.blocks[(i, area)] = (np.concatenate(new_x), np.concatenate(new_y))
+                y = np.concatenate(new_y)
+                self.blocks[(i, area)] = (np.concatenate(new_x), y)
+                self.clean[(i, area)] = y - np.concatenate(offsets) if offsets else y
                 self.holdings[i].add((i, area))
         sizes = {b: block_bytes(len(v[1])) for b, v in self.blocks.items()}
         origin = {b: b[0] for b in self.blocks}
@@ -156,9 +178,14 @@ class TeamFusion:
         return [Source("pilot", *self.pilot), Source(i, x, y, version=hash(tuple(bs)))]
 
     # ------------------------------------------------------------------ the end
-    def finish(self, robots: Sequence[RobotState], observer: Any = None, t: float = 0.0
-               ) -> dict[str, Any]:
+    def finish(self, robots: Sequence[RobotState], observer: Any = None, t: float = 0.0,
+               attacked: Sequence[bool] | None = None) -> dict[str, Any]:
         """Fused maps of every honest robot, the baselines and the fusion record.
+
+        ``attacked`` (for experiments) evaluates the fusion as if these robots had been the
+        compromised ones, on the same paths and holdings: robots newly compromised send their
+        readings plus the scenario's injection U(a, b) (fresh draws), robots no longer
+        compromised send their clean readings. Robots' own maps are not changed.
 
         ``observer``, when it has ``on_fused_map``, receives every honest robot's fused map
         over all cells (:class:`~rmipp.sim.mission.observer.FusedMapObserver`).
@@ -171,6 +198,8 @@ class TeamFusion:
             ``naive_*``, ``pointwise_wmsr_*`` scores; ``record``: method, bytes per meeting and
             link, per-robot screening outcome, the adversary.
         """
+        if attacked is not None and list(attacked) != self.attacked:
+            return self._counterfactual(list(map(bool, attacked))).finish(robots, None, t)
         n = len(robots)
         union = self.union if self.union is not None else np.ones((n, n), bool)
         report = getattr(observer, "on_fused_map", None)
@@ -220,6 +249,24 @@ class TeamFusion:
         if attack_info is not None:
             record["adversary"] = attack_info
         return {"per_robot": per_robot, "baselines": baselines, "record": record}
+
+    def _counterfactual(self, attacked: list[bool]) -> TeamFusion:
+        """A copy of this fusion state with other compromised robots (see :meth:`finish`)."""
+        other = copy.copy(self)
+        other.attacked = attacked
+        other._caches = {}
+        rng = np.random.default_rng([self.seed, FUSION_TAG, 2])
+        low, high = self.scenario.attack.injection
+        blocks = {}
+        for b, (x, y) in sorted(self.blocks.items()):
+            clean = self.clean[b]
+            if attacked[b[0]]:  # keep a mission attacker's own injection, draw a new one's
+                y = y if self.attacked[b[0]] else clean + rng.uniform(low, high, clean.shape)
+            else:
+                y = clean
+            blocks[b] = (x, y)
+        other.blocks = blocks
+        return other
 
     def _fused_map(self, blocks: Sequence[Block], sent: dict[Block, NDArray],
                    start: Hyperparameters | None,
@@ -326,14 +373,20 @@ class TeamFusion:
 
 def start_fusion(scenario: Scenario, seed: int, attacked: list[bool],
                  robots: Sequence[RobotState], centres: NDArray[np.float64],
-                 free: NDArray[np.intp], field_value: Any) -> TeamFusion | None:
-    """The mission's :class:`TeamFusion`, or None when ``[fusion] method = "none"``."""
+                 free: NDArray[np.intp], field_value: Any,
+                 injections: dict[int, Any] | None = None) -> TeamFusion | None:
+    """The mission's :class:`TeamFusion`, or None when ``[fusion] method = "none"``.
+
+    ``injections``: the compromised robots' false-data injections, whose offsets are kept
+    (their draws are unchanged) for counterfactual evaluations.
+    """
     if scenario.fusion.method == "none":
         return None
     pilot = (np.asarray(robots[0].positions[0]), np.asarray(robots[0].values[0]))
     cells = np.asarray(centres)[free]
     return TeamFusion(scenario, seed, list(attacked), pilot, np.asarray(centres),
-                      np.asarray(free), field_value(cells), field_value)
+                      np.asarray(free), field_value(cells), field_value,
+                      dict(injections or {}))
 
 
 def _mean_scores(prefix: str, scores: list) -> dict[str, float]:

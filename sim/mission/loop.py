@@ -195,7 +195,7 @@ class _Mission:
             self.random_subareas = random_subareas(self.plan, self.streams["meetings"])
         self.init_robots()
         self.fusion = start_fusion(sc, self.seed, self.attacked, self.robots, self.grid.centres,
-                                   self.free, self.field.value)  # None unless [fusion] is on
+                                   self.free, self.field.value, self.injections)  # or None
         self.observe_setup()
 
     def init_robots(self) -> None:

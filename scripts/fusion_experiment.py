@@ -1,0 +1,120 @@
+"""Monte Carlo of map fusion over the paper's five configurations (docs/fusion.md).
+
+For every configuration and seed, one mission (kinematic backend, ``[fusion] method =
+"resilient"``) with the paper's attackers (n_a = F); its fusion is then also evaluated as if
+nobody had attacked (n_a = 0: the attackers' clean readings) and as if one more robot had been
+compromised (n_a = F + 1: the paper's injection added to its readings), on the same paths and
+holdings (:meth:`rmipp.sim.mission.fusion.TeamFusion.finish` with ``attacked``). The own-map
+column of those two rows is the mission's (robots honest in both). CPU is scarce: one mission
+instead of three per seed. One JSON line per evaluation is appended to
+``<out>/<config>.jsonl`` (seeds already there are skipped, so the script can be resumed).
+
+Usage::
+
+    OMP_NUM_THREADS=1 python scripts/fusion_experiment.py --seeds 20 paper_n4_f1 paper_n5_f1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from pathlib import Path
+
+from rmipp.sim.mission import fusion as fusion_module
+from rmipp.sim.mission.loop import run_mission
+from rmipp.sim.mission.scenario import load_scenario, with_overrides
+
+ROOT = Path(__file__).resolve().parents[1]
+log = logging.getLogger("fusion_experiment")
+
+
+def variants(scenario):
+    """(label, attackers) for n_a = F, 0 and F + 1."""
+    paper = tuple(scenario.attack.robots)
+    extra = next(i for i in range(scenario.team.n) if i not in paper)
+    return [("n_a=F", paper), ("n_a=0", ()), ("n_a=F+1", tuple(sorted((*paper, extra))))]
+
+
+def run_seed(scenario, seed):
+    """The mission at n_a = F, and its fusion evaluated at n_a = 0 and F + 1 (module doc)."""
+    extra: dict[str, dict] = {}
+    labels = variants(scenario)
+    finish = fusion_module.TeamFusion.finish
+
+    def finish_and_counterfactuals(self, robots, observer=None, t=0.0, attacked=None):
+        if attacked is None:
+            for label, bad in labels[1:]:
+                flags = [i in bad for i in range(len(robots))]
+                extra[label] = finish(self, robots, None, t, attacked=flags)
+        return finish(self, robots, observer, t, attacked)
+
+    fusion_module.TeamFusion.finish = finish_and_counterfactuals
+    start = time.perf_counter()
+    try:
+        result = run_mission(scenario, seed=seed)
+    finally:
+        fusion_module.TeamFusion.finish = finish
+    seconds = time.perf_counter() - start
+    data = result.to_dict()
+    rows = []
+    paper = set(labels[0][1])
+    for label, bad in labels:
+        if label == labels[0][0]:
+            per_robot, base, rec = ([{k: r.get(k) for k in ("rmse_fused", "smse_fused",
+                                                            "nlpd_fused")}
+                                     if not r["attacked"] else None for r in data["robots"]],
+                                    data["baselines"], data["fusion"])
+        else:
+            out = extra[label]
+            per_robot, base, rec = out["per_robot"], out["baselines"], out["record"]
+        honest = [i for i in range(scenario.team.n) if i not in bad]
+        rows.append({
+            "config": scenario.name, "variant": label, "seed": seed, "attackers": list(bad),
+            "F": scenario.consensus.F, "n": scenario.team.n,
+            "own_rmse": [data["robots"][i]["rmse"] for i in honest if i not in paper],
+            "fused_rmse": [per_robot[i]["rmse_fused"] for i in honest],
+            "fused_smse": [per_robot[i]["smse_fused"] for i in honest],
+            "fused_nlpd": [per_robot[i]["nlpd_fused"] for i in honest],
+            "baselines": base,
+            "screening": rec["robots"],
+            "bytes_per_meeting": [m["total_bytes"] for m in data["fusion"]["meetings"]],
+            "seconds": seconds,
+        })
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("configs", nargs="+")
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--first", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "fusion" / "runs")
+    parser.add_argument("--fusion", default="resilient")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    args.out.mkdir(parents=True, exist_ok=True)
+    for seed in range(args.first, args.first + args.seeds):
+        for name in args.configs:
+            base = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+            scenario = with_overrides(base, {"motion.backend": "kinematic",
+                                             "fusion.method": args.fusion,
+                                             "recording.enabled": False})
+            target = args.out / f"{name}.jsonl"
+            done = set()
+            if target.exists():
+                done = {r["seed"] for r in map(json.loads, target.open())}
+            if seed in done:
+                continue
+            for row in run_seed(scenario, seed):
+                with target.open("a") as fh:
+                    fh.write(json.dumps(row) + "\n")
+                log.info("%s %s seed %d: own %.3f fused %.3f central %.3f naive %.3f (%.0f s)",
+                         name, row["variant"], seed, sum(row["own_rmse"]) / len(row["own_rmse"]),
+                         max(row["fused_rmse"]), row["baselines"]["centralised_rmse"],
+                         row["baselines"]["naive_rmse"], row["seconds"])
+
+
+if __name__ == "__main__":
+    main()
