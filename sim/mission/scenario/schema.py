@@ -16,6 +16,7 @@ from rmipp.sim.mission.scenario.checks import (
 )
 from rmipp.sim.mission.scenario.comms import RadioConfig, SurveyConfig
 from rmipp.sim.mission.scenario.faults import FaultsConfig
+from rmipp.sim.mission.scenario.fusion import FusionConfig
 from rmipp.sim.mission.scenario.motion import LocalizationConfig, MotionConfig
 from rmipp.sim.mission.scenario.planning import ConsensusConfig, PlanningConfig
 from rmipp.sim.mission.scenario.recording import RecordingConfig
@@ -43,6 +44,7 @@ _TABLES: dict[str, type] = {
     "survey": SurveyConfig,
     "recording": RecordingConfig,
     "faults": FaultsConfig,
+    "fusion": FusionConfig,
 }
 
 _TOP_KEYS: dict[str, Any] = {"name": _Name(), "description": _Text(), "seed": _Int(0)}
@@ -61,7 +63,7 @@ class Scenario:
     seed : int
         Base seed (>= 0) of every random stream of the mission. Default 0.
     world, team, attack, field, knowledge, planning, consensus, motion, localization, radio,
-    survey, recording, faults
+    survey, recording, faults, fusion
         One dataclass per table (see each).
     source : str
         The file the scenario came from (not compared, not written back).
@@ -83,6 +85,7 @@ class Scenario:
     survey: SurveyConfig = dataclasses.field(default_factory=SurveyConfig)
     recording: RecordingConfig = dataclasses.field(default_factory=RecordingConfig)
     faults: FaultsConfig = dataclasses.field(default_factory=FaultsConfig)
+    fusion: FusionConfig = dataclasses.field(default_factory=FusionConfig)
     source: str = dataclasses.field(default="<string>", compare=False)
 
     @property
