@@ -41,9 +41,12 @@ __all__ = [
     "MeetingError",
     "MeetingPlan",
     "SubareaScore",
+    "area_meeting",
     "assign_goals",
     "evaluate_subarea",
+    "int_seed",
     "link_matrix",
+    "prepare_subarea",
     "select_meetings",
 ]
 
@@ -86,6 +89,9 @@ class SubareaScore:
     rounds_truncated : ndarray of bool, shape (K,)
         True where the rounds count hit the cap of
         :func:`resilience.probability.expected_rounds` (the value is then a lower bound).
+    probability_samples : ndarray of int, shape (K,)
+        Graphs sampled per placement by the adaptive search (0 where exact; empty for the
+        exhaustive search, which samples the full budget everywhere).
     """
 
     area: int
@@ -100,6 +106,7 @@ class SubareaScore:
     rounds: NDArray[np.float64] = field(default_factory=lambda: np.empty(0))
     rounds_stderr: NDArray[np.float64] = field(default_factory=lambda: np.empty(0))
     rounds_truncated: NDArray[np.bool_] = field(default_factory=lambda: np.empty(0, bool))
+    probability_samples: NDArray[np.int64] = field(default_factory=lambda: np.empty(0, np.int64))
 
     @property
     def mean(self) -> float:
@@ -223,8 +230,39 @@ def link_matrix(link_probability: LinkProbability, positions: ArrayLike) -> NDAr
     return p
 
 
-def _int_seed(ss: np.random.SeedSequence) -> int:
+def int_seed(ss: np.random.SeedSequence) -> int:
+    """The integer seed the estimators of a placement get from its stream."""
     return int(ss.generate_state(1, dtype=np.uint64)[0])
+
+
+def prepare_subarea(
+    grid: Grid,
+    cells: ArrayLike,
+    *,
+    n: int,
+    samples: int,
+    entropy: int,
+    area: int,
+    subarea: int,
+) -> SubareaScore | tuple[NDArray[np.intp], NDArray[np.intp], list[np.random.SeedSequence]]:
+    """Free cells, the K placements and the 2K estimator streams of a subarea.
+
+    An infeasible subarea (fewer free cells than robots) gives its :class:`SubareaScore`
+    instead. Stream ``2 i`` is placement i's ``P_r`` stream, ``2 i + 1`` its rounds stream.
+    """
+    free = grid.free_cells(np.unique(np.asarray(cells).reshape(-1)))
+    if free.size < n:
+        reason = (
+            f"subarea {subarea} of area {area} has {free.size} free cells, "
+            f"fewer than the {n} robots"
+        )
+        logger.warning("%s: skipped", reason)
+        return SubareaScore(area, subarea, free, feasible=False, reason=reason)
+    ss = np.random.SeedSequence(entropy, spawn_key=(0, area, subarea))
+    place_ss, *est_ss = ss.spawn(1 + 2 * samples)
+    rng = np.random.default_rng(place_ss)
+    placements = np.stack([rng.choice(free, size=n, replace=False) for _ in range(samples)])
+    return free, placements, est_ss
 
 
 def evaluate_subarea(
@@ -275,18 +313,11 @@ def evaluate_subarea(
     -------
     SubareaScore
     """
-    free = grid.free_cells(np.unique(np.asarray(cells).reshape(-1)))
-    if free.size < n:
-        reason = (
-            f"subarea {subarea} of area {area} has {free.size} free cells, "
-            f"fewer than the {n} robots"
-        )
-        logger.warning("%s: skipped", reason)
-        return SubareaScore(area, subarea, free, feasible=False, reason=reason)
-    ss = np.random.SeedSequence(entropy, spawn_key=(0, area, subarea))
-    place_ss, *est_ss = ss.spawn(1 + 2 * samples)
-    rng = np.random.default_rng(place_ss)
-    placements = np.stack([rng.choice(free, size=n, replace=False) for _ in range(samples)])
+    prepared = prepare_subarea(grid, cells, n=n, samples=samples, entropy=entropy, area=area,
+                               subarea=subarea)
+    if isinstance(prepared, SubareaScore):
+        return prepared
+    free, placements, est_ss = prepared
     popts = dict(probability_options or {})
     ropts = dict(rounds_options or {})
     probs = np.empty(samples)
@@ -298,12 +329,12 @@ def evaluate_subarea(
     centres = grid.centres
     for i, placement in enumerate(placements):
         p = link_matrix(link_probability, centres[placement])
-        res = probability_rs_robust(p, r, s, method=method, seed=_int_seed(est_ss[2 * i]), **popts)
+        res = probability_rs_robust(p, r, s, method=method, seed=int_seed(est_ss[2 * i]), **popts)
         probs[i] = float(res.value)
         errs[i] = float(res.stderr) if res.stderr is not None else 0.0
         methods.append(str(res.method))
         if rounds:
-            rr = expected_rounds(p, r, s, method=method, seed=_int_seed(est_ss[2 * i + 1]), **ropts)
+            rr = expected_rounds(p, r, s, method=method, seed=int_seed(est_ss[2 * i + 1]), **ropts)
             rnds[i] = float(rr.value)
             rnd_err[i] = float(rr.stderr)
             rnd_cut[i] = bool(getattr(rr, "truncated", False))
@@ -333,6 +364,8 @@ def select_meetings(
     probability_options: Mapping[str, Any] | None = None,
     rounds_options: Mapping[str, Any] | None = None,
     mapper: Mapper = map,
+    search: str = "exhaustive",
+    search_options: Any = None,
 ) -> MeetingPlan:
     """Pick the meeting subarea of each area but the last (paper eq. 9, Alg. 1 lines 1-10).
 
@@ -364,6 +397,13 @@ def select_meetings(
     mapper : callable
         ``map``-like function used to evaluate the subareas (e.g. ``executor.map``); results do
         not depend on it.
+    search : {"exhaustive", "adaptive"}
+        ``exhaustive`` spends the full budget on every placement (the paper's procedure);
+        ``adaptive`` races the subareas of each area and samples the expected rounds to a
+        tolerance (:mod:`planning.meeting_search`): the same sb* but for statistical ties, at a
+        fraction of the cost; every score keeps its standard error.
+    search_options : planning.meeting_search.SearchOptions, optional
+        Tolerances and confidence of the adaptive search.
 
     Returns
     -------
@@ -390,8 +430,20 @@ def select_meetings(
     entropy = np.random.SeedSequence(seed).entropy
     if not isinstance(entropy, int):
         raise ValueError(f"seed must be an int or None, got {seed!r}")
+    if search not in ("exhaustive", "adaptive"):
+        raise ValueError(f"search must be 'exhaustive' or 'adaptive', got {search!r}")
     areas = grid.areas(m)
     blocks = {a: grid.subareas(areas[a], f) for a in range(m - 1)}
+    if search == "adaptive":
+        from rmipp.planning.meeting_search import SearchOptions, adaptive_meetings
+
+        return adaptive_meetings(
+            grid, link_probability, blocks, n=n, r=rr, s=ss_, m=m, f=f, samples=samples,
+            entropy=int(entropy), method=method, rounds=rounds,
+            probability_options=dict(probability_options or {}),
+            rounds_options=dict(rounds_options or {}),
+            options=search_options or SearchOptions(), mapper=mapper,
+        )
     jobs = [(a, j, cells) for a in range(m - 1) for j, cells in enumerate(blocks[a])]
     logger.info(
         "selecting meetings: %d areas x %d subareas x %d placements, n=%d, (r, s)=(%d, %d)",
@@ -408,24 +460,33 @@ def select_meetings(
             "subarea %d/%d (area %d, subarea %d): mean P_r %.4f",
             done, len(jobs), score.area, score.subarea, score.mean,
         )
-    meetings = []
-    for a in range(m - 1):
-        scores = tuple(results[a, j] for j in range(f))
-        feasible = [j for j, sc in enumerate(scores) if sc.feasible]
-        if not feasible:
-            largest = max(sc.cells.size for sc in scores)
-            raise MeetingError(
-                f"meeting area {a} cannot hold the team: no subarea has {n} free cells "
-                f"(largest has {largest})"
-            )
+    meetings = [
+        area_meeting(a, tuple(results[a, j] for j in range(f)), n, int(entropy))
+        for a in range(m - 1)
+    ]
+    return MeetingPlan(tuple(meetings), n, rr, ss_, m, f, samples, int(entropy))
+
+
+def area_meeting(
+    a: int, scores: tuple[SubareaScore, ...], n: int, entropy: int, chosen: int | None = None
+) -> AreaMeeting:
+    """The :class:`AreaMeeting` of area ``a``: sb* (highest mean unless ``chosen`` is given)
+    and the seeded random sb^r (stream ``spawn_key=(1, a)``)."""
+    feasible = [j for j, sc in enumerate(scores) if sc.feasible]
+    if not feasible:
+        largest = max(sc.cells.size for sc in scores)
+        raise MeetingError(
+            f"meeting area {a} cannot hold the team: no subarea has {n} free cells "
+            f"(largest has {largest})"
+        )
+    if chosen is None:
         means = np.array([scores[j].mean for j in feasible])
         chosen = feasible[int(np.argmax(means))]
-        pick = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(1, a)))
-        random_sb = feasible[int(pick.integers(len(feasible)))]
-        meetings.append(AreaMeeting(a, chosen, scores, random_sb))
-        logger.info("area %d: sb* = %d (mean P_r %.4f), sb^r = %d (mean P_r %.4f)",
-                    a, chosen, scores[chosen].mean, random_sb, scores[random_sb].mean)
-    return MeetingPlan(tuple(meetings), n, rr, ss_, m, f, samples, int(entropy))
+    pick = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(1, a)))
+    random_sb = feasible[int(pick.integers(len(feasible)))]
+    logger.info("area %d: sb* = %d (mean P_r %.4f), sb^r = %d (mean P_r %.4f)",
+                a, chosen, scores[chosen].mean, random_sb, scores[random_sb].mean)
+    return AreaMeeting(a, chosen, scores, random_sb)
 
 
 def _evaluate_job(

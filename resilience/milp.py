@@ -7,19 +7,21 @@ of Usevitch and Panagou, "Determining r- and (r,s)-robustness of digraphs using 
 linear programming", Automatica 111, 2020 (doi:10.1016/j.automatica.2019.108586), solved by
 HiGHS through :func:`scipy.optimize.milp`.
 
-Conditions (``d_min`` is the minimum in-degree; each is exact, checked against enumeration and
-brute force in the tests):
+Conditions (``d_min`` is the minimum in-degree). Each follows from the definition (LeBlanc et
+al. 2013, Def. 5) by the one-line argument given, and the tests check each against enumeration
+and brute force:
 
 * necessary, r >= 2: ``d_min >= r``. With S1 = {i} and S2 = V \\ {i}, no node of S2 has r >= 2
-  in-neighbours outside S2 (only i is outside), so the pair needs condition 1 for {i} (LeBlanc
-  et al. 2013, Def. 5; the in-degree bound of r-robust digraphs, their Sec. VII);
-* necessary: ``r <= ceil(n / 2)`` (no digraph is r-robust for larger r, LeBlanc et al. 2013);
+  in-neighbours outside S2 (only i is outside), so the pair needs condition 1 for {i};
+* necessary: ``r <= ceil(n / 2)``. Split V into halves: a node has at most ceil(n / 2)
+  in-neighbours in the other half, so both X sets are empty and the pair fails (LeBlanc et al.
+  2013 note that no digraph is r-robust for larger r);
 * sufficient: ``d_min >= floor(n / 2) + r - 1``. Of two disjoint sets one, S, has at most
   floor(n / 2) nodes; each of them has at most |S| - 1 in-neighbours inside S, so at least r
-  outside, and condition 1 holds for S (the in-degree bound of LeBlanc et al. 2013, Sec. VII,
-  which holds for every s); the complete digraph is the special case ``d_min = n - 1``.
+  outside, and condition 1 holds for S whatever s; the complete digraph is the special case
+  ``d_min = n - 1``.
 
-The MILP (Usevitch and Panagou 2020, Sec. 4, in the project's orientation ``A[u, v]`` for u -> v):
+The MILP (Usevitch and Panagou 2020, in the project's orientation ``A[u, v]`` for u -> v):
 binary ``b1, b2`` mark S1 and S2, binary ``y1, y2`` mark the nodes of ``X_S1^r`` and ``X_S2^r``;
 with the in-degree Laplacian ``L = diag(d) - A^T``, ``(L b1)_i`` is the number of in-neighbours
 of i outside S1 when i is in S1 (and <= 0 otherwise), so ``(L b1)_i <= r - 1 + n y1_i`` forces

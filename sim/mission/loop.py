@@ -321,6 +321,7 @@ class _Mission:
                 seed=sc.seed,
                 method=sc.planning.probability_method,
                 probability_options={"samples": sc.planning.probability_samples},
+                search=sc.planning.meeting_search,
             )
 
         key = self._world_key(

@@ -646,6 +646,10 @@ class PlanningConfig:
         ``"auto"`` (default), ``"exact"`` (BDD) or ``"monte_carlo"``.
     probability_samples : int
         Monte Carlo samples for the probability of robustness (>= 1). Default 20000.
+    meeting_search : str
+        ``"exhaustive"`` (default): every placement of every subarea gets the full budget;
+        ``"adaptive"``: the subareas race, the expected rounds are sampled to a tolerance
+        (planning.meeting_search).
     """
 
     areas: int = field(default=3, metadata=_meta(_Int(1)))
@@ -657,6 +661,9 @@ class PlanningConfig:
         default="auto", metadata=_meta(_Choice("auto", "exact", "monte_carlo"))
     )
     probability_samples: int = field(default=20000, metadata=_meta(_Int(1)))
+    meeting_search: str = field(
+        default="exhaustive", metadata=_meta(_Choice("exhaustive", "adaptive"))
+    )
 
 
 @dataclass(frozen=True, slots=True)

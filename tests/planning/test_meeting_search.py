@@ -1,0 +1,104 @@
+"""Tests of planning.meeting_search: the adaptive race against the exhaustive search."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rmipp.planning.meeting_search import SearchOptions
+from rmipp.planning.meetings import select_meetings
+from rmipp.resilience.probability import probability_rs_robust
+from tests.planning.test_meetings import link_probability, small_grid
+
+KW = dict(n=5, F=1, m=2, f=4, samples=4, seed=3)
+BUDGET = 2000
+
+
+def _plans(method="monte_carlo", rounds=False, **opts):
+    grid = small_grid()
+    common = dict(KW, method=method, rounds=rounds, probability_options={"samples": BUDGET})
+    exhaustive = select_meetings(grid, link_probability, **common)
+    adaptive = select_meetings(
+        grid, link_probability, **common, search="adaptive", search_options=SearchOptions(**opts)
+    )
+    return grid, exhaustive, adaptive
+
+
+def test_same_choice_and_finalist_scores_bit_for_bit():
+    _, exhaustive, adaptive = _plans()
+    for ex, ad in zip(exhaustive.meetings, adaptive.meetings, strict=True):
+        assert ad.chosen == ex.chosen
+        # The winner is sampled to the full budget from the exhaustive streams: same numbers.
+        np.testing.assert_array_equal(ad.chosen_score.probabilities, ex.chosen_score.probabilities)
+        np.testing.assert_array_equal(ad.placement, ex.placement)
+        assert (ad.chosen_score.probability_samples == BUDGET).all()
+        assert ad.random_subarea == ex.random_subarea
+
+
+def test_dropped_subareas_cost_less_and_keep_an_error():
+    _, exhaustive, adaptive = _plans(first_batch=100)
+    meeting = adaptive.meetings[0]
+    drawn = [int(sc.probability_samples.sum()) for sc in meeting.scores if sc.feasible]
+    assert sum(drawn) < len(drawn) * KW["samples"] * BUDGET
+    for sc in meeting.scores:
+        if sc.feasible and sc.subarea != meeting.chosen and sc.probability_samples.max() < BUDGET:
+            assert 0.0 < sc.stderr < 1.0
+            # An unbiased coarse estimate of the exhaustive score (4 standard errors).
+            ex = exhaustive.meetings[0].scores[sc.subarea]
+            assert abs(sc.mean - ex.mean) < 4 * math.hypot(sc.stderr, ex.stderr) + 1e-9
+
+
+def test_full_budget_equals_probability_rs_robust():
+    """Graphs drawn in batches are the exhaustive draw: P_r equals the one-call estimate."""
+    from rmipp.planning.meeting_search import Candidate
+
+    rng = np.random.default_rng(0)
+    P = rng.uniform(0.3, 1.0, (5, 5))
+    np.fill_diagonal(P, 0.0)
+    cand = Candidate(0, P[None], [1234], [0])
+    for total in (100, 300, 1000):
+        cand.sample_to(total, 2, 2)
+    one = probability_rs_robust(P, 2, 2, method="monte_carlo", samples=1000, seed=1234)
+    assert cand.values[0] == one.value
+    assert cand.errors[0] == pytest.approx(one.stderr, rel=0.01)
+
+
+def test_exact_placements_are_not_sampled():
+    _, exhaustive, adaptive = _plans(method="auto")
+    for ex, ad in zip(exhaustive.meetings, adaptive.meetings, strict=True):
+        assert ad.chosen == ex.chosen
+        for a, e in zip(ad.scores, ex.scores, strict=True):
+            if a.feasible:
+                assert set(a.methods) == {"exact"}
+                np.testing.assert_array_equal(a.probabilities, e.probabilities)
+                assert (a.probability_samples == 0).all()
+
+
+def test_rounds_agree_within_their_errors():
+    _, exhaustive, adaptive = _plans(rounds=True, rounds_tolerance=0.05)
+    for ex, ad in zip(exhaustive.meetings, adaptive.meetings, strict=True):
+        for a, e in zip(ad.scores, ex.scores, strict=True):
+            if not a.feasible:
+                continue
+            finite = np.isfinite(e.rounds)
+            assert (np.isfinite(a.rounds) == finite).all()
+            gap = np.abs(a.rounds - e.rounds)[finite]
+            tol = 5 * np.hypot(a.rounds_stderr, e.rounds_stderr)[finite] + 1e-9
+            assert (gap <= tol).all()
+            assert (a.rounds_stderr[finite] < 0.05 + 1e-12).all() or (a.rounds_stderr == 0).all()
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("tolerance", 0.0), ("confidence", 1.0), ("first_batch", 0), ("rounds_tolerance", -1.0)],
+)
+def test_bad_options_raise(field, value):
+    with pytest.raises(ValueError, match=field):
+        SearchOptions(**{field: value})
+
+
+def test_unknown_search_raises():
+    with pytest.raises(ValueError, match="search must be"):
+        select_meetings(small_grid(), link_probability, **KW, search="greedy")
