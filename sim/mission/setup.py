@@ -182,6 +182,7 @@ def meeting_plan(
             seed=scenario.seed,
             method=pl.probability_method,
             probability_options={"samples": pl.probability_samples},
+            search=pl.meeting_search,
         )
 
     # Where the team meets within the plan (planning.meeting, .placement) does not change it.

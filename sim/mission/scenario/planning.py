@@ -40,6 +40,10 @@ class PlanningConfig:
         ``"auto"`` (default), ``"exact"`` (BDD) or ``"monte_carlo"``.
     probability_samples : int
         Monte Carlo samples for the probability of robustness (>= 1). Default 20000.
+    meeting_search : str
+        ``"exhaustive"`` (default): every placement of every subarea gets the full budget;
+        ``"adaptive"``: the subareas race, the expected rounds are sampled to a tolerance
+        (:func:`rmipp.planning.meetings.select_meetings`).
     meeting : str
         ``"planned"`` (default): meet at sb* (Algorithm 1, line 7); ``"random"``: at the
         per-run random subarea sb^r (an experiment switch, :mod:`rmipp.sim.mission.venue`).
@@ -59,6 +63,9 @@ class PlanningConfig:
     probability_samples: int = field(default=20000, metadata=_meta(_Int(1)))
     meeting: str = field(default="planned", metadata=_meta(_Choice("planned", "random")))
     placement: str = field(default="best", metadata=_meta(_Choice("best", "random")))
+    meeting_search: str = field(
+        default="exhaustive", metadata=_meta(_Choice("exhaustive", "adaptive"))
+    )
 
 
 @dataclass(frozen=True, slots=True)
