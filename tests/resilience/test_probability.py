@@ -265,6 +265,7 @@ def test_link_sensitivity_equals_finite_differences(n, r, s, fixed) -> None:
         (np.full((3, 3), np.nan), {}, "finite"),
         (np.full((3, 3), 1.5), {}, r"\[0, 1\]"),
         (np.full((3, 3), -0.1), {}, r"\[0, 1\]"),
+        (np.array([[0, 0.5, 1.5], [0.5, 0, 0.5], [0.5, 0.5, 0]]), {}, r"found \S*1\.5\b"),
         (np.full((3, 3), 0.5), {"method": "magic"}, "method"),
         (np.full((3, 3), 0.5), {"method": "monte_carlo", "samples": 0}, "samples"),
         (np.full((3, 3), 0.5), {"backend": "nope"}, "backend"),
@@ -285,3 +286,23 @@ def test_bad_rounds_input() -> None:
         link_sensitivity(np.ones(3), 1, 1)
     with pytest.raises(ValueError, match="pattern"):
         RobustnessDiagram(3, 1, 1, np.full((3, 3), 2))
+
+
+def test_diagram_keeps_its_fixed_edge_pattern_read_only() -> None:
+    pattern = np.array([[1, -1, 0], [-1, 1, 1], [0, -1, -1]])
+    diagram = RobustnessDiagram(3, 1, 1, pattern)
+    expected = pattern.copy()
+    np.fill_diagonal(expected, 0)
+    np.testing.assert_array_equal(diagram.pattern, expected)
+    assert not diagram.pattern.flags.writeable
+
+
+def test_cudd_export_leaves_no_temporary_file(tmp_path, monkeypatch) -> None:
+    """The CUDD node table goes through a DDDMP dump file, which is removed afterwards."""
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    diagram = RobustnessDiagram(4, 1, 2, -np.ones((4, 4), dtype=int), backend="cudd")
+    assert diagram.backend == "cudd"
+    assert diagram.node_count > 0
+    assert list(tmp_path.iterdir()) == []
