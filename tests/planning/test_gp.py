@@ -351,3 +351,32 @@ def test_fit_validates_arguments():
         fit_hyperparameters(x, y, bounds={"length": (2.0, 1.0)})
     with pytest.raises(ValueError, match="4 values for 10 points"):
         fit_hyperparameters(x, y[:4])
+
+
+def test_stationary_is_the_projected_gradient_test() -> None:
+    """The fallback convergence test of a fit whose line search ended abnormally: the
+    gradient projected on the box (components pushing out of an active bound dropped) is at
+    most 1e-5 max(1, |f|) (the KKT conditions of a box-constrained optimum)."""
+    from scipy.optimize import OptimizeResult
+
+    from rmipp.planning.gp import _stationary
+
+    bounds = np.log(np.array([[0.1, 10.0], [0.1, 10.0], [1e-3, 1.0]]))
+    inside = np.zeros(3)
+
+    def res(x, jac, fun):
+        return OptimizeResult(x=np.asarray(x, float), jac=np.asarray(jac, float), fun=fun)
+
+    assert _stationary(res(inside, [1e-6, -1e-6, 0.0], 0.5), bounds)
+    assert not _stationary(res(inside, [1e-3, 0.0, 0.0], 0.5), bounds)
+    # the tolerance scales with |f|: 1e-2 is small against f = 1e4 (tolerance 0.1)
+    assert _stationary(res(inside, [1e-2, 0.0, 0.0], -1e4), bounds)
+    assert not _stationary(res(inside, [0.2, 0.0, 0.0], -1e4), bounds)
+    # at the lower bound a positive gradient (descent would leave the box) does not count,
+    # a negative one (descent moves inside) does
+    at_low = bounds[:, 0].copy()
+    assert _stationary(res(at_low, [5.0, 5.0, 5.0], 0.5), bounds)
+    assert not _stationary(res(at_low, [-5.0, 0.0, 0.0], 0.5), bounds)
+    at_high = bounds[:, 1].copy()
+    assert _stationary(res(at_high, [-5.0, -5.0, -5.0], 0.5), bounds)
+    assert not _stationary(res(at_high, [5.0, 0.0, 0.0], 0.5), bounds)
