@@ -280,6 +280,8 @@ def test_bad_inputs_raise(method):
         method(np.eye(3), -1)
     with pytest.raises(ValueError, match="candidates index 7 out of range"):
         method(np.eye(3), 1, candidates=[0, 7])
+    with pytest.raises(ValueError, match="sensed index 3 out of range"):
+        method(np.eye(3), 1, sensed=[3])  # the first index past the end
     with pytest.raises(ValueError, match=r"sensed mask of shape \(2,\).*\(3,\)"):
         method(np.eye(3), 1, sensed=np.array([True, False]))
     with pytest.raises(ValueError, match="not positive definite"):
@@ -289,3 +291,13 @@ def test_bad_inputs_raise(method):
 def test_information_gains_validates():
     with pytest.raises(ValueError, match="integer indices"):
         information_gains(np.eye(3), sensed=[0.5])
+
+
+def test_rounding_asymmetry_is_symmetrised_not_fatal():
+    """A covariance asymmetric at rounding level is treated as its symmetric part."""
+    sym = SIGMA10.copy()
+    skew = np.triu(np.full_like(sym, 1e-13), 1)
+    assert np.max(np.abs((sym + skew) - (sym + skew).T)) > 0
+    np.testing.assert_allclose(information_gains(sym + skew, sensed=[2, 5]),
+                               information_gains(sym + 0.5 * (skew + skew.T), sensed=[2, 5]),
+                               rtol=1e-9, atol=1e-12)

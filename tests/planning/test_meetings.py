@@ -280,3 +280,14 @@ def test_assign_goals_minimises_total_distance():
         assert total(goals) == pytest.approx(best)
     with pytest.raises(ValueError, match="as many cells as robots"):
         assign_goals(grid, [0, 1], [2])
+
+
+def test_link_matrix_accepts_certain_links_and_zeroes_the_diagonal():
+    """Probabilities 0 and 1 are valid (e.g. a link the survey always saw)."""
+    pos = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    p = link_matrix(lambda a, b: np.ones((len(a), len(b))), pos)
+    np.testing.assert_array_equal(p, 1.0 - np.eye(3))
+    q = link_matrix(lambda a, b: np.zeros((len(a), len(b))), pos)
+    np.testing.assert_array_equal(q, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="outside"):
+        link_matrix(lambda a, b: np.full((len(a), len(b)), 1.0 + 1e-9), pos)
