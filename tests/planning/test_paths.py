@@ -296,3 +296,22 @@ def test_plan_team_validation():
     # the anti-diagonal wall splits the grid: the goal on the other side is unreachable
     with pytest.raises(UnreachableError, match="cell 24"):
         plan_team(grid, starts=[0], **{**kw, "goals": [24], "area_cells": [1]})
+
+
+def test_direct_path_falls_back_to_the_shortest_route_when_avoidance_breaks_the_budget():
+    """Two robots, the same start and goal on one row (the straight row is the unique shortest
+    path), no area cell on it, budget = exactly two shortest paths: the second robot's
+    overlap-avoiding route costs more than its allowance, so it must take the straight row."""
+    grid = Grid(7, 5, 1.0, (0.0, 0.0), np.zeros((5, 7), dtype=bool))
+    s, t = 2 * 7 + 0, 2 * 7 + 6
+    area = np.array([c for c in range(grid.n_cells) if c // 7 != 2])
+    d_st = nx.shortest_path_length(grid.graph, s, t, "weight")
+    assert d_st == pytest.approx(6.0)
+    plan = plan_team(grid, starts=[s, s], goals=[t, t], area_cells=area,
+                     covariances=[covariance(grid)] * 2, alpha=10.0, budget=2 * d_st)
+    straight = np.arange(s, t + 1)
+    for r in plan.robots:
+        assert PlanFlag.DIRECT in r.flags
+        assert r.q is None
+        np.testing.assert_array_equal(r.cells, straight)
+    assert plan.total_cost == pytest.approx(2 * d_st)
