@@ -36,6 +36,8 @@ __all__ = [
     "fit_hyperparameters",
     "log_marginal_likelihood",
     "se_kernel",
+    "se_kernel_from_sqdist",
+    "squared_distances",
 ]
 
 logger = logging.getLogger(__name__)
@@ -218,11 +220,36 @@ def se_kernel(
     -------
     ndarray, shape (k, l)
     """
-    signal = _check_positive(signal, "signal")
-    length = _check_positive(length, "length")
     pa = _points(a, "a")
     pb = pa if b is None else _points(b, "b")
-    return signal**2 * np.exp(_sqdist(pa, pb) * (-0.5 / length**2))
+    signal = _check_positive(signal, "signal")
+    length = _check_positive(length, "length")
+    return se_kernel_from_sqdist(_sqdist(pa, pb), signal, length)
+
+
+def squared_distances(a: ArrayLike, b: ArrayLike | None = None) -> NDArray[np.float64]:
+    """Squared Euclidean distances ``|u - v|^2`` between two point sets, shape (k, l).
+
+    The distances that :func:`se_kernel` evaluates; compute them once and pass them to
+    :func:`se_kernel_from_sqdist` when the same points meet many hyperparameters (the grid's
+    prior covariance of every robot at every area). Memory and work are quadratic in the
+    number of points (k l float64).
+    """
+    pa = _points(a, "a")
+    return _sqdist(pa, pa if b is None else _points(b, "b"))
+
+
+def se_kernel_from_sqdist(
+    d2: NDArray[np.float64], signal: float, length: float
+) -> NDArray[np.float64]:
+    """:func:`se_kernel` (paper eq. 3) from precomputed squared distances ``d2``.
+
+    K = s_k^2 exp(-d2 / (2 l_k^2)); the same floating-point operations as :func:`se_kernel`,
+    so the result is bit for bit the same. ``d2`` is not modified.
+    """
+    signal = _check_positive(signal, "signal")
+    length = _check_positive(length, "length")
+    return signal**2 * np.exp(d2 * (-0.5 / length**2))
 
 
 # --------------------------------------------------------------------------- posterior

@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 from pathlib import Path
 
 from rmipp import scenarios as shipped
 from rmipp.sim.commands.montecarlo import add_experiment_arguments, experiment_options
 from rmipp.sim.experiments.figures import fig6_data, plot_fig6, plot_table_one, plot_table_two
-from rmipp.sim.experiments.runner import run_experiment
+from rmipp.sim.experiments.runner import prepare_offline, run_experiment
 from rmipp.sim.experiments.tables import (
     load_paper_values,
     markdown_table_one,
@@ -131,11 +132,18 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     lines: list[dict] = []
+    offline = None
+    if not options["scheduler"] and options["workers"] != 1:
+        # The five worlds' meeting plans and communication maps, built once and in parallel;
+        # every configuration's workers start with them.
+        log.info("building the offline plans of %d configurations", len(scenarios))
+        offline = prepare_offline(scenarios, workers=options["workers"] or os.cpu_count() or 1)
     for k, scenario in enumerate(scenarios, 1):
         result = run_experiment(
             scenario,
             out=out / scenario.name,
             label=f"[{k}/{len(scenarios)}] {scenario.name}: ",
+            offline=offline,
             **options,
         )
         lines += result.lines

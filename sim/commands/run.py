@@ -39,6 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-record", action="store_true", help="do not write a recording")
     parser.add_argument("--json", type=Path, default=None, help="write the result as JSON here")
+    parser.add_argument(
+        "--no-progress", action="store_true", help="no progress bar or stage lines on stderr"
+    )
 
 
 def _fmt(x: float | None) -> str:
@@ -105,9 +108,24 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--json must name a .json file, got {args.json}")
 
     started = time.perf_counter()
+    bar = None
+    if not args.no_progress and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=1, file=sys.stderr, unit="step", ncols=100, leave=False)
 
     def progress(text: str) -> None:
-        print(f"[{time.perf_counter() - started:7.1f}s] {text}", file=sys.stderr, flush=True)
+        line = f"[{time.perf_counter() - started:7.1f}s] {text}"
+        if bar is not None:
+            bar.write(line, file=sys.stderr)
+        elif not args.no_progress:
+            print(line, file=sys.stderr, flush=True)
+
+    def on_step(done: int, total: int, text: str) -> None:
+        if bar is not None:
+            bar.total = total
+            bar.set_description_str(text[:40], refresh=False)
+            bar.update(done - bar.n)
 
     if record:
         from rmipp.sim.mission.recording import RerunRecorder
@@ -118,13 +136,17 @@ def run(args: argparse.Namespace) -> int:
         observer = NullObserver()
     try:
         result = run_mission(
-            scenario, seed=seed, rule=args.rule, observer=observer, progress=progress
+            scenario, seed=seed, rule=args.rule, observer=observer, progress=progress,
+            on_step=on_step,
         )
     except BaseException:
         abort = getattr(observer, "abort", None)
         if abort is not None:
             abort()  # a failed run leaves no recording that looks complete
         raise
+    finally:
+        if bar is not None:
+            bar.close()
     observer.close()
     print(format_summary(result))
     if record:

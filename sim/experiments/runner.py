@@ -57,6 +57,7 @@ __all__ = [
     "execute",
     "jsonable",
     "line_key",
+    "prepare_offline",
     "read_results",
     "run_experiment",
     "run_task",
@@ -248,7 +249,8 @@ def _differing_keys(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = ""
 
 # ------------------------------------------------------------------------------ progress
 class Progress:
-    """A small progress line on a stream: carriage-return updates on a TTY, log lines otherwise.
+    """Progress of an experiment on a stream: a tqdm bar with the time left on a terminal,
+    plain log lines otherwise (every 5 % of the runs and at least every ``every`` seconds).
 
     Elapsed time and the ETA are wall-clock (display only).
     """
@@ -273,6 +275,14 @@ class Progress:
         self.start = time.monotonic()
         self._last = -math.inf
         self._step = max(1, total // 20)
+        self._bar = None
+        if enabled and self.tty:
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=total, desc=label.rstrip(": ") or None, file=self.stream, unit="run",
+                smoothing=0.05, mininterval=0.5, dynamic_ncols=False, ncols=100,
+            )
 
     def text(self) -> str:
         elapsed = time.monotonic() - self.start
@@ -286,16 +296,28 @@ class Progress:
             f"{_clock(elapsed)} elapsed, ETA {eta_s}"
         )
 
+    def note(self, text: str) -> None:
+        """A one-off line (a long step before the runs start), above the bar on a terminal."""
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.write(f"{self.label}{text}", file=self.stream)
+        else:
+            self.stream.write(f"{self.label}{text}\n")
+            self.stream.flush()
+
     def update(self, ok: bool = True) -> None:
         self.done += 1
         self.failed += int(not ok)
         if not self.enabled:
             return
+        if self._bar is not None:
+            if not ok:
+                self._bar.set_postfix(failed=self.failed, refresh=False)
+            self._bar.update(1)
+            return
         now = time.monotonic()
-        if self.tty:
-            self.stream.write("\r" + self.text() + "\x1b[K")
-            self.stream.flush()
-        elif self.done % self._step == 0 or now - self._last >= self.every or self.finished:
+        if self.done % self._step == 0 or now - self._last >= self.every or self.finished:
             self.stream.write(self.text() + "\n")
             self.stream.flush()
             self._last = now
@@ -305,9 +327,9 @@ class Progress:
         return self.done >= self.total
 
     def close(self) -> None:
-        if self.enabled and self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
 
 def _clock(seconds: float) -> str:
@@ -318,9 +340,50 @@ def _clock(seconds: float) -> str:
 
 
 # ------------------------------------------------------------------------------ executors
-def _worker_init() -> None:
+def _worker_init(offline: Mapping[tuple[str, str], Any] | None = None) -> None:
     set_single_thread_environment(force=True)
     limit_loaded_blas()
+    if offline:
+        from rmipp.sim.mission.cache import preload
+
+        preload(dict(offline))
+
+
+def _offline_of(scenario: Mapping[str, Any]) -> dict[tuple[str, str], Any]:
+    """The offline products (grid, comm GPs, meeting plan) of one scenario, one BLAS thread."""
+    from threadpoolctl import threadpool_limits
+
+    from rmipp.sim.mission.setup import offline_products
+
+    set_single_thread_environment()
+    with threadpool_limits(limits=1, user_api="blas"):
+        sc = parse_scenario(scenario, source=f"<experiment {scenario.get('name', '?')}>")
+        return offline_products(sc)
+
+
+def prepare_offline(
+    scenarios: Sequence[Scenario], *, workers: int = 1
+) -> dict[tuple[str, str], Any]:
+    """Build the offline products of several scenarios once, ``workers`` at a time.
+
+    The result goes to :func:`run_experiment` (``offline=``): its worker processes start with
+    the meeting plans and communication maps instead of each building them again. With
+    ``workers > 1`` the scenarios are prepared in parallel in a ``spawn`` process pool.
+    """
+    dicts = [scenario_to_dict(sc) for sc in scenarios]
+    merged: dict[tuple[str, str], Any] = {}
+    if workers <= 1 or len(dicts) <= 1:
+        for d in dicts:
+            merged.update(_offline_of(d))
+        return merged
+    set_single_thread_environment()
+    context = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(
+        max_workers=min(workers, len(dicts)), mp_context=context, initializer=_worker_init
+    ) as pool:
+        for items in pool.map(_offline_of, dicts):
+            merged.update(items)
+    return merged
 
 
 Job = tuple[Mapping[str, Any], int, str]
@@ -332,11 +395,19 @@ def _run_inline(task: TaskFunction, jobs: Sequence[Job]) -> Iterator[Outcome]:
         yield execute(task, scenario, seed, rule)
 
 
-def _run_pool(task: TaskFunction, jobs: Sequence[Job], workers: int) -> Iterator[Outcome]:
+def _run_pool(
+    task: TaskFunction,
+    jobs: Sequence[Job],
+    workers: int,
+    offline: Mapping[tuple[str, str], Any] | None = None,
+) -> Iterator[Outcome]:
     # The spawned children inherit this environment: one BLAS thread each.
     set_single_thread_environment()
     context = multiprocessing.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init)
+    pool = cf.ProcessPoolExecutor(
+        max_workers=workers, mp_context=context, initializer=_worker_init,
+        initargs=(dict(offline) if offline else None,),
+    )
     futures = [pool.submit(execute, task, *job) for job in jobs]
     try:
         for future in cf.as_completed(futures):
@@ -347,7 +418,12 @@ def _run_pool(task: TaskFunction, jobs: Sequence[Job], workers: int) -> Iterator
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_dask(task: TaskFunction, jobs: Sequence[Job], address: str) -> Iterator[Outcome]:
+def _run_dask(
+    task: TaskFunction,
+    jobs: Sequence[Job],
+    address: str,
+    offline: Mapping[tuple[str, str], Any] | None = None,
+) -> Iterator[Outcome]:
     try:
         from distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the installed extras
@@ -360,7 +436,7 @@ def _run_dask(task: TaskFunction, jobs: Sequence[Job], address: str) -> Iterator
     except (OSError, TimeoutError) as exc:
         raise ValueError(f"--scheduler {address}: cannot connect ({exc})") from None
     try:
-        client.run(_worker_init)
+        client.run(_worker_init, dict(offline) if offline else None)
         tag = f"{os.getpid()}-{time.time_ns()}"
         futures = [
             client.submit(execute, task, *job, pure=False, key=f"rmipp-{seed}-{rule}-{tag}")
@@ -416,6 +492,7 @@ def run_experiment(
     task: TaskFunction = run_task,
     progress: bool = True,
     label: str = "",
+    offline: Mapping[tuple[str, str], Any] | None = None,
 ) -> ExperimentResult:
     """Run a Monte Carlo experiment of ``scenario`` into the directory ``out``.
 
@@ -440,6 +517,11 @@ def run_experiment(
         ``(scenario dict, seed, rule) -> (numbers, timings)``; picklable for a pool or cluster.
     progress : bool
         Show a progress line on standard error.
+    offline : mapping, optional
+        Offline products from :func:`prepare_offline`. When omitted and the default task runs
+        on a pool or cluster, this process builds them once (one BLAS thread, so the numbers
+        are those of a worker) and every worker starts with them instead of building the
+        meeting plan and communication maps itself.
 
     Returns
     -------
@@ -499,12 +581,18 @@ def run_experiment(
     start = time.monotonic()
     failed: list[str] = []
     if todo:
+        inline = not scheduler and (workers == 1 or len(todo) == 1)
+        if offline is None and task is run_task and not inline:
+            bar.note("building the offline plan (communication map, meeting plan) once")
+            built = time.monotonic()
+            offline = _offline_of(scenario_dict)
+            bar.note(f"offline plan ready in {time.monotonic() - built:.1f} s")
         if scheduler:
-            outcomes = _run_dask(task, todo, scheduler)
-        elif workers == 1 or len(todo) == 1:
+            outcomes = _run_dask(task, todo, scheduler, offline)
+        elif inline:
             outcomes = _run_inline(task, todo)
         else:
-            outcomes = _run_pool(task, todo, min(workers, len(todo)))
+            outcomes = _run_pool(task, todo, min(workers, len(todo)), offline)
         with (
             closing(outcomes),
             results.open("a") as res_fh,

@@ -17,11 +17,11 @@ from typing import Any
 
 from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
 
-__all__ = ["cache_directory", "clear", "offline", "world_key"]
+__all__ = ["cache_directory", "clear", "entries", "offline", "preload", "world_key"]
 
 #: Offline results (communication maps, meeting plans) by kind and key; see :func:`offline`.
 _OFFLINE_CACHE: dict[tuple[str, str], Any] = {}
-_OFFLINE_CACHE_SIZE = 16
+_OFFLINE_CACHE_SIZE = 32
 
 
 def cache_directory() -> Path:
@@ -45,6 +45,23 @@ def offline(kind: str, key: str, build: Callable[[], Any]) -> Any:
         while len(_OFFLINE_CACHE) > _OFFLINE_CACHE_SIZE:
             _OFFLINE_CACHE.pop(next(iter(_OFFLINE_CACHE)))
     return entry
+
+
+def entries(kinds: tuple[str, ...] | None = None) -> dict[tuple[str, str], Any]:
+    """The cached offline results of this process (optionally only those of ``kinds``).
+
+    With :func:`preload` they let worker processes start with the offline results their
+    parent computed instead of building them again (:mod:`rmipp.sim.experiments.runner`).
+    """
+    return {k: v for k, v in _OFFLINE_CACHE.items() if kinds is None or k[0] in kinds}
+
+
+def preload(items: dict[tuple[str, str], Any]) -> None:
+    """Put offline results (from :func:`entries` of another process) into this cache."""
+    for (kind, key), value in items.items():
+        _OFFLINE_CACHE[(kind, key)] = value
+    while len(_OFFLINE_CACHE) > _OFFLINE_CACHE_SIZE:
+        _OFFLINE_CACHE.pop(next(iter(_OFFLINE_CACHE)))
 
 
 def clear() -> None:

@@ -51,13 +51,14 @@ from rmipp.planning.gp import (
     Hyperparameters,
     condition,
     fit_hyperparameters,
-    se_kernel,
+    se_kernel_from_sqdist,
+    squared_distances,
 )
 from rmipp.planning.grid import Grid
 from rmipp.planning.meetings import AreaMeeting, assign_goals
 from rmipp.planning.paths import plan_team
 from rmipp.resilience.probability import probability_rs_robust
-from rmipp.sim.mission.cache import cache_directory
+from rmipp.sim.mission.cache import cache_directory, offline, world_key
 from rmipp.sim.mission.meeting import (
     RetryOutcome,
     hyperparameter_consensus,
@@ -98,8 +99,13 @@ class _Mission:
         rule: str,
         observer: MissionObserver,
         progress: Callable[[str], None] | None,
+        on_step: Callable[[int, int, str], None] | None = None,
     ) -> None:
         self.sc = scenario
+        self.on_step = on_step
+        self.steps_done = 0
+        #: Steps reported to ``on_step``: comm map, meeting plan, four per area, scoring.
+        self.steps_total = 3 + 4 * scenario.planning.areas
         self.seed = seed
         self.rule = rule
         self.obs = observer
@@ -123,20 +129,35 @@ class _Mission:
             self.log_maps()  # the initial knowledge (paper Fig. 6b): prior + pilot readings
             m = len(self.areas)
             for area in range(m):  # line 18: repeat until the end of the environment
-                self.event(f"area {area + 1}/{m}: planning")
+                self.step(f"area {area + 1}/{m}: planning")
                 paths = self.plan_area(area)  # lines 13-16: sequential MI picks and paths
-                self.event(f"area {area + 1}/{m}: driving")
+                self.step(f"area {area + 1}/{m}: driving")
                 self.drive_area(area, paths)  # line 17: execute the plan, measuring
+                self.step(f"area {area + 1}/{m}: GP fits", event=False)
                 self.fit_all()  # line 11: every robot updates its GP
+                self.step(f"area {area + 1}/{m}: meeting", event=False)
                 self.meet(area)  # line 12: retry rounds, then W-MSR on (s_k, l_k)
                 self.log_maps()
-            return self.result(self.score())
+            self.step("scoring the maps", event=False)
+            outcome = self.result(self.score())
+            self.steps_done = self.steps_total
+            if self.on_step is not None:
+                self.on_step(self.steps_done, self.steps_total, "done")
+            return outcome
         finally:
             world = getattr(self, "world", None)
             if world is not None:
                 world.close()
 
     # ------------------------------------------------------------------ helpers
+    def step(self, text: str, *, event: bool = True) -> None:
+        """A new stage starts: tell ``on_step`` (done, total, text) and, with ``event``, log it."""
+        if self.on_step is not None:
+            self.on_step(self.steps_done, self.steps_total, text)
+        self.steps_done += 1
+        if event:
+            self.event(text)
+
     def event(self, text: str, level: str = "INFO") -> None:
         log.log(getattr(logging, level, logging.INFO), text)
         if self._early_events is None:
@@ -146,10 +167,18 @@ class _Mission:
         self.progress(text)
 
     def covariance(self, hyper: Hyperparameters) -> NDArray[np.float64]:
-        """Prior covariance over all cells under a robot's hyperparameters (for MI)."""
-        c = self.grid.centres
-        cov = se_kernel(c, c, hyper.signal, hyper.length)
-        cov[np.diag_indices_from(cov)] += hyper.noise**2
+        """Prior covariance over all cells under a robot's hyperparameters (for MI).
+
+        Built from the grid's squared distances, computed once per world and process
+        (:meth:`setup`), and memoised per hyperparameters within an area (robots that agree
+        on them share one matrix; plan_team does not modify it).
+        """
+        key = (hyper.signal, hyper.length, hyper.noise)
+        cov = self._covariances.get(key)
+        if cov is None:
+            cov = se_kernel_from_sqdist(self.cell_sqdist, hyper.signal, hyper.length)
+            cov[np.diag_indices_from(cov)] += hyper.noise**2
+            self._covariances[key] = cov
         return cov
 
     def posterior(self, robot: RobotState) -> GPPosterior:
@@ -160,6 +189,11 @@ class _Mission:
         x, _ = robot.data()
         inside = np.clip(x, self.lo + 1e-9, self.hi - 1e-9)
         return np.unique(self.grid.index_of(inside))
+
+    def _cell_sqdist(self) -> NDArray[np.float64]:
+        d2 = squared_distances(self.grid.centres)
+        d2.setflags(write=False)  # shared by every run of this world in the process
+        return d2
 
     def _choice(self, area: int) -> AreaMeeting | None:
         return area_meeting(self.plan, area)
@@ -174,19 +208,26 @@ class _Mission:
             self.field = GaussianField(
                 self.true_signal, self.true_length, rng=field_rng, n_features=sc.field.features
             )
-            self.grid: Grid = sc.grid()
+            # The grid (with its motion graph) and the squared distances between its cell
+            # centres belong to the world: built once per process, shared by every run.
+            key = world_key(sc, "world")
+            self.grid: Grid = offline("grid", key, sc.grid)
+            self.cell_sqdist = offline("cell_sqdist", key, self._cell_sqdist)
+            self._covariances: dict[tuple[float, float, float], NDArray[np.float64]] = {}
             self.lo = np.array([0.0, 0.0])
             self.hi = np.array(sc.world.size, dtype=float)
             self.free = self.grid.free_indices
             self.boxes = [o.to_box() for o in sc.world.obstacles]
             self.world = World(self.boxes, size=tuple(sc.world.size), time_step=sc.motion.time_step)
             self.radio = radio_model(sc)
+        self.step("communication map: pilot survey of the radio and comm GP fit")
         with self.timer("comm_map"):
             self.comm, self.comm_error = comm_map(sc, self.grid, self.world, self.radio)
         self.event(
             f"field s_k={self.true_signal:.3f} l_k={self.true_length:.3f}; "
             f"comm GP mean abs error {self.comm_error:.3f}"
         )
+        self.step("meeting plan: P_r of every subarea (Algorithm 1, lines 1-8)")
         with self.timer("meetings"):
             m = sc.planning.areas
             self.areas = self.grid.areas(m)  # line 2
@@ -248,6 +289,7 @@ class _Mission:
         (line 16, "shares planning information"); paper IV-D.
         """
         with self.timer("planning"):
+            self._covariances = {}
             # Robots plan from where they believe they are.
             starts = self.grid.index_of(np.clip(self.est_poses[:, :2], self.lo, self.hi - 1e-9))
             starts = np.array([self._nearest_free(c) for c in starts])
@@ -498,6 +540,7 @@ def run_mission(
     rule: str | None = None,
     observer: MissionObserver | None = None,
     progress: Callable[[str], None] | None = None,
+    on_step: Callable[[int, int, str], None] | None = None,
 ) -> MissionResult:
     """Run the resilient MIPP mission of ``scenario`` (paper Algorithm 1).
 
@@ -515,6 +558,11 @@ def run_mission(
         Not closed here.
     progress : callable, optional
         Called with a short text at every stage.
+    on_step : callable, optional
+        ``on_step(done, total, text)`` when a step of the mission starts (the communication
+        map, the meeting plan, then planning, driving, GP fits and meeting per area, scoring),
+        and ``(total, total, "done")`` at the end: enough for a progress bar with an estimate
+        of the time left. It never changes the numbers.
 
     Returns
     -------
@@ -526,5 +574,7 @@ def run_mission(
     use_rule = scenario.consensus.rule if rule is None else rule
     if use_rule not in ("wmsr", "linear"):
         raise ValueError(f"rule must be 'wmsr' or 'linear', got {use_rule!r}")
-    mission = _Mission(scenario, use_seed, use_rule, observer or NullObserver(), progress)
+    mission = _Mission(
+        scenario, use_seed, use_rule, observer or NullObserver(), progress, on_step
+    )
     return mission.run()

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from rmipp.planning.gp import Hyperparameters
 from rmipp.planning.grid import Grid
 from rmipp.planning.meetings import AreaMeeting, MeetingPlan, select_meetings
-from rmipp.sim.mission.cache import cache_directory, offline, world_key
+from rmipp.sim.mission.cache import cache_directory, entries, offline, world_key
 from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.physics.comms import CommunicationMap, RadioModel
 from rmipp.sim.physics.control import ControllerParams
@@ -40,6 +40,7 @@ __all__ = [
     "build_team",
     "comm_map",
     "meeting_plan",
+    "offline_products",
     "radio_model",
     "random_subareas",
     "spawn_streams",
@@ -185,6 +186,33 @@ def meeting_plan(
 
     key = world_key(scenario, "world", "team", "radio", "survey", "planning", extra=(F,))
     return offline("meetings", key, build)
+
+
+def offline_products(scenario: Scenario) -> dict[tuple[str, str], object]:
+    """Build the offline results of ``scenario``'s world and return them as cache entries.
+
+    The grid, the communication GPs and the meeting plan (Algorithm 1, lines 1-8), exactly as
+    a mission of ``scenario`` builds them (same keys, same seeds), so that a process that
+    preloads them (:func:`~rmipp.sim.mission.cache.preload`) runs its missions without rebuilding
+    them: Monte Carlo workers receive them from their parent instead of each building the
+    plan again. Deterministic: the same scenario gives the same products.
+    """
+    sc = scenario
+    key = world_key(sc, "world")
+    grid: Grid = offline("grid", key, sc.grid)
+    kinds = ("grid", "comm_map", "meetings")
+    with World([o.to_box() for o in sc.world.obstacles], size=tuple(sc.world.size),
+               time_step=sc.motion.time_step) as world:
+        comm, _ = comm_map(sc, grid, world, radio_model(sc))
+        if sc.planning.areas > 1:
+            meeting_plan(sc, grid, comm, sc.team.n, sc.consensus.F)
+    wanted = {
+        ("grid", key),
+        ("comm_map", world_key(sc, "world", "radio", "survey")),
+        ("meetings", world_key(sc, "world", "team", "radio", "survey", "planning",
+                               extra=(sc.consensus.F,))),
+    }
+    return {k: v for k, v in entries(kinds).items() if k in wanted}
 
 
 def random_subareas(plan: MeetingPlan | None, stream: np.random.SeedSequence) -> list[int]:

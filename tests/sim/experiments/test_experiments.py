@@ -290,8 +290,11 @@ def test_progress_line_on_a_tty_and_log_lines_otherwise():
         bar.update(ok)
     bar.close()
     text = tty.getvalue()
-    assert text.count("\r") == 3
-    assert "x: 3/3 runs (100%, 1 failed)" in text
+    assert "\r" in text  # a tqdm bar, redrawn in place
+    assert "3/3" in text
+    assert "failed=1" in text
+    assert "x:" in text
+    assert "100%" in text
     plain = _Stream(False)
     bar = Progress(40, stream=plain)
     for _ in range(40):
