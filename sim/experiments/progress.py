@@ -1,4 +1,4 @@
-"""The progress line of an experiment (wall-clock, display only)."""
+"""The progress of an experiment: a tqdm bar on a terminal, plain lines otherwise (display only)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ __all__ = ["Progress"]
 
 
 class Progress:
-    """A small progress line on a stream: carriage-return updates on a TTY, log lines otherwise.
+    """Progress of an experiment on a stream: a tqdm bar with the time left on a terminal,
+    plain log lines otherwise (every 5 % of the runs and at least every ``every`` seconds).
 
     Elapsed time and the ETA are wall-clock (display only).
     """
@@ -36,6 +37,14 @@ class Progress:
         self.start = time.monotonic()
         self._last = -math.inf
         self._step = max(1, total // 20)
+        self._bar = None
+        if enabled and self.tty:
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=total, desc=label.rstrip(": ") or None, file=self.stream, unit="run",
+                smoothing=0.05, mininterval=0.5, dynamic_ncols=False, ncols=100,
+            )
 
     def text(self) -> str:
         elapsed = time.monotonic() - self.start
@@ -49,16 +58,28 @@ class Progress:
             f"{_clock(elapsed)} elapsed, ETA {eta_s}"
         )
 
+    def note(self, text: str) -> None:
+        """A one-off line (a long step before the runs start), above the bar on a terminal."""
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.write(f"{self.label}{text}", file=self.stream)
+        else:
+            self.stream.write(f"{self.label}{text}\n")
+            self.stream.flush()
+
     def update(self, ok: bool = True) -> None:
         self.done += 1
         self.failed += int(not ok)
         if not self.enabled:
             return
+        if self._bar is not None:
+            if not ok:
+                self._bar.set_postfix(failed=self.failed, refresh=False)
+            self._bar.update(1)
+            return
         now = time.monotonic()
-        if self.tty:
-            self.stream.write("\r" + self.text() + "\x1b[K")
-            self.stream.flush()
-        elif self.done % self._step == 0 or now - self._last >= self.every or self.finished:
+        if self.done % self._step == 0 or now - self._last >= self.every or self.finished:
             self.stream.write(self.text() + "\n")
             self.stream.flush()
             self._last = now
@@ -68,9 +89,9 @@ class Progress:
         return self.done >= self.total
 
     def close(self) -> None:
-        if self.enabled and self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
 
 def _clock(seconds: float) -> str:

@@ -58,6 +58,7 @@ __all__ = [
     "execute",
     "jsonable",
     "line_key",
+    "prepare_offline",
     "read_results",
     "run_experiment",
     "run_task",
@@ -248,11 +249,55 @@ def _differing_keys(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = ""
 
 
 # ------------------------------------------------------------------------------ executors
-def _worker_init(parent_pid: int | None = None) -> None:
+def _worker_init(
+    parent_pid: int | None = None, offline: Mapping[tuple[str, str], Any] | None = None
+) -> None:
     set_single_thread_environment(force=True)
     limit_loaded_blas()
     if parent_pid is not None:  # a local pool worker: never outlive the experiment
         die_with_parent(parent_pid)
+    if offline:
+        from rmipp.sim.mission.cache import preload
+
+        preload(dict(offline))
+
+
+def _offline_of(scenario: Mapping[str, Any]) -> dict[tuple[str, str], Any]:
+    """The offline products (grid, comm GPs, meeting plan) of one scenario, one BLAS thread."""
+    from threadpoolctl import threadpool_limits
+
+    from rmipp.sim.mission.setup import offline_products
+
+    set_single_thread_environment()
+    with threadpool_limits(limits=1, user_api="blas"):
+        sc = parse_scenario(scenario, source=f"<experiment {scenario.get('name', '?')}>")
+        return offline_products(sc)
+
+
+def prepare_offline(
+    scenarios: Sequence[Scenario], *, workers: int = 1
+) -> dict[tuple[str, str], Any]:
+    """Build the offline products of several scenarios once, ``workers`` at a time.
+
+    The result goes to :func:`run_experiment` (``offline=``): its worker processes start with
+    the meeting plans and communication maps instead of each building them again. With
+    ``workers > 1`` the scenarios are prepared in parallel in a ``spawn`` process pool.
+    """
+    dicts = [scenario_to_dict(sc) for sc in scenarios]
+    merged: dict[tuple[str, str], Any] = {}
+    if workers <= 1 or len(dicts) <= 1:
+        for d in dicts:
+            merged.update(_offline_of(d))
+        return merged
+    set_single_thread_environment()
+    context = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(
+        max_workers=min(workers, len(dicts)), mp_context=context, initializer=_worker_init,
+        initargs=(os.getpid(),),
+    ) as pool:
+        for items in pool.map(_offline_of, dicts):
+            merged.update(items)
+    return merged
 
 
 Job = tuple[Mapping[str, Any], int, str]
@@ -264,13 +309,18 @@ def _run_inline(task: TaskFunction, jobs: Sequence[Job]) -> Iterator[Outcome]:
         yield execute(task, scenario, seed, rule)
 
 
-def _run_pool(task: TaskFunction, jobs: Sequence[Job], workers: int) -> Iterator[Outcome]:
+def _run_pool(
+    task: TaskFunction,
+    jobs: Sequence[Job],
+    workers: int,
+    offline: Mapping[tuple[str, str], Any] | None = None,
+) -> Iterator[Outcome]:
     # The spawned children inherit this environment: one BLAS thread each.
     set_single_thread_environment()
     context = multiprocessing.get_context("spawn")
     pool = cf.ProcessPoolExecutor(
         max_workers=workers, mp_context=context, initializer=_worker_init,
-        initargs=(os.getpid(),),
+        initargs=(os.getpid(), dict(offline) if offline else None),
     )
     futures = [pool.submit(execute, task, *job) for job in jobs]
     try:
@@ -282,7 +332,12 @@ def _run_pool(task: TaskFunction, jobs: Sequence[Job], workers: int) -> Iterator
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_dask(task: TaskFunction, jobs: Sequence[Job], address: str) -> Iterator[Outcome]:
+def _run_dask(
+    task: TaskFunction,
+    jobs: Sequence[Job],
+    address: str,
+    offline: Mapping[tuple[str, str], Any] | None = None,
+) -> Iterator[Outcome]:
     try:
         from distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - depends on the installed extras
@@ -295,7 +350,7 @@ def _run_dask(task: TaskFunction, jobs: Sequence[Job], address: str) -> Iterator
     except (OSError, TimeoutError) as exc:
         raise ValueError(f"--scheduler {address}: cannot connect ({exc})") from None
     try:
-        client.run(_worker_init)
+        client.run(_worker_init, None, dict(offline) if offline else None)
         tag = f"{os.getpid()}-{time.time_ns()}"
         futures = [
             client.submit(execute, task, *job, pure=False, key=f"rmipp-{seed}-{rule}-{tag}")
@@ -351,6 +406,7 @@ def run_experiment(
     task: TaskFunction = run_task,
     progress: bool = True,
     label: str = "",
+    offline: Mapping[tuple[str, str], Any] | None = None,
 ) -> ExperimentResult:
     """Run a Monte Carlo experiment of ``scenario`` into the directory ``out``.
 
@@ -375,6 +431,11 @@ def run_experiment(
         ``(scenario dict, seed, rule) -> (numbers, timings)``; picklable for a pool or cluster.
     progress : bool
         Show a progress line on standard error.
+    offline : mapping, optional
+        Offline products from :func:`prepare_offline`. When omitted and the default task runs
+        on a pool or cluster, this process builds them once (one BLAS thread, so the numbers
+        are those of a worker) and every worker starts with them instead of building the
+        meeting plan and communication maps itself.
 
     Returns
     -------
@@ -430,7 +491,7 @@ def run_experiment(
         _atomic_write(manifest_path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
         outcome = _run_experiment_locked(
             directory, scenario_dict, runs, seed_start, rules, retry_failed, task, progress,
-            label, scheduler, workers,
+            label, scheduler, workers, offline,
         )
     except BaseException:
         if fresh and not read_results(results):
@@ -462,6 +523,7 @@ def _run_experiment_locked(
     label: str,
     scheduler: str | None,
     workers: int,
+    offline: Mapping[tuple[str, str], Any] | None,
 ) -> ExperimentResult:
     """The experiment proper, with the directory locked and the manifest written."""
     results = directory / RESULTS
@@ -481,12 +543,18 @@ def _run_experiment_locked(
     start = time.monotonic()
     failed: list[str] = []
     if todo:
+        inline = not scheduler and (workers == 1 or len(todo) == 1)
+        if offline is None and task is run_task and not inline:
+            bar.note("building the offline plan (communication map, meeting plan) once")
+            built = time.monotonic()
+            offline = _offline_of(scenario_dict)
+            bar.note(f"offline plan ready in {time.monotonic() - built:.1f} s")
         if scheduler:
-            outcomes = _run_dask(task, todo, scheduler)
-        elif workers == 1 or len(todo) == 1:
+            outcomes = _run_dask(task, todo, scheduler, offline)
+        elif inline:
             outcomes = _run_inline(task, todo)
         else:
-            outcomes = _run_pool(task, todo, min(workers, len(todo)))
+            outcomes = _run_pool(task, todo, min(workers, len(todo)), offline)
         with (
             closing(outcomes),
             results.open("a") as res_fh,
