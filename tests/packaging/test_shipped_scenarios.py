@@ -73,3 +73,15 @@ def test_validate_takes_names(capsys):
     assert cli.main(["validate", "quickstart", "walls"]) == 0
     out = capsys.readouterr().out
     assert out.count("ok ") == 2
+
+
+def test_every_package_folder_is_listed_for_the_wheel():
+    """pyproject lists the packages by hand (package-dir maps the folders under rmipp.*): a
+    new sub-package that is not listed would be missing from the wheel."""
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    found = set()
+    for name, folder in config["package-dir"].items():
+        for init in (ROOT / folder).rglob("__init__.py"):
+            rel = init.parent.relative_to(ROOT / folder).parts
+            found.add(".".join([name, *rel]))
+    assert found == set(config["packages"])

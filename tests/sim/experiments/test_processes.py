@@ -100,7 +100,7 @@ def test_the_lock_is_released_after_a_run_and_after_a_failure(tmp_path):
         pass
 
 
-def _no_cluster(task, jobs, address):
+def _no_cluster(task, jobs, address, *rest):
     raise ValueError(f"--scheduler {address}: cannot connect (refused)")
     yield  # a generator, like the real one
 
