@@ -72,7 +72,7 @@ def validate_probabilities(P: ArrayLike) -> NDArray[np.float64]:
         raise ValueError("P must be finite, found NaN or infinity")
     if np.any((arr[off] < 0) | (arr[off] > 1)):
         bad = arr[off][(arr[off] < 0) | (arr[off] > 1)][0]
-        raise ValueError(f"P entries must lie in [0, 1], found {bad!r}")
+        raise ValueError(f"P entries must lie in [0, 1], found {float(bad)}")
     np.fill_diagonal(arr, 0.0)
     return arr
 

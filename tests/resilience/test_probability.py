@@ -265,7 +265,7 @@ def test_link_sensitivity_equals_finite_differences(n, r, s, fixed) -> None:
         (np.full((3, 3), np.nan), {}, "finite"),
         (np.full((3, 3), 1.5), {}, r"\[0, 1\]"),
         (np.full((3, 3), -0.1), {}, r"\[0, 1\]"),
-        (np.array([[0, 0.5, 1.5], [0.5, 0, 0.5], [0.5, 0.5, 0]]), {}, r"found \S*1\.5\b"),
+        (np.array([[0, 0.5, 1.5], [0.5, 0, 0.5], [0.5, 0.5, 0]]), {}, r"found 1\.5$"),
         (np.full((3, 3), 0.5), {"method": "magic"}, "method"),
         (np.full((3, 3), 0.5), {"method": "monte_carlo", "samples": 0}, "samples"),
         (np.full((3, 3), 0.5), {"backend": "nope"}, "backend"),
