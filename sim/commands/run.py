@@ -126,24 +126,27 @@ def run(args: argparse.Namespace) -> int:
     def progress(text: str) -> None:
         print(f"[{time.perf_counter() - started:7.1f}s] {text}", file=sys.stderr, flush=True)
 
-    if record:
-        from rmipp.sim.mission.recording import RerunRecorder
+    observer = NullObserver()
+    with signals_as_interrupt():  # from before the recording exists: SIGTERM cleans it up
+        try:
+            if record:
+                from rmipp.sim.mission.recording import RerunRecorder
 
-        out.parent.mkdir(parents=True, exist_ok=True)
-        remove_stale_parts(out)
-        observer = RerunRecorder(out, recording_id=f"{scenario.name}-{seed}-{args.rule or ''}")
-    else:
-        observer = NullObserver()
-    try:
-        with signals_as_interrupt():
+                out.parent.mkdir(parents=True, exist_ok=True)
+                remove_stale_parts(out)
+                observer = RerunRecorder(
+                    out, recording_id=f"{scenario.name}-{seed}-{args.rule or ''}"
+                )
             result = run_mission(
                 scenario, seed=seed, rule=args.rule, observer=observer, progress=progress
             )
-    except BaseException:
-        abort = getattr(observer, "abort", None)
-        if abort is not None:
-            abort()  # a failed run leaves no recording that looks complete
-        raise
+        except BaseException:
+            abort = getattr(observer, "abort", None)
+            if abort is not None:
+                abort()  # a failed run leaves no recording that looks complete
+            elif record:  # interrupted while the recorder was being made
+                remove_stale_parts(out)
+            raise
     observer.close()
     print(format_summary(result))
     if record:
