@@ -148,20 +148,17 @@ def run(args: argparse.Namespace) -> int:
             bar.set_description_str(text[:40], refresh=False)
             bar.update(done - bar.n)
 
-    if record:
-        from rmipp.sim.mission.recording import RerunRecorder
-
-        out.parent.mkdir(parents=True, exist_ok=True)
-        remove_stale_parts(out)
-    # The handlers are in place before the partial recording exists: a signal at any point
-    # after it appears runs the clean-up below.
-    with signals_as_interrupt():
-        observer = (
-            RerunRecorder(out, recording_id=f"{scenario.name}-{seed}-{args.rule or ''}")
-            if record
-            else NullObserver()
-        )
+    observer = NullObserver()
+    with signals_as_interrupt():  # from before the recording exists: SIGTERM cleans it up
         try:
+            if record:
+                from rmipp.sim.mission.recording import RerunRecorder
+
+                out.parent.mkdir(parents=True, exist_ok=True)
+                remove_stale_parts(out)
+                observer = RerunRecorder(
+                    out, recording_id=f"{scenario.name}-{seed}-{args.rule or ''}"
+                )
             result = run_mission(
                 scenario, seed=seed, rule=args.rule, observer=observer, progress=progress,
                 on_step=on_step,
@@ -170,11 +167,13 @@ def run(args: argparse.Namespace) -> int:
             abort = getattr(observer, "abort", None)
             if abort is not None:
                 abort()  # a failed run leaves no recording that looks complete
+            elif record:  # interrupted while the recorder was being made
+                remove_stale_parts(out)
             raise
         finally:
             if bar is not None:
                 bar.close()
-        observer.close()
+    observer.close()
     print(format_summary(result))
     if record:
         print(f"\nrecording: {out}  (view: rmipp view {out})")
