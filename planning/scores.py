@@ -3,7 +3,7 @@
 One definition for every map the project scores (a robot's own map, a fused map, the centralised
 baseline), following Rasmussen & Williams (2006), section 2.5:
 
-- ``mae``: mean absolute error of the predictive mean, the paper's err(y) (section V);
+- ``mae``: mean absolute error of the predictive mean, the paper's err(y) (Section IV);
 - ``rmse``: root mean squared error of the predictive mean;
 - ``smse``: standardised MSE, the MSE divided by the variance of the true values, so that
   predicting the truth's own mean everywhere scores 1 and a perfect map 0;

@@ -29,14 +29,7 @@ FOLDERS = ("resilience", "planning", "sim")
 
 #: Wrong citations in modules another branch is rewriting right now (sim/mission/scenario.py,
 #: loop.py, recording.py); listed so that the rest is checked. Remove an entry when it is fixed.
-KNOWN_WRONG = {
-    ("sim/mission/scenario.py", "section V"),
-    ("sim/mission/scenario.py", "section IV"),
-    ("sim/mission/scenario.py", "eq. 6"),
-    ("sim/mission/loop.py", "paper IV-B"),
-    ("sim/mission/loop.py", "paper IV-D"),
-    ("sim/mission/loop.py", "paper V"),
-}
+KNOWN_WRONG: set[tuple[str, str]] = set()
 
 #: Text within this many characters before a citation that names another source.
 LOOKBACK = 80

@@ -7,7 +7,7 @@ for: in an exploration mission a cell is sensed by about one robot, so at most c
 holds the informative value (the field) and the others hold their prior-like predictions near
 zero. The informative value is an extreme of the n values and is trimmed whenever it lies on the
 far side of at least F others; the consensus settles among the uninformed values. The paper
-(section V, Remark 1) names this as the reason it does not share readings.
+(Section IV, Remark 1) names this as the reason it does not share readings.
 """
 
 from __future__ import annotations

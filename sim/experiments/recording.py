@@ -13,7 +13,7 @@ path                                         content
 ``experiment/<s>/failures``                  TextLog: runs that failed, with their error
 ============================================ ================================================
 
-The metrics are the paper's (section V, Tables I and II): err(s_k), err(l_k), err(y) averaged
+The metrics are the paper's (Section IV, Tables I and II): err(s_k), err(l_k), err(y) averaged
 over the well-behaving robots, the RMSE, the planned and realised probability of
 (F+1, F+1)-robustness at the meetings (eq. 9) and the communication rounds #_t. The default
 blueprint has one tab per scenario (the summary first, then one plot per metric with the rules

@@ -6,7 +6,7 @@ line 9.
 
 Offline (lines 1-8, :meth:`_Mission.setup` with :mod:`rmipp.sim.mission.setup`): the world is
 divided into m areas along x (line 2) and each area but the last into f subareas (line 4); the
-communication GPs are learned from a pilot survey of the true radio (paper IV-B, eq. 7), and the
+communication GPs are learned from a pilot survey of the true radio (paper III-B, eq. 7), and the
 meeting subarea of each area is the one with the highest mean probability that the team's
 communication graph is (F+1, F+1)-robust over random placements (lines 5-8, eq. 9).
 
@@ -14,7 +14,7 @@ Online (lines 9-18), for every area:
 
 1. the team plans sequentially (lines 13-16, :meth:`_Mission.plan_area`): each robot picks the
    cell of highest mutual information in the area given its own measurements and the paths of
-   the robots before it, and plans the Dijkstra path start -> q -> meeting cell (paper IV-D);
+   the robots before it, and plans the Dijkstra path start -> q -> meeting cell (paper III-D);
 2. the robots drive their paths in the World (line 17, :meth:`_Mission.drive_area`), measuring
    at every planned cell: the value comes from the true position, the reading is tagged with
    the estimated position, and a compromised robot's readings carry the false-data injection
@@ -29,8 +29,8 @@ Online (lines 9-18), for every area:
 4. they replan from there (line 18: "repeat until the end of the environment").
 
 After the last area the robots meet at their goals ("the robots will meet at the end location of
-the environment", paper IV-D) for a final consensus, and every robot's map is scored
-(:mod:`rmipp.sim.mission.metrics`, paper section V).
+the environment", paper III-D) for a final consensus, and every robot's map is scored
+(:mod:`rmipp.sim.mission.metrics`, paper Section IV).
 
 Randomness comes from one :class:`numpy.random.SeedSequence` split into named streams
 (:data:`~rmipp.sim.mission.setup.STREAMS`), so that recording, timing or the order of evaluation
@@ -300,7 +300,7 @@ class _Mission:
         """Algorithm 1, lines 13-16: each robot in turn picks q of highest MI and plans its path.
 
         Robot k plans start -> q -> goal given its own readings and the paths of robots 0..k-1
-        (line 16, "shares planning information"); paper IV-D.
+        (line 16, "shares planning information"); paper III-D.
         """
         with self.timer("planning"):
             self._covariances = {}
@@ -436,7 +436,7 @@ class _Mission:
         )
 
     def meet(self, area: int) -> None:
-        """Algorithm 1, line 12: rounds until the union is robust, then consensus (paper V)."""
+        """Algorithm 1, line 12: rounds until the union is robust, then consensus (paper Sec. IV)."""
         if self.faults.affects(area):  # robots absent or the radio blacked out
             return self.faults.meet(self, area)
         rng = np.random.default_rng(self.streams["rounds"].spawn(1)[0])
@@ -476,7 +476,7 @@ class _Mission:
     def communicate(
         self, area: int, positions: NDArray[np.float64], rng: np.random.Generator
     ) -> tuple[RetryOutcome, float]:
-        """Retried rounds at the meeting and the realised P_r there (eq. 9 at the true radio)."""
+        """Retried rounds at the meeting and the realised P_r there (eq. 6 at the true radio)."""
         sc = self.sc
         true_p = self.radio.probability_matrix(positions, self.world.count_obstacles)
         retry = self._retry(positions, rng, meeting=area, true_p=true_p)
@@ -522,7 +522,7 @@ class _Mission:
 
     # ------------------------------------------------------------------ scoring
     def score(self) -> list[RobotOutcome]:
-        """err(s_k), err(l_k), err(y) of every robot (paper section V)."""
+        """err(s_k), err(l_k), err(y) of every robot (paper Section IV)."""
         cells = self.grid.centres[self.free]
         truth = self.field.value(cells)
         with self.timer("oracle"):

@@ -1,6 +1,6 @@
 """Scoring a mission: the paper's err(s_k), err(l_k) and err(y) per robot, and stage timings.
 
-Section V of the paper scores every robot by its final hyperparameters against the true ones,
+Section IV of the paper scores every robot by its final hyperparameters against the true ones,
 ``err(s_k) = |s_k - s_k_true|`` and ``err(l_k) = |l_k - l_k_true|``, and its map by
 ``err(y)``, the mean absolute error of its GP posterior mean (paper eq. 1) against the true field
 over the locations of interest (the free cells); Table I averages them over the well-behaving

@@ -2,7 +2,7 @@
 
 These are the offline steps of the paper's Algorithm 1 (lines 1-8) and the initial state of the
 online part: the true field is drawn, the communication GPs are learned from a pilot survey of
-the true radio (paper IV-B, eq. 7), the meeting subarea of each area is chosen (eq. 9), and every
+the true radio (paper III-B, eq. 7), the meeting subarea of each area is chosen (eq. 9), and every
 robot starts with the shared pilot readings, the prior hyperparameters, a drive, a pose
 estimator, a sensor and (when compromised) a false-data injection (paper III-A).
 
@@ -113,7 +113,7 @@ def radio_model(scenario: Scenario) -> RadioModel:
 def comm_map(
     scenario: Scenario, grid: Grid, world: World, radio: RadioModel
 ) -> tuple[CommunicationMap, float]:
-    """The communication GPs of the world (paper IV-B, eq. 7) and their mean absolute error.
+    """The communication GPs of the world (paper III-B, eq. 7) and their mean absolute error.
 
     They are known a priori: they belong to the world, not to the run, so their survey seed is
     the scenario file's seed and Monte Carlo runs over many field seeds share one map (cached in

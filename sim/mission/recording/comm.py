@@ -1,6 +1,6 @@
 """The communication entities of a recording: each round's realised graph, the union, links.
 
-At every communication round of a meeting (paper V: retried rounds until the union of the
+At every communication round of a meeting (paper Sec. IV: retried rounds until the union of the
 realised graphs is (F+1, F+1)-robust) the recorder logs
 
 * ``comm/graph``: the graph realised in this round, and ``comm/union``: the union of the rounds

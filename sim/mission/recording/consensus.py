@@ -1,6 +1,6 @@
 """Consensus and meetings on the ``sim_time`` timeline: what every meeting did to (s_k, l_k).
 
-At each meeting the robots run W-MSR (or linear) consensus on their hyperparameters (paper V,
+At each meeting the robots run W-MSR (or linear) consensus on their hyperparameters (paper Sec. IV,
 Algorithm 1 line 12). The per-iteration history goes on the ``consensus_round`` timeline
 (``consensus/<m>/...``); here every meeting also leaves, at its own ``sim_time``:
 

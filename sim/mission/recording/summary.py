@@ -2,7 +2,7 @@
 
 The first panel a reader opens: the field's true hyperparameters (paper eq. 3), each robot's
 learned (s_k, l_k) after the last meeting and its errors err(s_k), err(l_k), err(y) (paper
-section V, Table I), the meetings with their planned and realised probability of
+Section IV, Table I), the meetings with their planned and realised probability of
 (F+1, F+1)-robustness (eq. 9) and the communication rounds they used (Table II), and the team
 averages over the well-behaving robots.
 """

@@ -1,7 +1,7 @@
 """Scenario files: TOML in, frozen dataclasses out, validated strictly.
 
 A scenario file describes one mission of the paper's simulation study (Wehbe & Williams,
-"Probabilistically Resilient Multi-Robot Informative Path Planning", section V): the world and its
+"Probabilistically Resilient Multi-Robot Informative Path Planning", Section IV): the world and its
 obstacles, the team and its compromised robots, the unknown field, the robots' initial knowledge,
 the planner (areas, subareas, meeting selection), the consensus rule, the motion and localisation
 models, the radio and the recording. Every table and every key is optional; the defaults (listed

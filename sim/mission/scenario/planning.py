@@ -76,7 +76,7 @@ class ConsensusConfig:
     ----------
     rule : str
         ``"wmsr"`` (default): W-MSR resilient consensus (LeBlanc 2013), the paper's R;
-        ``"linear"``: linear consensus (paper eq. 6), the non-resilient baseline NR.
+        ``"linear"``: linear consensus (paper eq. 5), the non-resilient baseline NR.
     F : int
         Number of attackers the team must tolerate (F-total model, >= 0). Meetings aim for
         (F+1, F+1)-robust communication, which needs team.n >= 2F + 1. Default 1.

@@ -56,7 +56,7 @@ def _draw(interval: tuple[float, float], rng: np.random.Generator) -> float:
 class KnowledgeConfig:
     """The ``[knowledge]`` table: what the robots know before they move.
 
-    The paper gives the robots "random initial knowledge about the environment" (section V):
+    The paper gives the robots "random initial knowledge about the environment" (Section IV):
     here a number of noisy measurements at random free cells, shared by all robots, and an
     initial hyperparameter guess.
 
