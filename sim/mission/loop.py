@@ -436,7 +436,7 @@ class _Mission:
         )
 
     def meet(self, area: int) -> None:
-        """Algorithm 1, line 12: rounds until the union is robust, then consensus (paper Sec. IV)."""
+        """Algorithm 1, line 12: rounds until the union is robust, then consensus (Sec. IV)."""
         if self.faults.affects(area):  # robots absent or the radio blacked out
             return self.faults.meet(self, area)
         rng = np.random.default_rng(self.streams["rounds"].spawn(1)[0])
