@@ -14,7 +14,7 @@ from collections.abc import Callable
 import numpy as np
 import rerun as rr
 
-from rmipp.sim.mission.recording.style import Z_TRAIL, yaw_quaternions
+from rmipp.sim.mission.recording.style import RED, Z_TRAIL, yaw_quaternions
 
 __all__ = ["PoseTrack"]
 
@@ -58,6 +58,29 @@ class PoseTrack:
         self._trail_last = -1
         self.samples = 0  # samples received (sent or buffered)
         self._flushed = 0
+
+    def style_robots(self, colours: np.ndarray) -> None:
+        """Static colours and radii of every robot's box, estimate, trail and attack ring.
+
+        Colours and radii only: the half sizes and the label travel with every pose, so no box
+        is drawn at the origin on a timeline without poses.
+        """
+        rec = self._rec
+        for j, name in enumerate(self._names):
+            col = colours[j]
+            pale = (0.5 * col + 127.5).astype(np.uint8)
+            rec.log(f"world/robots/{name}", rr.Boxes3D.from_fields(
+                colors=[col], fill_mode="solid"), rr.Arrows3D.from_fields(colors=[col], radii=0.03),
+                static=True)
+            rec.log(f"world/robots/{name}/estimate", rr.Points3D.from_fields(
+                colors=[pale], radii=0.08), rr.Arrows3D.from_fields(colors=[pale], radii=0.02),
+                static=True)
+            faded = (0.55 * col + 0.45 * 255).astype(np.uint8)  # opaque: lines do not blend
+            rec.log(f"world/trails/{name}", rr.LineStrips3D.from_fields(
+                colors=[faded], radii=0.035), static=True)
+            if self._attacked[j]:  # a red ring around the robot, travelling with its pose
+                rec.log(f"world/robots/{name}/attacked", rr.Points3D.from_fields(
+                    colors=[RED], radii=0.42), static=True)
 
     def add(self, t: float, true: np.ndarray, est: np.ndarray) -> None:
         """Buffer one (n, 3) true and estimated pose sample at ``t``; flush when full."""

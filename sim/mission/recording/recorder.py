@@ -26,24 +26,22 @@ from rmipp.sim.mission.observer import Obstacle
 from rmipp.sim.mission.recording.blueprint import Layout, default_blueprint
 from rmipp.sim.mission.recording.comm import log_round
 from rmipp.sim.mission.recording.consensus import log_meeting, log_truth, style_series
+from rmipp.sim.mission.recording.maps import MapPainter, log_legend
 from rmipp.sim.mission.recording.poses import PoseTrack
 from rmipp.sim.mission.recording.scene import check_meetings, log_scene
 from rmipp.sim.mission.recording.style import (
     COMM_ROUND_STRIDE,
-    LABEL,
     LEVEL_ALIASES,
     LEVELS,
-    MAP_BLOCKED,
     PALETTE,
     RED,
     TEAM,
     Z_MEAS,
     Z_PLAN,
     check_array,
-    colour_bar,
     colour_map,
 )
-from rmipp.sim.mission.recording.summary import summary_markdown
+from rmipp.sim.mission.recording.summary import log_final_bars, summary_markdown
 
 __all__ = ["RerunRecorder"]
 
@@ -167,22 +165,6 @@ class RerunRecorder:
                      if points else rr.SeriesLines(names=[name], colors=[colour]))
             self._rec.log(entity, style, static=True)
 
-    def _scale(self, entity: str, lo: float, hi: float) -> None:
-        """A numeric colour scale beside the map ``entity`` (static, at ``<entity>/scale``)."""
-        ny, nx = self._shape
-        img, ticks, labels = colour_bar(lo, hi, ny, width=max(1, nx // 16))
-        self._rec.log(f"{entity}/scale", rr.Transform3D(translation=[nx + 0.5, 0.0, 0.0]),
-                      rr.Image(img), static=True)
-        self._rec.log(f"{entity}/scale/ticks", rr.Points2D(
-            ticks, radii=0.05, colors=[LABEL], labels=labels, show_labels=True), static=True)
-
-    def _image(self, values: np.ndarray, lo: float, hi: float) -> rr.Image:
-        img = np.zeros((*self._shape, 3), dtype=np.uint8)
-        colours = colour_map(values, lo, hi)
-        colours[self._blocked] = MAP_BLOCKED
-        img[self._rows, self._cols] = colours
-        return rr.Image(img)
-
     # ---------------------------------------------------------------------------- protocol
     def on_setup(
         self,
@@ -222,20 +204,13 @@ class RerunRecorder:
             raise ValueError(f"blocked has shape {blocked.shape}; expected ({ncell},)")
         starts, goals = check_array("starts", starts, (n, 2)), check_array("goals", goals, (n, 2))
         check_meetings(areas, subareas, meeting_subareas, subarea_scores)
-        ny, nx = (int(v) for v in grid_shape)
         h = float(cell_size)
-        cols = np.rint((centres[:, 0] - centres[:, 0].min()) / h).astype(np.intp)
-        rows = np.rint((centres[:, 1] - centres[:, 1].min()) / h).astype(np.intp)
-        if ncell and (cols.max() >= nx or rows.max() >= ny):
-            raise ValueError(f"cell centres span {rows.max() + 1} x {cols.max() + 1} cells of "
-                             f"{h} m; expected grid_shape {(ny, nx)} to hold them")
-        self._shape, self._cols, self._rows = (ny, nx), cols, ny - 1 - rows  # image row 0 = north
+        self._maps = MapPainter(centres, blocked, grid_shape, h)
         self._n = n
         self._display = [str(s) for s in robot_names]
         self._names = [rr.escape_entity_path_part(s) for s in self._display]
         self._attacked = [bool(a) for a in attacked]
         self._colours = PALETTE[np.arange(n) % len(PALETTE)]  # by index, never by role
-        self._blocked = blocked.copy()
         lo, hi = (float(true_field.min()), float(true_field.max())) if ncell else (0.0, 1.0)
         self._mean_range = self._mean_range or (lo, hi)
         self._labels = [f"{s} (attacked)" if a else s
@@ -258,28 +233,12 @@ class RerunRecorder:
                   meeting_subareas=meeting_subareas, subarea_scores=subarea_scores,
                   planned=self._planned, starts=starts, goals=goals, colours=self._colours,
                   labels=self._labels)
-        for j, name in enumerate(self._names):
-            col = self._colours[j]
-            pale = (0.5 * col + 127.5).astype(np.uint8)
-            # Colours and radii only: the half sizes and the label travel with every pose, so
-            # no box is drawn at the origin on a timeline without poses.
-            rec.log(f"world/robots/{name}", rr.Boxes3D.from_fields(
-                colors=[col], fill_mode="solid"), rr.Arrows3D.from_fields(colors=[col], radii=0.03),
-                static=True)
-            rec.log(f"world/robots/{name}/estimate", rr.Points3D.from_fields(
-                colors=[pale], radii=0.08), rr.Arrows3D.from_fields(colors=[pale], radii=0.02),
-                static=True)
-            faded = (0.55 * col + 0.45 * 255).astype(np.uint8)  # opaque: lines do not blend
-            rec.log(f"world/trails/{name}", rr.LineStrips3D.from_fields(
-                colors=[faded], radii=0.035), static=True)
-            if self._attacked[j]:  # a red ring around the robot, travelling with its pose
-                rec.log(f"world/robots/{name}/attacked", rr.Points3D.from_fields(
-                    colors=[RED], radii=0.42), static=True)
+        self._poses.style_robots(self._colours)
         if ncell:
-            rec.log("maps/true_field", self._image(true_field, *self._mean_range), static=True)
-            self._scale("maps/true_field", *self._mean_range)
-            for name in self._names:
-                self._scale(f"maps/{name}/mean", *self._mean_range)
+            rec.log("maps/true_field", self._maps.image(true_field, *self._mean_range),
+                    static=True)
+            for entity in ("maps/true_field", *[f"maps/{name}/mean" for name in self._names]):
+                self._maps.log_scale(rec, entity, *self._mean_range)
         for entity, label in (("comm/robust", "robust"), ("comm/edges/realised", "realised"),
                               ("comm/edges/union", "union")):
             rec.log(entity, rr.SeriesPoints(names=[label], marker_sizes=[4.0]), static=True)
@@ -293,13 +252,7 @@ class RerunRecorder:
             media_type="text/markdown"))
 
     def _log_legend(self) -> None:
-        (lo, hi), var = self._mean_range, self._var_range
-        vtext = "set by the first map" if var is None else f"{var[0]:.4g} .. {var[1]:.4g}"
-        text = ("Maps use the viridis colour map (dark blue low, yellow high), north up; "
-                "grey cells are blocked.\n\n"
-                f"* mean and true field: {lo:.4g} .. {hi:.4g}\n* variance: {vtext}\n")
-        self._rec.log("maps/legend", rr.TextDocument(text, media_type="text/markdown"),
-                      static=True)
+        log_legend(self._rec, self._mean_range, self._var_range)
 
     def on_poses(self, *, t: float, true_poses: np.ndarray, est_poses: np.ndarray) -> None:
         """Buffer one pose sample of every robot; sent in batches with ``send_columns``."""
@@ -381,17 +334,17 @@ class RerunRecorder:
         """Log a robot's learned mean and variance maps as colour-mapped images."""
         self._time(t)
         j = self._robot(robot)
-        ncell = len(self._cols)
+        ncell = self._maps.cells
         mean = check_array("mean", mean, (ncell,))
         var = check_array("variance", variance, (ncell,))
         if self._var_range is None:
             self._var_range = (0.0, float(np.nanmax(var)) if ncell else 1.0)
             self._log_legend()
             for other in self._names:
-                self._scale(f"maps/{other}/variance", *self._var_range)
+                self._maps.log_scale(self._rec, f"maps/{other}/variance", *self._var_range)
         name = self._names[j]
-        self._rec.log(f"maps/{name}/mean", self._image(mean, *self._mean_range))
-        self._rec.log(f"maps/{name}/variance", self._image(var, *self._var_range))
+        self._rec.log(f"maps/{name}/mean", self._maps.image(mean, *self._mean_range))
+        self._rec.log(f"maps/{name}/variance", self._maps.image(var, *self._var_range))
 
     def on_comm_round(
         self,
@@ -502,11 +455,7 @@ class RerunRecorder:
                 per = self._per_robot.setdefault(str(key), {})
                 per[robot] = number
                 self._style(entity, self._display[robot], self._colours[robot], points=True)
-                # The final errors as bars, robot index on the x axis.
-                bars = [per.get(j) for j in range(self._n)]
-                self._rec.log(f"metrics/final/{part}", rr.BarChart(
-                    np.array([0.0 if b is None else b for b in bars], dtype=float),
-                    color=[70, 110, 160]))
+                log_final_bars(self._rec, part, per, self._n)
             if number is not None:
                 self._rec.log(entity, rr.Scalars(number))
         self._log_summary()

@@ -12,8 +12,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
+import rerun as rr
 
-__all__ = ["summary_markdown"]
+__all__ = ["log_final_bars", "summary_markdown"]
 
 
 def _cell(v: object) -> str:
@@ -85,3 +86,12 @@ def summary_markdown(
         rows += [f"| {k} | {_cell(v)} |" for k, v in team_only.items()]
         parts += ["## Team", "\n".join(rows)]
     return "\n\n".join(parts)
+
+
+def log_final_bars(rec: rr.RecordingStream, part: str, per_robot: Mapping[int, float | None],
+                   n: int) -> None:
+    """A robot's final error as a bar of ``metrics/final/<part>``, robot index on the x axis
+    (robots not reported yet, or not applicable, are 0)."""
+    bars = [per_robot.get(j) for j in range(n)]
+    rec.log(f"metrics/final/{part}", rr.BarChart(
+        np.array([0.0 if b is None else b for b in bars], dtype=float), color=[70, 110, 160]))
