@@ -170,7 +170,7 @@ def _log_scenario(rec: rr.RecordingStream, part: str, scenario: str,
     rec.log(f"{base}/summary", rr.TextDocument(
         _summary(scenario, rules, values, len(lines), len(failures)),
         media_type="text/markdown"), static=True)
-    plots = [rrb.TimeSeriesView(name=label, origin=f"{base}/{key}", contents=["+ $origin/*"])
+    plots = [rrb.TimeSeriesView(name=label, origin=f"{base}/{key}")
              for key, label in METRICS]
     plots.append(rrb.TimeSeriesView(name="true s_k, l_k", origin=f"{base}/truth"))
     return rrb.Horizontal(

@@ -95,7 +95,7 @@ def default_blueprint(facts: Layout) -> rrb.Blueprint:
     corner = rrb.PlotLegend(rrb.Corner2D.RightBottom)
     consensus = rrb.Grid(
         *[rrb.TimeSeriesView(name=f"{label} before / after each meeting",
-                             origin=f"consensus/{part}", contents=["+ $origin/*"],
+                             origin=f"consensus/{part}",
                              axis_x=mission, plot_legend=corner)
           for part, label in QUANTITIES],
         grid_columns=1, name="Consensus")
