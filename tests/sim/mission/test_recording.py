@@ -720,6 +720,11 @@ def test_default_blueprint_layout(recording) -> None:
         assert name in views, name
     # Every default view is alive on sim_time: none needs another timeline.
     assert not [v for v in views if "timeline" in v]
+    # Entity filters: only a trailing /** is a wildcard; '/*' would match nothing.
+    queries = [q for v in bp.values() for k, qs in v.items() if k.endswith(":query")
+               for q in (qs or [])]
+    assert queries
+    assert not [q for q in queries if q.rstrip().endswith("/*")]
     axis = bp[f"{views['Pose error']}/TimeAxis"]
     assert any("view_range" in k for k in axis)
 
