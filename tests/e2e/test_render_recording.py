@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import importlib.util
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +25,7 @@ SIZE = (1600, 1000)
 
 pytestmark = [
     pytest.mark.browser,
+    pytest.mark.slow,
     pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium is not installed"),
 ]
 
@@ -52,7 +55,12 @@ def test_quickstart_world_view_is_not_blank(tmp_path, monkeypatch):
     rrd = tmp_path / "quickstart.rrd"
     with RerunRecorder(rrd, name="quickstart") as recorder:
         run_mission(scenario, observer=recorder)
-    [png] = _script().render(rrd, tmp_path / "quickstart.png", wait=60.0, size=SIZE)
+    png = tmp_path / "quickstart.png"
+    # As a user runs it: a fresh process (in this one, after a mission, Chromium's page dies).
+    res = subprocess.run([sys.executable, str(ROOT / "scripts" / "render_recording.py"), str(rrd),
+                          "--out", str(png), "--wait", "60", "--size", f"{SIZE[0]}x{SIZE[1]}"],
+                         capture_output=True, text=True, timeout=900, check=False)
+    assert res.returncode == 0, res.stderr[-2000:]
     img = np.asarray(Image.open(png).convert("RGB"))
     assert img.shape[:2] == (SIZE[1], SIZE[0])
     # The world view: left three fifths of the window, below the top bar, above the log.
