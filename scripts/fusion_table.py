@@ -85,6 +85,28 @@ def main() -> None:
         + "\n".join(lines) + "\n")
     print("\n".join(lines))
 
+    adv_path = args.runs / "adversary.jsonl"
+    if adv_path.exists():
+        adv = [json.loads(x) for x in adv_path.open()]
+        alines = ["| configuration | seed | attack | shape | scale c | RMS shift of honest fused "
+                  "maps (mean / worst robot) | max shift / bound | accepted by all honest | "
+                  "fused RMSE (worst honest) | same, paper attacker | centralised |",
+                  "|" + "---|" * 11]
+        for r in adv:
+            a = r["adversary"]
+            accepted = all(set(bad) <= set(s["accepted"]) for s in r["screening"] if s
+                           for bad in [[i for i, x in enumerate(r["screening"]) if x is None]])
+            alines.append(
+                f"| {r['config']} | {r['seed']} | {r['attack']} | {a['shape']} | "
+                f"{a['scale']:.2f} | {a['shift_rms']:.3f} / {a['shift_max_rms']:.3f} | "
+                f"{a['bound_ratio_max']:.2f} | {'yes' if accepted else 'no'} | "
+                f"{max(r['fused_rmse']):.3f} | {max(r['paper_fused_rmse']):.3f} | "
+                f"{r['centralised_rmse']:.3f} |")
+        (args.out / "adversary.md").write_text(
+            "The designed adversary (scripts/fusion_adversary.py; kinematic, n_a = F)\n\n"
+            + "\n".join(alines) + "\n")
+        print("\n".join(alines))
+
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharey=True)
     labels = [("own", "own map"), ("naive", "naive fusion"), ("point", "per-location W-MSR"),
               ("worst", "resilient (worst honest)"), ("central", "centralised honest GP")]

@@ -199,7 +199,12 @@ class TeamFusion:
             link, per-robot screening outcome, the adversary.
         """
         if attacked is not None and list(attacked) != self.attacked:
-            return self._counterfactual(list(map(bool, attacked))).finish(robots, None, t)
+            return self._counterfactual(list(map(bool, attacked)))._evaluate(robots, None, t)
+        return self._evaluate(robots, observer, t)
+
+    def _evaluate(self, robots: Sequence[RobotState], observer: Any, t: float
+                  ) -> dict[str, Any]:
+        """:meth:`finish` for the compromised robots of this state."""
         n = len(robots)
         union = self.union if self.union is not None else np.ones((n, n), bool)
         report = getattr(observer, "on_fused_map", None)
