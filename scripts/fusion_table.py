@@ -121,11 +121,13 @@ def main() -> None:
         ax.set_xticks(x, [n.replace("paper_", "") for n in names], rotation=20)
         ax.set_title(f"{variant}")
         ax.grid(axis="y", alpha=0.3)
+        ax.set_ylim(bottom=0)
     axes[0].set_ylabel("RMSE on free cells")
-    axes[0].legend(fontsize=8)
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=5, fontsize=9)
     fig.suptitle("Honest robots' map error: own, naive, per-location W-MSR, resilient fusion, "
                  "centralised honest GP")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(args.out / "rmse.png", dpi=110)
 
 
