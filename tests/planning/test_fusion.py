@@ -87,24 +87,26 @@ def test_influence_of_honest_data_is_standard_normal():
         d = g_a.mean(cache.stack(g_a, {"r": rest.y, "b": extra.y}))[40] - g_r.mean(rest.y)[40]
         zs.append(d / np.sqrt(g_r.variance[40] - g_a.variance[40] + EPS))
     zs = np.array(zs)
-    assert abs(zs.mean()) < 0.2 and 0.85 < zs.std() < 1.15
+    assert abs(zs.mean()) < 0.2
+    assert 0.85 < zs.std() < 1.15
 
 
 def test_screening_accepts_honest_team_and_equals_the_pooled_gp():
     cells, _, pilot, sources = _team(seed=1)
     cache = GainCache(cells, HYPER)
     result = screen(cache, [pilot, sources[0]], {s.key: s for s in sources[1:]}, F=1, tau=TAU)
-    assert result.accepted == (1, 2, 3) and result.removed == ()
+    assert result.accepted == (1, 2, 3)
+    assert result.removed == ()
     pooled = cache.gain([pilot, *sources])
     np.testing.assert_allclose(
         result.mean, pooled.mean(cache.stack(pooled, {s.key: s.y for s in [pilot, *sources]})),
         atol=1e-12)
 
 
-@pytest.mark.parametrize("F,bad", [(1, (2,)), (2, (1, 3))])
+@pytest.mark.parametrize(("F", "bad"), [(1, (2,)), (2, (1, 3))])
 def test_screening_removes_the_papers_attackers(F, bad):
     """False-data injection eps ~ U(2, 4) on every reading (paper III-A), colluding for F=2."""
-    cells, truth, pilot, sources = _team(seed=2, n=5)
+    cells, _truth, pilot, sources = _team(seed=2, n=5)
     rng = np.random.default_rng(9)
     sent = [Source(s.key, s.x, s.y + rng.uniform(2, 4, s.size)) if s.key in bad else s
             for s in sources]
@@ -145,7 +147,7 @@ def test_designed_adversary_passes_and_the_bound_holds(shape):
     """The subthreshold attacker is accepted by every honest robot; its effect on the fused
     map obeys |mu_fused - mu_H| <= tau sqrt(var_H - var_fused + eps s^2) at every cell; 20 %
     more offset is caught (the scale is tight)."""
-    cells, truth, pilot, sources = _team(seed=6)
+    cells, _truth, pilot, sources = _team(seed=6)
     bad = (2,)
     cache, views = _views(cells, pilot, sources, bad, shape)
     c = subthreshold_scale(cache, views, bad, F=1, tau=TAU)
@@ -204,9 +206,12 @@ def test_flood_relays_and_counts_bytes():
     origin = {b: b[0] for b in sizes}
     held, link = flood([{(0, 0)}, {(1, 0)}, {(2, 0)}], adj, sizes, origin,
                        relays=[True, False, True])
-    assert held[2] == {(1, 0), (2, 0)} and held[0] == {(0, 0), (1, 0)}
+    assert held[2] == {(1, 0), (2, 0)}
+    assert held[0] == {(0, 0), (1, 0)}
     digest = HEADER_BYTES + 1
-    assert link[0, 1] == digest + 100 and link[1, 2] == digest + 50 and link[0, 2] == 0
+    assert link[0, 1] == digest + 100
+    assert link[1, 2] == digest + 50
+    assert link[0, 2] == 0
     held, _ = flood([{(0, 0)}, {(1, 0)}, {(2, 0)}], adj, sizes, origin, relays=[True] * 3)
     assert all(h == set(sizes) for h in held)
     assert BYTES_PER_READING == 12
@@ -230,7 +235,7 @@ def test_flood_reaches_exactly_the_reachable(n, seed):
 
 
 def test_screen_rejects_bad_arguments():
-    cells, _, pilot, sources = _team()
+    cells, _, pilot, _sources = _team()
     cache = GainCache(cells, HYPER)
     with pytest.raises(ValueError, match="tau"):
         screen(cache, [pilot], {}, 1, 0.0)

@@ -35,13 +35,14 @@ def _quick(**overrides):
 # ------------------------------------------------------------------------------ the table
 def test_fusion_table_defaults_and_round_trip():
     sc = parse_scenario({})
-    assert sc.fusion.method == "none" and sc.fusion.threshold == 5.0
+    assert sc.fusion.method == "none"
+    assert sc.fusion.threshold == 5.0
     assert scenario_to_dict(sc)["fusion"]["method"] == "none"
     sc = parse_scenario({"fusion": {"method": "resilient", "threshold": 4.0}})
     assert parse_scenario(scenario_to_dict(sc)) == sc
 
 
-@pytest.mark.parametrize("table,match", [
+@pytest.mark.parametrize(("table", "match"), [
     ({"method": "resilent"}, "did you mean 'resilient'"),
     ({"threshold": 0}, "fusion.threshold"),
     ({"noise_factor": 0.5}, "fusion.noise_factor"),
@@ -88,7 +89,8 @@ def test_resilient_fusion_removes_the_papers_attacker(attacked):
     base = data["baselines"]
     for robot, screening in zip(data["robots"], data["fusion"]["robots"], strict=True):
         if robot["attacked"]:
-            assert screening is None and "rmse_fused" not in robot
+            assert screening is None
+            assert "rmse_fused" not in robot
             continue
         assert 0 in screening["removed"]
         assert robot["rmse_fused"] <= 1.2 * base["centralised_rmse"]
@@ -100,7 +102,8 @@ def test_record_has_bytes_per_link_and_round_trips(attacked, tmp_path):
     n = attacked.n
     for meeting in data["fusion"]["meetings"]:
         link = np.array(meeting["link_bytes"])
-        assert link.shape == (n, n) and np.all(np.diag(link) == 0)
+        assert link.shape == (n, n)
+        assert np.all(np.diag(link) == 0)
         assert meeting["total_bytes"] == link.sum() > 0
     assert set(FUSED) <= set(data["robots"][1])
     assert {"centralised_rmse", "centralised_smse", "centralised_nlpd", "naive_rmse",
@@ -112,7 +115,8 @@ def test_record_has_bytes_per_link_and_round_trips(attacked, tmp_path):
 def test_default_record_has_no_fusion_fields():
     sc = _quick(**{"planning.areas": 1})
     data = run_mission(sc, seed=2).to_dict()
-    assert "baselines" not in data and "fusion" not in data
+    assert "baselines" not in data
+    assert "fusion" not in data
     assert not set(FUSED) & set(data["robots"][0])
 
 
@@ -121,7 +125,8 @@ def test_designed_adversary_is_accepted_and_bounded():
     sc = _quick(**{"fusion.method": "resilient", "fusion.attack": "subthreshold"})
     data = run_mission(sc, seed=1).to_dict()
     adv = data["fusion"]["adversary"]
-    assert adv["scale"] != 0 and adv["shift_rms"] > 0
+    assert adv["scale"] != 0
+    assert adv["shift_rms"] > 0
     assert adv["bound_ratio_max"] <= 1.0 + 1e-9  # the proved bound of docs/fusion.md
     assert all(0 in s["accepted"] for s in data["fusion"]["robots"] if s is not None)
 
