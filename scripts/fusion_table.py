@@ -85,6 +85,28 @@ def main() -> None:
         + "\n".join(lines) + "\n")
     print("\n".join(lines))
 
+    adv_path = args.runs / "adversary.jsonl"
+    if adv_path.exists():
+        adv = [json.loads(x) for x in adv_path.open()]
+        alines = ["| configuration | seed | attack | shape | scale c | RMS shift of honest fused "
+                  "maps (mean / worst robot) | max shift / bound | accepted by all honest | "
+                  "fused RMSE (worst honest) | same, paper attacker | centralised |",
+                  "|" + "---|" * 11]
+        for r in adv:
+            a = r["adversary"]
+            accepted = all(set(bad) <= set(s["accepted"]) for s in r["screening"] if s
+                           for bad in [[i for i, x in enumerate(r["screening"]) if x is None]])
+            alines.append(
+                f"| {r['config']} | {r['seed']} | {r['attack']} | {a['shape']} | "
+                f"{a['scale']:.2f} | {a['shift_rms']:.3f} / {a['shift_max_rms']:.3f} | "
+                f"{a['bound_ratio_max']:.2f} | {'yes' if accepted else 'no'} | "
+                f"{max(r['fused_rmse']):.3f} | {max(r['paper_fused_rmse']):.3f} | "
+                f"{r['centralised_rmse']:.3f} |")
+        (args.out / "adversary.md").write_text(
+            "The designed adversary (scripts/fusion_adversary.py; kinematic, n_a = F)\n\n"
+            + "\n".join(alines) + "\n")
+        print("\n".join(alines))
+
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharey=True)
     labels = [("own", "own map"), ("naive", "naive fusion"), ("point", "per-location W-MSR"),
               ("worst", "resilient (worst honest)"), ("central", "centralised honest GP")]
@@ -99,11 +121,13 @@ def main() -> None:
         ax.set_xticks(x, [n.replace("paper_", "") for n in names], rotation=20)
         ax.set_title(f"{variant}")
         ax.grid(axis="y", alpha=0.3)
+        ax.set_ylim(bottom=0)
     axes[0].set_ylabel("RMSE on free cells")
-    axes[0].legend(fontsize=8)
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="lower center", ncol=5, fontsize=9)
     fig.suptitle("Honest robots' map error: own, naive, per-location W-MSR, resilient fusion, "
                  "centralised honest GP")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(args.out / "rmse.png", dpi=110)
 
 
