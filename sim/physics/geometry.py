@@ -1,11 +1,13 @@
-"""Validation of point arrays in the world's plane (metres)."""
+"""Geometry in the world's plane (metres, radians): point-array validation, angle wrapping."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["as_points"]
+__all__ = ["as_points", "wrap_angle"]
 
 
 def as_points(
@@ -24,3 +26,11 @@ def as_points(
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite")
     return arr
+
+
+def wrap_angle(angle: ArrayLike) -> NDArray[np.float64] | float:
+    """Wrap angles to [-pi, pi)."""
+    if isinstance(angle, (float, int)):  # fast scalar path (also numpy float64)
+        return (float(angle) + math.pi) % (2.0 * math.pi) - math.pi
+    wrapped = (np.asarray(angle, dtype=float) + math.pi) % (2.0 * math.pi) - math.pi
+    return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
