@@ -111,13 +111,6 @@ def tables_markdown(lines: list[dict], runs: int, backend: str) -> str:
             "## Table I: resilient (R) and non-resilient (NR) MIPP",
             "",
             markdown_table_one(one),
-            "## Table I b: the same runs under metrics beside the paper's",
-            "",
-            "err(s_k), err(l_k) against a maximum-likelihood fit to one noisy reading at every "
-            "free cell (what the field itself determines), relative errors err / true value, "
-            "and the map's RMSE, SMSE and NLPD against the true field (docs/experiments.md).",
-            "",
-            markdown_table_one(table_one(lines, None, metrics=tuple(EXTRA_METRICS))),
             "## Table II: communication at sb* (best subarea) and sb^r (random subarea)",
             "",
             "P_r = probability of (r,s)-robustness (eq. 6) averaged over a run's meetings, "
@@ -126,6 +119,13 @@ def tables_markdown(lines: list[dict], runs: int, backend: str) -> str:
             "they needed.",
             "",
             markdown_table_two(two),
+            "## Table I b: the same runs under metrics beside the paper's",
+            "",
+            "err(s_k), err(l_k) against a maximum-likelihood fit to one noisy reading at every "
+            "free cell (what the field itself determines), relative errors err / true value, "
+            "and the map's RMSE, SMSE and NLPD against the true field (docs/experiments.md).",
+            "",
+            markdown_table_one(table_one(lines, None, metrics=tuple(EXTRA_METRICS))),
         ]
     )
 

@@ -42,8 +42,13 @@ def check_png(path: Path) -> None:
 def check_reproduction(out: Path, configurations: list[str]) -> None:
     text = (out / "tables.md").read_text()
     tables = parse_markdown_tables(text)
-    assert len(tables) == 2
-    one, two = tables
+    assert len(tables) == 3
+    one, two, extra = tables
+    assert [row[1] for row in extra[1:8]] == [
+        "err(s_k) vs full-field fit", "err(l_k) vs full-field fit", "err(s_k) / s_k",
+        "err(l_k) / l_k", "RMSE(y)", "SMSE(y)", "NLPD(y)",
+    ]
+    assert "not informative" in text  # 2 runs
     assert one[0][:3] == ["configuration", "metric", "R (ours)"]
     assert [row[0] for row in one[1:]] == [c for c in configurations for _ in range(3)]
     assert [row[1] for row in one[1:4]] == ["err(s_k)", "err(l_k)", "err(y)"]
