@@ -150,7 +150,8 @@ def test_sweep_end_to_end(cli, tmp_path, capsys):
         ("motion.noise_scal=0,1", "motion.noise_scal.*unknown key"),
         ("motion.noise_scale=0,-1", "motion.noise_scale"),
         ("motion.noise_scale", "expected KEY=V1,V2"),
-        ("motion.noise_scale=[1],2", "not a scalar"),
+        ("motion.noise_scale=[1],2", "motion.noise_scale: expected a number"),
+        ("attack.injection=[[1]]", "not a scalar"),
     ],
 )
 def test_sweep_bad_parameters_are_exit_2(cli, tmp_path, capsys, param, match):
