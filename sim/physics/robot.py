@@ -2,10 +2,11 @@
 
 Both backends take wheel velocity commands, expose the true pose, and report wheel-encoder
 odometry corrupted by the same noise model (:class:`OdometryNoise`), so the controller loop
-(:func:`rmipp.sim.physics.control.drive`) is identical for both. The physics robot is the own URDF
-``assets/diff_drive.urdf`` (:mod:`rmipp.sim.physics.chassis`) (two driven wheels, two frictionless casters); its wheel radius
-and track width are read from that file into :data:`WHEEL_RADIUS` and :data:`TRACK_WIDTH`,
-the single source of truth for the kinematics of both backends.
+(:func:`rmipp.sim.physics.control.drive`) is identical for both. The physics robot is the own
+URDF ``assets/diff_drive.urdf`` (two driven wheels, two frictionless casters); its wheel radius
+and track width are read from that file (:mod:`rmipp.sim.physics.chassis`) into
+:data:`WHEEL_RADIUS` and :data:`TRACK_WIDTH`, the single source of truth for the kinematics of
+both backends.
 
 Kinematics (both backends): ``v = r (w_l + w_r) / 2``, ``omega = r (w_r - w_l) / b`` with
 wheel radius r, track width b and wheel rates w in rad/s.
