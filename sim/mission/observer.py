@@ -156,7 +156,7 @@ class MissionObserver(Protocol):
     ) -> None:
         """(iterations + 1, n, 2) history of every robot's (s_k, l_k) in one consensus run.
 
-        ``probability`` is the realised P[(F+1, F+1)-robust] at the robots' positions (eq. 9).
+        ``probability`` is the realised P[(F+1, F+1)-robust] at the robots' positions (eq. 6).
         """
         ...
 

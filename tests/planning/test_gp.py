@@ -359,7 +359,7 @@ def test_stationary_is_the_projected_gradient_test() -> None:
     most 1e-5 max(1, |f|) (the KKT conditions of a box-constrained optimum)."""
     from scipy.optimize import OptimizeResult
 
-    from rmipp.planning.gp import _stationary
+    from rmipp.planning.likelihood import _stationary
 
     bounds = np.log(np.array([[0.1, 10.0], [0.1, 10.0], [1e-3, 1.0]]))
     inside = np.zeros(3)

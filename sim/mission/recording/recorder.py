@@ -353,13 +353,13 @@ class RerunRecorder:
         its variance at ``maps/fused/<name>/variance``, on the colour ranges of the own maps."""
         self._time(t)
         name = self._names[self._robot(robot)]
-        ncell = len(self._cols)
+        ncell = self._maps.cells
         mean = check_array("mean", mean, (ncell,))
         var = check_array("variance", variance, (ncell,))
         if self._var_range is None:
             self._var_range = (0.0, float(np.nanmax(var)) if ncell else 1.0)
-        self._rec.log(f"maps/fused/{name}", self._image(mean, *self._mean_range))
-        self._rec.log(f"maps/fused/{name}/variance", self._image(var, *self._var_range))
+        self._rec.log(f"maps/fused/{name}", self._maps.image(mean, *self._mean_range))
+        self._rec.log(f"maps/fused/{name}/variance", self._maps.image(var, *self._var_range))
 
     def on_comm_round(
         self,

@@ -96,7 +96,7 @@ class Capture(NullObserver):
              "times": np.array(times, copy=True)}
         )
 
-    def on_consensus(self, *, t, meeting, values, rule, converged) -> None:
+    def on_consensus(self, *, t, meeting, values, rule, converged, probability=None) -> None:
         self.consensus.append(np.array(values, copy=True))
 
 
