@@ -30,8 +30,8 @@ import pytest
 from rmipp.planning.meetings import select_meetings
 from rmipp.resilience.robustness import _robust_from_values, is_rs_robust, subset_values
 from rmipp.sim.commands import robustness as robustness_command
-from rmipp.sim.mission import loop
 from rmipp.sim.mission.scenario import load_scenario
+from rmipp.sim.mission.setup import radio_model
 from rmipp.sim.physics.comms import CommunicationMap
 from rmipp.sim.physics.world import World
 
@@ -60,7 +60,7 @@ def _world():
     )
     comm = CommunicationMap.build(
         grid.centres,
-        loop._radio(sc),
+        radio_model(sc),
         world.count_obstacles,
         free=grid.free,
         pilot_samples=sc.survey.pilot_samples,

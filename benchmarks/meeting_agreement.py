@@ -16,8 +16,8 @@ import json
 import time
 
 from rmipp.planning.meetings import select_meetings
-from rmipp.sim.mission import loop
 from rmipp.sim.mission.scenario import load_scenario
+from rmipp.sim.mission.setup import radio_model
 from rmipp.sim.physics.comms import CommunicationMap
 from rmipp.sim.physics.world import World
 
@@ -32,7 +32,7 @@ def plans(path: str, seed: int, rounds: bool) -> dict[str, tuple[list[int], floa
     )
     comm = CommunicationMap.build(
         grid.centres,
-        loop._radio(sc),
+        radio_model(sc),
         world.count_obstacles,
         free=grid.free,
         pilot_samples=sc.survey.pilot_samples,
