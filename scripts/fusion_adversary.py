@@ -27,26 +27,17 @@ log = logging.getLogger("fusion_adversary")
 ATTACKS = ("subthreshold", "sleeper")
 
 
-def run_seed(scenario, seed):
-    extra = {}
-    finish = fusion_module.TeamFusion.finish
+def attack_evaluation(finish, fusion, robots, t, attack):
+    """``finish`` of a copy of ``fusion`` whose attackers send ``attack`` instead."""
+    other = copy.copy(fusion)
+    other._caches = {}
+    other.scenario = dataclasses.replace(
+        fusion.scenario, fusion=dataclasses.replace(fusion.scenario.fusion, attack=attack))
+    return finish(other, robots, None, t)
 
-    def finish_and_attacks(self, robots, observer=None, t=0.0, attacked=None):
-        for attack in ATTACKS:
-            other = copy.copy(self)
-            other._caches = {}
-            other.scenario = dataclasses.replace(
-                self.scenario, fusion=dataclasses.replace(self.scenario.fusion, attack=attack))
-            extra[attack] = finish(other, robots, None, t)
-        return finish(self, robots, observer, t, attacked)
 
-    fusion_module.TeamFusion.finish = finish_and_attacks
-    start = time.perf_counter()
-    try:
-        result = run_mission(scenario, seed=seed)
-    finally:
-        fusion_module.TeamFusion.finish = finish
-    data = result.to_dict()
+def attack_rows(scenario, seed, data, extra, seconds):
+    """One JSON row per attack evaluated on the mission ``data`` (its ``to_dict()``)."""
     rows = []
     for attack, out in extra.items():
         honest = [i for i, r in enumerate(data["robots"]) if not r["attacked"]]
@@ -58,9 +49,27 @@ def run_seed(scenario, seed):
             "centralised_rmse": out["baselines"]["centralised_rmse"],
             "naive_rmse": out["baselines"]["naive_rmse"],
             "screening": out["record"]["robots"],
-            "seconds": time.perf_counter() - start,
+            "seconds": seconds,
         })
     return rows
+
+
+def run_seed(scenario, seed):
+    extra = {}
+    finish = fusion_module.TeamFusion.finish
+
+    def finish_and_attacks(self, robots, observer=None, t=0.0, attacked=None):
+        for attack in ATTACKS:
+            extra[attack] = attack_evaluation(finish, self, robots, t, attack)
+        return finish(self, robots, observer, t, attacked)
+
+    fusion_module.TeamFusion.finish = finish_and_attacks
+    start = time.perf_counter()
+    try:
+        result = run_mission(scenario, seed=seed)
+    finally:
+        fusion_module.TeamFusion.finish = finish
+    return attack_rows(scenario, seed, result.to_dict(), extra, time.perf_counter() - start)
 
 
 def main() -> None:

@@ -5,8 +5,10 @@ For every configuration and seed, one mission (kinematic backend, ``[fusion] met
 nobody had attacked (n_a = 0: the attackers' clean readings) and as if one more robot had been
 compromised (n_a = F + 1: the paper's injection added to its readings), on the same paths and
 holdings (:meth:`rmipp.sim.mission.fusion.TeamFusion.finish` with ``attacked``). The own-map
-column of those two rows is the mission's (robots honest in both). CPU is scarce: one mission
-instead of three per seed. One JSON line per evaluation is appended to
+column of those two rows is the mission's (robots honest in both). With ``--adversary`` the same
+mission's fusion is also evaluated against the designed adversaries of
+``scripts/fusion_adversary.py`` (one line per attack in ``<out>/adversary.jsonl``). CPU is scarce:
+one mission instead of three (or five) per seed. One JSON line per evaluation is appended to
 ``<out>/<config>.jsonl`` (seeds already there are skipped, so the script can be resumed).
 
 Usage::
@@ -21,6 +23,8 @@ import json
 import logging
 import time
 from pathlib import Path
+
+from fusion_adversary import ATTACKS, attack_evaluation, attack_rows
 
 from rmipp.sim.mission import fusion as fusion_module
 from rmipp.sim.mission.loop import run_mission
@@ -37,9 +41,13 @@ def variants(scenario):
     return [("n_a=F", paper), ("n_a=0", ()), ("n_a=F+1", tuple(sorted((*paper, extra))))]
 
 
-def run_seed(scenario, seed):
-    """The mission at n_a = F, and its fusion evaluated at n_a = 0 and F + 1 (module doc)."""
+def run_seed(scenario, seed, adversary=False):
+    """The mission at n_a = F, and its fusion evaluated at n_a = 0 and F + 1 (module doc).
+
+    Returns ``(rows, adversary_rows)``; the second is empty unless ``adversary``.
+    """
     extra: dict[str, dict] = {}
+    attacks: dict[str, dict] = {}
     labels = variants(scenario)
     finish = fusion_module.TeamFusion.finish
 
@@ -48,6 +56,9 @@ def run_seed(scenario, seed):
             for label, bad in labels[1:]:
                 flags = [i in bad for i in range(len(robots))]
                 extra[label] = finish(self, robots, None, t, attacked=flags)
+            if adversary:
+                for attack in ATTACKS:
+                    attacks[attack] = attack_evaluation(finish, self, robots, t, attack)
         return finish(self, robots, observer, t, attacked)
 
     fusion_module.TeamFusion.finish = finish_and_counterfactuals
@@ -82,7 +93,7 @@ def run_seed(scenario, seed):
             "bytes_per_meeting": [m["total_bytes"] for m in data["fusion"]["meetings"]],
             "seconds": seconds,
         })
-    return rows
+    return rows, attack_rows(scenario, seed, data, attacks, seconds)
 
 
 def main() -> None:
@@ -92,6 +103,8 @@ def main() -> None:
     parser.add_argument("--first", type=int, default=0)
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "fusion" / "runs")
     parser.add_argument("--fusion", default="resilient")
+    parser.add_argument("--adversary", action="store_true",
+                        help="also evaluate the designed adversaries (adversary.jsonl)")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     args.out.mkdir(parents=True, exist_ok=True)
@@ -107,9 +120,12 @@ def main() -> None:
                 done = {r["seed"] for r in map(json.loads, target.open())}
             if seed in done:
                 continue
-            for row in run_seed(scenario, seed):
-                with target.open("a") as fh:
-                    fh.write(json.dumps(row) + "\n")
+            rows, adversary_rows = run_seed(scenario, seed, args.adversary)
+            with (args.out / "adversary.jsonl").open("a") as fh:
+                fh.writelines(json.dumps(row) + "\n" for row in adversary_rows)
+            with target.open("a") as fh:  # last: a seed counts as done when its rows are here
+                fh.writelines(json.dumps(row) + "\n" for row in rows)
+            for row in rows:
                 log.info("%s %s seed %d: own %.3f fused %.3f central %.3f naive %.3f (%.0f s)",
                          name, row["variant"], seed, sum(row["own_rmse"]) / len(row["own_rmse"]),
                          max(row["fused_rmse"]), row["baselines"]["centralised_rmse"],
