@@ -12,7 +12,11 @@ and ``err_length_oracle`` compare a robot's estimate with these values.
 The readings come from their own random stream (:data:`ORACLE_SPAWN_KEY`, outside the mission's
 named streams), so that computing the oracle never changes any other number of the run; the
 result depends only on the world, the field table and the seed, and the resilient and
-non-resilient runs of one seed share it (memoised in this process).
+non-resilient runs of one seed share it (memoised in this process). It is also kept on disk
+(unless ``[survey] cache = false``), keyed by a SHA-256 of exactly what it is computed from (the
+cells, the latent field there, the noise, the true hyperparameters, the seed, the settings below
+and the fitting code), so that the five paper configurations, which share the world and the
+field, fit each seed's field once between them, in whichever worker gets there first.
 
 The fit is cubic in the number of cells (a Cholesky factor per likelihood evaluation, N^2
 memory): above :data:`ORACLE_MAX_CELLS` free cells it uses that many cells drawn uniformly
@@ -23,13 +27,21 @@ design (R&W section 5.4.1) whose cost no longer grows with the world; worlds up 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+import json
+import logging
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from rmipp.planning.gp import Hyperparameters, fit_hyperparameters
-from rmipp.sim.mission.cache import offline, world_key
+from rmipp.sim.mission.cache import cache_directory, offline, world_key
+from rmipp.sim.mission.plan_cache import code_fingerprint
 from rmipp.sim.mission.scenario import Scenario
 
 __all__ = [
@@ -39,7 +51,13 @@ __all__ = [
     "OracleFit",
     "fit_full_field",
     "oracle_fit",
+    "oracle_key",
 ]
+
+logger = logging.getLogger(__name__)
+
+#: Bump to invalidate every stored oracle fit (a change of what the key covers).
+ORACLE_KEY_VERSION = 1
 
 #: Spawn key of the oracle's random stream (a child of ``SeedSequence(seed)`` that the
 #: mission's named streams never reach: they use the keys 0 .. len(STREAMS) - 1).
@@ -114,4 +132,60 @@ def oracle_fit(
             use_cells, use_truth = cells[keep], truth[keep]
         return fit_full_field(use_cells, use_truth, noise, true_hyper, rng)
 
-    return offline("oracle", world_key(scenario, "world", "field", extra=(seed,)), build)
+    def build_or_load() -> OracleFit:
+        if not scenario.survey.cache:
+            return build()
+        key = oracle_key(cells, truth, noise, true_signal, true_length, seed)
+        return _cached(cache_directory() / f"oracle-{key[:32]}.json", key, build)
+
+    return offline("oracle", world_key(scenario, "world", "field", extra=(seed,)), build_or_load)
+
+
+def oracle_key(
+    cells: NDArray[np.float64],
+    truth: NDArray[np.float64],
+    noise: float,
+    true_signal: float,
+    true_length: float,
+    seed: int,
+) -> str:
+    """SHA-256 of everything the oracle fit is computed from, the fitting code included."""
+    h = hashlib.sha256()
+    settings = [ORACLE_KEY_VERSION, ORACLE_SPAWN_KEY, ORACLE_RESTARTS, ORACLE_MAX_CELLS,
+                float(noise), float(true_signal), float(true_length), int(seed)]
+    h.update(json.dumps(settings).encode())
+    h.update(code_fingerprint(("rmipp.planning.gp", "rmipp.planning.likelihood",
+                               "rmipp.sim.mission.oracle")).encode())
+    for arr in (cells, truth):
+        a = np.ascontiguousarray(arr, dtype="<f8")
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _cached(path: Path, key: str, build: Callable[[], OracleFit]) -> OracleFit:
+    """The fit stored in ``path`` under ``key``, else ``build()`` (then stored atomically)."""
+    try:
+        data = json.loads(path.read_text())
+        if data.get("key") == key:
+            return OracleFit(float(data["signal"]), float(data["length"]),
+                             bool(data["converged"]))
+        logger.warning("oracle cache %s holds another key: refitting", path)
+    except FileNotFoundError:
+        pass
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        logger.warning("unreadable oracle cache %s (%s): refitting", path, exc)
+    fit = build()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                json.dump({"key": key, **asdict(fit)}, fh)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    except OSError as exc:
+        logger.warning("could not cache the oracle fit in %s: %s", path, exc)
+    return fit

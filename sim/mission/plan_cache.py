@@ -19,6 +19,7 @@ cannot be read (truncated, corrupted, another format) is logged and rebuilt.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import json
@@ -58,26 +59,34 @@ CODE_MODULES = (
 _fingerprint: str | None = None
 
 
-def code_fingerprint() -> str:
-    """SHA-256 of the source files of :data:`CODE_MODULES` (packages: all their ``.py``)."""
+def code_fingerprint(modules: Sequence[str] | None = None) -> str:
+    """SHA-256 of the source files of ``modules`` (packages: all their ``.py``), by default
+    :data:`CODE_MODULES` (memoised)."""
     global _fingerprint
-    if _fingerprint is None:
-        h = hashlib.sha256()
-        for name in CODE_MODULES:
-            spec = importlib.util.find_spec(name)
-            if spec is None or spec.origin is None:
-                raise ValueError(f"cannot locate the source of {name!r} for the plan cache key")
-            origin = Path(spec.origin)
-            files = (
-                sorted(origin.parent.rglob("*.py"))
-                if spec.submodule_search_locations is not None
-                else [origin]
-            )
-            for path in files:
-                h.update(str(path.relative_to(origin.parent)).encode())
-                h.update(path.read_bytes())
-        _fingerprint = h.hexdigest()
-    return _fingerprint
+    if modules is None:
+        if _fingerprint is None:
+            _fingerprint = _source_hash(CODE_MODULES)
+        return _fingerprint
+    return _source_hash(tuple(modules))
+
+
+@functools.cache
+def _source_hash(modules: tuple[str, ...]) -> str:
+    h = hashlib.sha256()
+    for name in modules:
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.origin is None:
+            raise ValueError(f"cannot locate the source of {name!r} for a cache key")
+        origin = Path(spec.origin)
+        files = (
+            sorted(origin.parent.rglob("*.py"))
+            if spec.submodule_search_locations is not None
+            else [origin]
+        )
+        for path in files:
+            h.update(str(path.relative_to(origin.parent)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
 
 
 def plan_key(

@@ -92,3 +92,72 @@ def test_score_robot_without_oracle_leaves_oracle_errors_nan() -> None:
     assert math.isnan(out.err_signal_oracle)
     assert math.isnan(out.err_length_oracle)
     assert out.rel_err_signal == 0.0
+
+
+def _quickstart():
+    from pathlib import Path
+
+    from rmipp.sim.mission.scenario import load_scenario
+
+    return load_scenario(Path(__file__).resolve().parents[3] / "scenarios" / "quickstart.toml")
+
+
+def test_the_oracle_fit_is_kept_on_disk_bit_for_bit(monkeypatch, tmp_path) -> None:
+    """A second process (simulated by clearing the in-process memo) loads the stored fit and
+    gets exactly the fit it would compute; a corrupt or foreign file is refitted."""
+    from rmipp.sim.mission import cache, oracle
+
+    monkeypatch.setenv("RMIPP_CACHE", str(tmp_path))
+    cells, truth = _gp_draw(1.0, 2.0, 8, seed=6)
+    sc = _quickstart()
+    cache.clear()
+    first = oracle.oracle_fit(sc, 11, cells, truth, 1.0, 2.0)
+    files = list(tmp_path.glob("oracle-*.json"))
+    assert len(files) == 1
+    cache.clear()
+    calls = []
+    real = oracle.fit_full_field
+    monkeypatch.setattr(oracle, "fit_full_field", lambda *a, **k: calls.append(1) or real(*a, **k))
+    assert oracle.oracle_fit(sc, 11, cells, truth, 1.0, 2.0) == first
+    assert calls == []  # loaded, not refitted
+    files[0].write_text("{not json")
+    cache.clear()
+    assert oracle.oracle_fit(sc, 11, cells, truth, 1.0, 2.0) == first
+    assert calls == [1]
+    cache.clear()
+    other = oracle.oracle_fit(sc, 12, cells, truth, 1.0, 2.0)  # another seed: another file
+    assert len(list(tmp_path.glob("oracle-*.json"))) == 2
+    assert other == real(cells, truth, float(sc.field.noise),
+                         Hyperparameters(1.0, 2.0, float(sc.field.noise)),
+                         np.random.default_rng(np.random.SeedSequence(
+                             12, spawn_key=(oracle.ORACLE_SPAWN_KEY,))))
+    cache.clear()
+
+
+def test_the_oracle_key_covers_what_the_fit_reads() -> None:
+    from rmipp.sim.mission.oracle import oracle_key
+
+    cells, truth = _gp_draw(1.0, 2.0, 6, seed=7)
+    base = oracle_key(cells, truth, 0.05, 1.0, 2.0, 3)
+    bumped = truth.copy()
+    bumped[5] = np.nextafter(bumped[5], np.inf)
+    assert oracle_key(cells, bumped, 0.05, 1.0, 2.0, 3) != base
+    assert oracle_key(cells[::-1], truth[::-1], 0.05, 1.0, 2.0, 3) != base
+    assert oracle_key(cells, truth, 0.06, 1.0, 2.0, 3) != base
+    assert oracle_key(cells, truth, 0.05, 1.1, 2.0, 3) != base
+    assert oracle_key(cells, truth, 0.05, 1.0, 2.1, 3) != base
+    assert oracle_key(cells, truth, 0.05, 1.0, 2.0, 4) != base
+    assert oracle_key(cells, truth, 0.05, 1.0, 2.0, 3) == base
+
+
+def test_no_oracle_file_without_the_survey_cache(monkeypatch, tmp_path) -> None:
+    from rmipp.sim.mission import cache, oracle
+    from rmipp.sim.mission.scenario import with_overrides
+
+    monkeypatch.setenv("RMIPP_CACHE", str(tmp_path))
+    cells, truth = _gp_draw(1.0, 2.0, 6, seed=8)
+    cache.clear()
+    oracle.oracle_fit(with_overrides(_quickstart(), {"survey.cache": False}), 1, cells, truth,
+                      1.0, 2.0)
+    cache.clear()
+    assert list(tmp_path.iterdir()) == []
