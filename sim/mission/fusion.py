@@ -115,14 +115,7 @@ class TeamFusion:
         """Keep the offsets a false-data injection adds (same draws, same values), so that the
         compromised robots' clean readings are known for counterfactual evaluations
         (:meth:`finish` with ``attacked``)."""
-        corrupt = injection.corrupt
-
-        def recording(values: Any) -> NDArray[np.float64]:
-            out = corrupt(values)
-            self._offsets.setdefault(robot, []).append(out - np.asarray(values, dtype=float))
-            return out
-
-        injection.corrupt = recording
+        injection.corrupt = _OffsetRecorder(injection.corrupt, self._offsets, robot)
 
     # ------------------------------------------------------------------ meetings
     def on_meeting(self, area: int, robots: Sequence[RobotState], union: NDArray[np.bool_]) -> None:
@@ -374,6 +367,22 @@ class TeamFusion:
         """Attacker j's values over the blocks robot i holds, in the order of its source."""
         bs = sorted(b for b in self.holdings[i] if b[0] == j)
         return np.concatenate([values[b] for b in bs]) if bs else np.zeros(0)
+
+
+class _OffsetRecorder:
+    """``injection.corrupt`` that also keeps the offsets it adds, per robot, in ``store``.
+
+    An object rather than a closure: a deep copy of the mission (:mod:`rmipp.sim.mission.fork`)
+    then records into the copy's own injection and store.
+    """
+
+    def __init__(self, corrupt: Any, store: dict[int, list[NDArray]], robot: int) -> None:
+        self.corrupt, self.store, self.robot = corrupt, store, robot
+
+    def __call__(self, values: Any) -> NDArray[np.float64]:
+        out = self.corrupt(values)
+        self.store.setdefault(self.robot, []).append(out - np.asarray(values, dtype=float))
+        return out
 
 
 def start_fusion(scenario: Scenario, seed: int, attacked: list[bool],

@@ -58,6 +58,7 @@ from rmipp.planning.grid import Grid
 from rmipp.planning.local_information import LocalGains
 from rmipp.planning.meetings import AreaMeeting, assign_goals
 from rmipp.planning.paths import plan_team
+from rmipp.sim.mission import fork
 from rmipp.sim.mission.cache import cache_directory, offline, world_key
 from rmipp.sim.mission.faults import MissionFaults
 from rmipp.sim.mission.fusion import start_fusion
@@ -109,6 +110,7 @@ class _Mission:
         self.rule = rule
         self.obs = observer
         self.progress = progress or (lambda text: None)
+        self.quiet = progress is None
         self.timer = Timer()
         self.streams = spawn_streams(seed)
         self.n = scenario.team.n
@@ -126,17 +128,24 @@ class _Mission:
     def run(self) -> MissionResult:
         """Algorithm 1: the offline meeting plan, then plan, drive, meet and replan per area."""
         try:
-            self.setup()  # lines 1-8: areas, subareas, comm GPs, meeting plan; the team
-            self.faults = MissionFaults(self.sc.faults, self.n)  # scenario [faults], if any
-            self.log_maps()  # the initial knowledge (paper Fig. 6b): prior + pilot readings
+            # The other rule's run of this seed may have left its first area (sim.mission.fork).
+            forked = fork.can_fork(self)
+            resumed = forked and fork.restore(self)
+            if not resumed:
+                self.setup()  # lines 1-8: areas, subareas, comm GPs, meeting plan; the team
+                self.faults = MissionFaults(self.sc.faults, self.n)  # scenario [faults]
+                self.log_maps()  # the initial knowledge (paper Fig. 6b): prior + pilot readings
             m = len(self.areas)
             for area in range(m):  # line 18: repeat until the end of the environment
-                self.step(f"area {area + 1}/{m}: planning")
-                paths = self.plan_area(area)  # lines 13-16: sequential MI picks and paths
-                self.step(f"area {area + 1}/{m}: driving")
-                self.drive_area(area, paths)  # line 17: execute the plan, measuring
-                self.step(f"area {area + 1}/{m}: GP fits", event=False)
-                self.fit_all()  # line 11: every robot updates its GP
+                if not (resumed and area == 0):
+                    self.step(f"area {area + 1}/{m}: planning")
+                    paths = self.plan_area(area)  # lines 13-16: sequential MI picks and paths
+                    self.step(f"area {area + 1}/{m}: driving")
+                    self.drive_area(area, paths)  # line 17: execute the plan, measuring
+                    self.step(f"area {area + 1}/{m}: GP fits", event=False)
+                    self.fit_all()  # line 11: every robot updates its GP
+                    if forked and area == 0:
+                        fork.save(self)  # the rule is read for the first time below
                 self.step(f"area {area + 1}/{m}: meeting", event=False)
                 self.meet(area)  # line 12: retry rounds, then W-MSR on (s_k, l_k)
                 self.log_maps()
