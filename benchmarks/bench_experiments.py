@@ -125,3 +125,31 @@ def test_dask_speedup_from_one_to_two_workers(benchmark, tmp_path):
         f"\nDask, {2 * runs} missions: 1 worker {wall[1]:.1f} s, 2 workers {wall[2]:.1f} s, "
         f"speed-up {speedup:.2f}x (cores: {os.cpu_count()})"
     )
+
+
+def test_first_area_fork_against_runs_from_the_start(benchmark):
+    """CPU seconds of a seed's R and NR missions, the NR run resumed from the R run's first
+    area (sim.mission.fork) against both from the start; alternated so that load hits both."""
+    from rmipp.sim.mission import fork
+
+    sc = _scenario("paper_n7_f2", "kinematic")
+    run_mission(sc, seed=0, rule="wmsr")  # warm the offline caches
+    seconds = {"fork": 0.0, "alone": 0.0}
+
+    def measure() -> None:
+        for seed in (201, 202, 203):
+            for mode in ("alone", "fork"):
+                fork.clear()
+                c0 = time.process_time()
+                for rule in ("wmsr", "linear"):
+                    if mode == "alone":
+                        fork.clear()
+                    run_mission(sc, seed=seed, rule=rule)
+                seconds[mode] += time.process_time() - c0
+        fork.clear()
+
+    benchmark.pedantic(measure, rounds=1, iterations=1)
+    ratio = seconds["alone"] / seconds["fork"]
+    benchmark.extra_info.update(seconds=seconds, ratio=ratio)
+    print(f"\npaper_n7_f2, 3 seeds x (R, NR): from the start {seconds['alone']:.1f} s CPU, "
+          f"with the fork {seconds['fork']:.1f} s: {ratio:.2f}x")
