@@ -125,9 +125,22 @@ def check_resources(
     est = estimate_memory(cells, robots or 2, features or 1)
     if est["total"] <= limit:
         return True
-    side = (limit - BASELINE_BYTES) / (8 * ((robots or 2) + SHARED_MATRICES))
-    max_cells = int(max(side, 1.0) ** 0.5)
-    if est["matrices"] >= est["field"]:
+    local = cells > LOCAL_ABOVE_CELLS  # "auto" gains: no N x N matrix (estimate_memory)
+    if est["matrices"] >= est["field"] and local:
+        most = max(1, int((limit - BASELINE_BYTES - LOCAL_BLOCK_BYTES - est["field"])
+                          // LOCAL_BYTES_PER_CELL))
+        report(
+            "world.cell_size",
+            f"{cells} cells ({_gib(est['total'])} predicted: with the local gains the grid, "
+            f"its motion graph and the pilot survey take about "
+            f"{_gib(LOCAL_BYTES_PER_CELL)} a cell, {_gib(est['matrices'])}) exceed the memory "
+            f"limit {_gib(limit)}; expected at most about {most} cells (raise "
+            f"world.cell_size above {_num(cell_size)} m, shrink world.size, or set "
+            f"RMIPP_MEMORY_LIMIT_GB)",
+        )
+    elif est["matrices"] >= est["field"]:
+        side = (limit - BASELINE_BYTES - est["field"]) / (8 * ((robots or 2) + SHARED_MATRICES))
+        max_cells = int(max(side, 1.0) ** 0.5)
         report(
             "world.cell_size",
             f"{cells} cells ({_gib(est['total'])} predicted: {(robots or 2) + SHARED_MATRICES} "

@@ -55,6 +55,28 @@ def test_a_huge_grid_is_refused_quickly_with_the_figures(world, cells):
     assert "raise world.cell_size above" in problems[0]
 
 
+@pytest.mark.parametrize(("world", "limit_gb", "model"),
+                         [({"size": [60.0, 60.0]}, "0.5", "dense"),  # 3,600 cells
+                          ({"size": [1000.0, 1000.0], "cell_size": 0.1}, "8", "local"),
+                          ({"size": [2000.0, 2000.0]}, "8", "local")])
+def test_the_suggested_cell_count_fits_the_memory_model(world, limit_gb, model, monkeypatch):
+    """The refusal speaks of the model that predicted it and suggests a cell count that the
+    same model (estimate_memory) accepts, while ten times more would still be refused."""
+    import re
+
+    from rmipp.sim.mission.scenario.feasibility import estimate_memory
+
+    monkeypatch.setenv("RMIPP_MEMORY_LIMIT_GB", limit_gb)
+    problem = _problems({"world": world})[0]
+    assert ("local gains" in problem) == (model == "local")
+    assert ("dense" in problem) == (model == "dense")
+    most = int(re.search(r"at most about (\d+) cells", problem).group(1))
+    defaults = parse_scenario({})
+    n, features = defaults.team.n, defaults.field.features
+    assert estimate_memory(most, n, features)["total"] <= memory_limit()
+    assert estimate_memory(int(1.2 * most) + 1, n, features)["total"] > memory_limit()
+
+
 def test_field_features_beyond_memory_are_refused_naming_the_key():
     started = time.perf_counter()
     problems = _problems({"field": {"features": 100_000_000}})
