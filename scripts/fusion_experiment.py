@@ -11,6 +11,11 @@ mission's fusion is also evaluated against the designed adversaries of
 one mission instead of three (or five) per seed. One JSON line per evaluation is appended to
 ``<out>/<config>.jsonl`` (seeds already there are skipped, so the script can be resumed).
 
+``--missions`` checks the counterfactual rows instead: n_a = 0 and n_a = F + 1 run as missions
+of their own (``attack.robots`` set accordingly, ``attack.beyond_tolerance`` for F + 1), so their
+paths and consensus follow from the new attackers; one line per mission in
+``<out>/missions-<config>.jsonl``.
+
 Usage::
 
     OMP_NUM_THREADS=1 python scripts/fusion_experiment.py --seeds 20 paper_n4_f1 paper_n5_f1
@@ -96,6 +101,31 @@ def run_seed(scenario, seed, adversary=False):
     return rows, attack_rows(scenario, seed, data, attacks, seconds)
 
 
+def run_missions(scenario, seed):
+    """n_a = 0 and n_a = F + 1 as missions of their own (module doc): one row each."""
+    rows = []
+    for label, bad in variants(scenario)[1:]:
+        overrides = {"attack.robots": list(bad)}
+        if len(bad) > scenario.consensus.F:
+            overrides["attack.beyond_tolerance"] = True
+        start = time.perf_counter()
+        data = run_mission(with_overrides(scenario, overrides), seed=seed).to_dict()
+        honest = [i for i in range(scenario.team.n) if i not in bad]
+        rows.append({
+            "config": scenario.name, "variant": f"{label} mission", "seed": seed,
+            "attackers": list(bad), "F": scenario.consensus.F, "n": scenario.team.n,
+            "own_rmse": [data["robots"][i]["rmse"] for i in honest],
+            "fused_rmse": [data["robots"][i]["rmse_fused"] for i in honest],
+            "fused_smse": [data["robots"][i]["smse_fused"] for i in honest],
+            "fused_nlpd": [data["robots"][i]["nlpd_fused"] for i in honest],
+            "baselines": data["baselines"],
+            "screening": data["fusion"]["robots"],
+            "bytes_per_meeting": [m["total_bytes"] for m in data["fusion"]["meetings"]],
+            "seconds": time.perf_counter() - start,
+        })
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("configs", nargs="+")
@@ -105,6 +135,8 @@ def main() -> None:
     parser.add_argument("--fusion", default="resilient")
     parser.add_argument("--adversary", action="store_true",
                         help="also evaluate the designed adversaries (adversary.jsonl)")
+    parser.add_argument("--missions", action="store_true",
+                        help="n_a = 0 and F + 1 as missions of their own (missions-*.jsonl)")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     args.out.mkdir(parents=True, exist_ok=True)
@@ -114,15 +146,19 @@ def main() -> None:
             scenario = with_overrides(base, {"motion.backend": "kinematic",
                                              "fusion.method": args.fusion,
                                              "recording.enabled": False})
-            target = args.out / f"{name}.jsonl"
+            target = args.out / (f"missions-{name}.jsonl" if args.missions else f"{name}.jsonl")
             done = set()
             if target.exists():
                 done = {r["seed"] for r in map(json.loads, target.open())}
             if seed in done:
                 continue
-            rows, adversary_rows = run_seed(scenario, seed, args.adversary)
-            with (args.out / "adversary.jsonl").open("a") as fh:
-                fh.writelines(json.dumps(row) + "\n" for row in adversary_rows)
+            if args.missions:
+                rows, adversary_rows = run_missions(scenario, seed), []
+            else:
+                rows, adversary_rows = run_seed(scenario, seed, args.adversary)
+            if adversary_rows:
+                with (args.out / "adversary.jsonl").open("a") as fh:
+                    fh.writelines(json.dumps(row) + "\n" for row in adversary_rows)
             with target.open("a") as fh:  # last: a seed counts as done when its rows are here
                 fh.writelines(json.dumps(row) + "\n" for row in rows)
             for row in rows:
