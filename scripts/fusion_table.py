@@ -23,6 +23,19 @@ from scipy import stats
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ["paper_n4_f1", "paper_n5_f1", "paper_n6_f1", "paper_n6_f2", "paper_n7_f2"]
 VARIANTS = ["n_a=F", "n_a=0", "n_a=F+1"]
+#: The n_a = 0 and F + 1 rows run as missions of their own (fusion_experiment.py --missions).
+MISSION_VARIANTS = ["n_a=0 mission", "n_a=F+1 mission"]
+
+
+def read_jsonl(path: Path) -> list[dict]:
+    """The rows of ``path``; a line cut short by an interrupted writer is skipped."""
+    rows = []
+    for line in path.open():
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return rows
 
 
 def ci(values) -> tuple[float, float]:
@@ -52,6 +65,60 @@ def columns(rows):
                 ratio=ratio, within=within, kbytes=kbytes)
 
 
+def paired_missions(rows) -> list[str]:
+    """Per configuration and n_a: the counterfactual rows against the missions, same seeds."""
+    out = ["| configuration | attackers | seeds | worst / centralised, counterfactual | "
+           "same, mission | worst fused RMSE, mission - counterfactual |", "|" + "---|" * 6]
+    for variant in VARIANTS[1:]:
+        for name in CONFIGS:
+            cf = {r["seed"]: r for r in rows.get((name, variant), [])}
+            ms = {r["seed"]: r for r in rows.get((name, f"{variant} mission"), [])}
+            seeds = sorted(set(cf) & set(ms))
+            if not seeds:
+                continue
+            ratio = [ci([np.max(d[s]["fused_rmse"]) / d[s]["baselines"]["centralised_rmse"]
+                         for s in seeds]) for d in (cf, ms)]
+            diff = ci([np.max(ms[s]["fused_rmse"]) - np.max(cf[s]["fused_rmse"]) for s in seeds])
+            out.append(f"| {name} | {variant} | {len(seeds)} | {fmt(ratio[0])} | "
+                       f"{fmt(ratio[1])} | {fmt(diff)} |")
+    return out
+
+
+def adversary_table(path: Path) -> list[str]:
+    """The designed adversary per configuration and attack, over runs."""
+    out = ["| configuration | attack | runs | scale c (median) | RMS shift of the honest fused "
+           "maps | max shift / bound (largest) | accepted by every honest robot | worst honest "
+           "fused RMSE | same, paper attacker | centralised | worst / centralised | runs "
+           "within 20 % |", "|" + "---|" * 12]
+    if not path.exists():
+        return out
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in read_jsonl(path):
+        groups.setdefault((r["config"], r["attack"]), []).append(r)
+    for name in CONFIGS:
+        for attack in ("subthreshold", "sleeper"):
+            rs = {r["seed"]: r for r in groups.get((name, attack), [])}.values()
+            if not rs:
+                continue
+            honest_accepts = []
+            for r in rs:
+                bad = [i for i, x in enumerate(r["screening"]) if x is None]
+                honest_accepts.append(all(set(bad) <= set(x["accepted"])
+                                          for x in r["screening"] if x))
+            worst = [max(r["fused_rmse"]) for r in rs]
+            central = [r["centralised_rmse"] for r in rs]
+            ratio = [w / c for w, c in zip(worst, central, strict=True)]
+            out.append(
+                f"| {name} | {attack} | {len(rs)} | "
+                f"{np.median([r['adversary']['scale'] for r in rs]):.2f} | "
+                f"{fmt(ci([r['adversary']['shift_rms'] for r in rs]))} | "
+                f"{max(r['adversary']['bound_ratio_max'] for r in rs):.2f} | "
+                f"{100 * np.mean(honest_accepts):.0f} % | {fmt(ci(worst))} | "
+                f"{fmt(ci([max(r['paper_fused_rmse']) for r in rs]))} | {fmt(ci(central))} | "
+                f"{fmt(ci(ratio))} | {100 * np.mean([x <= 1.2 for x in ratio]):.0f} % |")
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=Path, default=ROOT / "docs" / "fusion" / "runs")
@@ -59,15 +126,15 @@ def main() -> None:
     args = parser.parse_args()
     rows = {}
     for name in CONFIGS:
-        path = args.runs / f"{name}.jsonl"
-        if path.exists():
-            for r in map(json.loads, path.open()):
-                rows.setdefault((name, r["variant"]), []).append(r)
+        for path in (args.runs / f"{name}.jsonl", args.runs / f"missions-{name}.jsonl"):
+            if path.exists():
+                for r in read_jsonl(path):
+                    rows.setdefault((name, r["variant"]), []).append(r)
     lines = ["| configuration | attackers | runs | own map | naive fusion | per-location W-MSR | "
              "resilient fusion (mean) | resilient (worst honest) | centralised honest GP | "
              "worst / centralised | runs all within 20 % | kB per meeting |",
              "|" + "---|" * 12]
-    for variant in VARIANTS:
+    for variant in VARIANTS + MISSION_VARIANTS:
         for name in CONFIGS:
             rs = rows.get((name, variant))
             if not rs:
@@ -79,33 +146,21 @@ def main() -> None:
                 f"{fmt(ci(c['fused']))} | {fmt(ci(c['worst']))} | {fmt(ci(c['central']))} | "
                 f"{fmt(ci(c['ratio']))} | {100 * c['within']:.0f} % | "
                 f"{np.mean(c['kbytes']):.1f} |")
-    (args.out / "table.md").write_text(
-        "RMSE of the honest robots' maps on the free cells (mean over runs ± 95 % t-interval; "
-        "kinematic backend; generated by scripts/fusion_table.py from docs/fusion/runs/)\n\n"
-        + "\n".join(lines) + "\n")
     print("\n".join(lines))
 
-    adv_path = args.runs / "adversary.jsonl"
-    if adv_path.exists():
-        adv = [json.loads(x) for x in adv_path.open()]
-        alines = ["| configuration | seed | attack | shape | scale c | RMS shift of honest fused "
-                  "maps (mean / worst robot) | max shift / bound | accepted by all honest | "
-                  "fused RMSE (worst honest) | same, paper attacker | centralised |",
-                  "|" + "---|" * 11]
-        for r in adv:
-            a = r["adversary"]
-            accepted = all(set(bad) <= set(s["accepted"]) for s in r["screening"] if s
-                           for bad in [[i for i, x in enumerate(r["screening"]) if x is None]])
-            alines.append(
-                f"| {r['config']} | {r['seed']} | {r['attack']} | {a['shape']} | "
-                f"{a['scale']:.2f} | {a['shift_rms']:.3f} / {a['shift_max_rms']:.3f} | "
-                f"{a['bound_ratio_max']:.2f} | {'yes' if accepted else 'no'} | "
-                f"{max(r['fused_rmse']):.3f} | {max(r['paper_fused_rmse']):.3f} | "
-                f"{r['centralised_rmse']:.3f} |")
-        (args.out / "adversary.md").write_text(
-            "The designed adversary (scripts/fusion_adversary.py; kinematic, n_a = F)\n\n"
-            + "\n".join(alines) + "\n")
-        print("\n".join(alines))
+    paired = paired_missions(rows)
+    adversary = adversary_table(args.runs / "adversary.jsonl")
+    (args.out / "table.md").write_text(
+        "RMSE of the honest robots' maps on the free cells (mean over runs ± 95 % t-interval; "
+        "kinematic backend; generated by scripts/fusion_table.py from docs/fusion/runs/). "
+        "Rows 'mission': n_a = 0 and F + 1 as missions of their own instead of counterfactual "
+        "evaluations of the n_a = F mission.\n\n" + "\n".join(lines) + "\n\n"
+        + "Counterfactual against mission, same seeds (worst honest fused RMSE / centralised; "
+        "paired difference mission - counterfactual of the worst honest fused RMSE):\n\n"
+        + "\n".join(paired) + "\n\n"
+        + "The designed adversary (scripts/fusion_experiment.py --adversary; n_a = F, on the "
+        "same missions as the rows n_a=F):\n\n" + "\n".join(adversary) + "\n")
+    print("\n".join(paired + adversary))
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharey=True)
     labels = [("own", "own map"), ("naive", "naive fusion"), ("point", "per-location W-MSR"),
