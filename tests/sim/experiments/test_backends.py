@@ -1,0 +1,64 @@
+"""Physics against kinematic (rmipp.sim.experiments.backends).
+
+Oracle: scipy's paired t-test (ttest_rel) for the intervals, hand-made records for the pairing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from rmipp.sim.experiments.backends import compare_backends, conclusions, verdict
+from rmipp.sim.experiments.tables import Estimate
+
+
+def _line(config, seed, rule, err, status="ok"):
+    robot = {"attacked": False, "err_signal": err, "err_length": 2 * err, "err_field": err / 2,
+             "rmse": err, "tracking_error": 0.1, "localization_error": 0.2}
+    bad = {**robot, "attacked": True, "err_signal": 99.0}
+    record = {"robots": [robot, bad], "meetings": [{"subarea": 1, "rounds": 1.0}]}
+    return {"scenario": config, "seed": seed, "rule": rule, "status": status, "record": record}
+
+
+def test_paired_difference_matches_a_paired_t_test_on_common_seeds():
+    rng = np.random.default_rng(0)
+    kin_err = rng.uniform(0.1, 0.5, 12)
+    phy_err = kin_err + rng.normal(0.02, 0.01, 12)
+    kin = [_line("c", s, "wmsr", float(e)) for s, e in enumerate(kin_err)]
+    phy = [_line("c", s, "wmsr", float(e)) for s, e in enumerate(phy_err)]
+    phy.append(_line("c", 50, "wmsr", 9.0))  # no kinematic partner: left out
+    phy[3] = _line("c", 3, "wmsr", 9.0, status="error")  # failed: left out
+    rows = {r.metric: r for r in compare_backends(kin, phy)}
+    keep = [s for s in range(12) if s != 3]
+    ci = stats.ttest_rel(phy_err[keep], kin_err[keep]).confidence_interval(0.95)
+    d = rows["err_signal"].difference
+    assert d.n == 11
+    assert d.mean == pytest.approx(float(np.mean(phy_err[keep] - kin_err[keep])))
+    assert (d.low, d.high) == (pytest.approx(ci.low), pytest.approx(ci.high))
+    assert rows["err_signal"].kinematic.n == 11  # the attacked robot's 99 never enters
+    assert rows["err_signal"].kinematic.mean == pytest.approx(float(np.mean(kin_err[keep])))
+    assert rows["err_length"].difference.mean == pytest.approx(2 * d.mean)
+
+
+def test_conclusions_compare_nr_minus_r_on_both_backends():
+    rng = np.random.default_rng(1)
+    lines = {"kin": [], "phy": []}
+    for s in range(10):
+        r = float(rng.uniform(0.1, 0.2))
+        lines["kin"] += [_line("c", s, "wmsr", r), _line("c", s, "linear", r + 0.3)]
+        # physics: NR no better or worse than R on err_signal (noise around zero)
+        lines["phy"] += [_line("c", s, "wmsr", r),
+                         _line("c", s, "linear", r + float(rng.normal(0, 0.05)))]
+    rows = {r.metric: r for r in conclusions(lines["kin"], lines["phy"])}
+    row = rows["err_signal"]
+    assert verdict(row.kinematic) == "> 0"
+    assert verdict(row.physics) == "includes 0"
+    assert not row.same_verdict
+
+
+def test_verdict_of_degenerate_intervals():
+    nan = float("nan")
+    assert verdict(Estimate(1.0, nan, nan, 1, nan)) == "no interval"
+    assert verdict(Estimate(-1.0, -2.0, -0.5, 5, 1.0)) == "< 0"
+    assert verdict(Estimate(0.1, -0.1, 0.3, 5, 1.0)) == "includes 0"
