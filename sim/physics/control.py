@@ -30,6 +30,7 @@ from rmipp.sim.physics.pursuit import (
     polyline_distance,
 )
 from rmipp.sim.physics.robot import KinematicRobot, PhysicsRobot
+from rmipp.sim.physics.team_drive import Track, drive_fused, fused_applies
 
 __all__ = [
     "PROJECTION_WINDOW",
@@ -89,21 +90,6 @@ class DriveReport:
         return self.localization_error_mean
 
 
-@dataclass
-class _Track:
-    # flat lists of floats: (x, y, theta) per record, (x, y) per tick
-    times: list[float] = field(default_factory=list)
-    true: list[float] = field(default_factory=list)
-    est: list[float] = field(default_factory=list)
-    positions: list[float] = field(default_factory=list)
-    loc_sum: float = 0.0
-    loc_last: float = 0.0
-    ticks: int = 0
-    passed: list[int] = field(default_factory=list)
-    status: str = "driving"
-    end_time: float = 0.0
-
-
 def drive(
     world: Stepper,
     robots: Sequence[Robot],
@@ -118,6 +104,7 @@ def drive(
     on_tick: Callable[[float, NDArray[np.float64], NDArray[np.float64]], None] | None = None,
     tick_every: float | None = None,
     record_every: float | None = None,
+    fused: bool = True,
 ) -> list[DriveReport]:
     """Drive every robot along its path until all arrived or got stuck, or ``max_time``.
 
@@ -133,6 +120,12 @@ def drive(
 
     Returns one :class:`DriveReport` per robot (status "arrived", "stuck" or "timeout";
     ``time`` is the drive's duration for that robot).
+
+    With ``fused`` (the default) a kinematic team runs in the fused driver of
+    :mod:`rmipp.sim.physics.team_drive` when it applies (:func:`fused_applies`): the same
+    numbers bit for bit, several times faster; the robot and estimator objects then receive
+    their states when the drive ends rather than at every tick (callbacks get the poses as
+    arguments). ``fused=False`` always runs the per-robot reference loop.
     """
     n = len(robots)
     if len(estimators) != n or len(paths) != n:
@@ -167,9 +160,73 @@ def drive(
         ctrl.reset(path)
         controllers.append(ctrl)
         polys.append(ctrl.path)
-    tracks = [_Track() for _ in range(n)]
-    t0 = world.time
+    tracks = [Track() for _ in range(n)]
     max_ticks = math.floor(max_time / period + 1e-9)
+    run = drive_fused if fused and fused_applies(world, robots, estimators) else _drive_per_robot
+    run(
+        world,
+        robots,
+        estimators,
+        controllers,
+        tracks,
+        substeps=substeps,
+        max_ticks=max_ticks,
+        tick_n=tick_n,
+        record_n=record_n,
+        on_waypoint=on_waypoint,
+        on_tick=on_tick,
+    )
+
+    reports = []
+    for tr, poly in zip(tracks, polys, strict=True):
+        ticks = max(tr.ticks, 1)
+        xy = np.array(tr.positions, dtype=float).reshape(-1, 2)
+        true_traj = np.array(tr.true, dtype=float).reshape(-1, 3)
+        est_traj = np.array(tr.est, dtype=float).reshape(-1, 3)
+        xte = np.concatenate(
+            [np.zeros(0)]
+            + [polyline_distance(xy[k : k + 4096], poly) for k in range(0, len(xy), 4096)]
+        )
+        distance = float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
+        reports.append(
+            DriveReport(
+                status=tr.status,  # type: ignore[arg-type]
+                time=tr.end_time,
+                times=np.asarray(tr.times, dtype=float),
+                true_trajectory=true_traj,
+                est_trajectory=est_traj,
+                cross_track_mean=float(xte.mean()) if xte.size else 0.0,
+                cross_track_max=float(xte.max()) if xte.size else 0.0,
+                localization_error_mean=tr.loc_sum / ticks,
+                localization_error_final=tr.loc_last,
+                distance=distance,
+                waypoints_passed=tuple(tr.passed),
+                final_pose=true_traj[-1].copy() if tr.true else np.full(3, np.nan),
+                final_est_pose=est_traj[-1].copy() if tr.est else np.full(3, np.nan),
+            )
+        )
+    return reports
+
+
+def _drive_per_robot(
+    world: Stepper,
+    robots: Sequence[Robot],
+    estimators: Sequence[PoseEstimator],
+    controllers: Sequence[PurePursuit],
+    tracks: Sequence[Track],
+    *,
+    substeps: int,
+    max_ticks: int,
+    tick_n: int,
+    record_n: int,
+    on_waypoint: Callable[[int, int, NDArray[np.float64], NDArray[np.float64], float], None]
+    | None,
+    on_tick: Callable[[float, NDArray[np.float64], NDArray[np.float64]], None] | None,
+) -> None:
+    """The tick loop of :func:`drive`, one robot after the other through their methods (any
+    backend; the reference the fused driver is checked against). Fills ``tracks``."""
+    n = len(robots)
+    t0 = world.time
     hypot = math.hypot
     driving = list(range(n))  # robots still driving, in index order
     team = list(zip(robots, estimators, controllers, tracks, strict=True))
@@ -228,33 +285,3 @@ def drive(
             break
         world.step(substeps)
         tick += 1
-
-    reports = []
-    for tr, poly in zip(tracks, polys, strict=True):
-        ticks = max(tr.ticks, 1)
-        xy = np.array(tr.positions, dtype=float).reshape(-1, 2)
-        true_traj = np.array(tr.true, dtype=float).reshape(-1, 3)
-        est_traj = np.array(tr.est, dtype=float).reshape(-1, 3)
-        xte = np.concatenate(
-            [np.zeros(0)]
-            + [polyline_distance(xy[k : k + 4096], poly) for k in range(0, len(xy), 4096)]
-        )
-        distance = float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
-        reports.append(
-            DriveReport(
-                status=tr.status,  # type: ignore[arg-type]
-                time=tr.end_time,
-                times=np.asarray(tr.times, dtype=float),
-                true_trajectory=true_traj,
-                est_trajectory=est_traj,
-                cross_track_mean=float(xte.mean()) if xte.size else 0.0,
-                cross_track_max=float(xte.max()) if xte.size else 0.0,
-                localization_error_mean=tr.loc_sum / ticks,
-                localization_error_final=tr.loc_last,
-                distance=distance,
-                waypoints_passed=tuple(tr.passed),
-                final_pose=true_traj[-1].copy() if tr.true else np.full(3, np.nan),
-                final_est_pose=est_traj[-1].copy() if tr.est else np.full(3, np.nan),
-            )
-        )
-    return reports

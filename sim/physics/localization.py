@@ -194,6 +194,30 @@ class PoseEstimator:
         return _full(self._cov)
 
     @property
+    def next_fix(self) -> int:
+        """Index k of the next position fix (due at ``k / fix_rate`` s, see :meth:`maybe_fix`)."""
+        return self._next_fix
+
+    def filter_values(
+        self,
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float, float, float, float]]:
+        """Mean ``(x, y, theta)`` and covariance upper triangle ``(P11, P12, P13, P22, P23,
+        P33)`` as plain floats (EKF and dead reckoning; what :meth:`predict_values` updates)."""
+        if self.kind == "ukf":
+            raise ValueError("filter_values is for kind 'ekf' or 'odometry', not 'ukf'")
+        return self._mean, self._cov
+
+    def set_filter_values(
+        self,
+        mean: tuple[float, float, float],
+        cov: tuple[float, float, float, float, float, float],
+    ) -> None:
+        """Set the state returned by :meth:`filter_values` (no validation: a driver's own)."""
+        if self.kind == "ukf":
+            raise ValueError("set_filter_values is for kind 'ekf' or 'odometry', not 'ukf'")
+        self._mean, self._cov = mean, cov
+
+    @property
     def fixes_used(self) -> int:
         """Number of position fixes incorporated so far."""
         return self._fixes if self.kind != "odometry" else 0

@@ -210,6 +210,24 @@ class PurePursuit:
         self._ref_dist = math.inf
         self._ref_passed = 0
 
+    def tables(self) -> dict[str, object]:
+        """The plain-float path tables of the last :meth:`reset` (read-only; for the fused
+        kinematic driver, :mod:`rmipp.sim.physics.team_drive`, which runs this controller's
+        :meth:`update_values` inline): ``pts`` vertices, ``arc`` arc length at each vertex,
+        ``sharp`` sharp-vertex flags, ``next_sharp`` first sharp vertex at or after each
+        vertex, ``segs`` per segment ``(ax, ay, dx, dy, length, length^2, start arc)``,
+        ``window`` the projection window (m)."""
+        if self.status == "idle":
+            raise ValueError("call reset(path) before tables()")
+        return {
+            "pts": self._pts,
+            "arc": self._arc_list,
+            "sharp": self._sharp_list,
+            "next_sharp": self._next,
+            "segs": self._segs,
+            "window": self._window,
+        }
+
     # ------------------------------------------------------------------ helpers
     # (plain floats: this runs for every robot at every control tick; ``b if b < a else a``
     # is min(a, b) and ``b if b > a else a`` is max(a, b), without the call overhead)

@@ -349,6 +349,43 @@ class KinematicRobot(_DiffDrive):
     def pose_values(self) -> tuple[float, float, float]:
         return self._x, self._y, self._theta
 
+    def kinematic_state(
+        self,
+    ) -> tuple[float, float, float, float, float, tuple[float, float] | None, float, float]:
+        """``(x, y, theta, angle_left, angle_right, last_read_angles, cmd_left, cmd_right)``.
+
+        Everything :meth:`step`, :meth:`command` and :meth:`read_odometry_values` read and
+        write, as plain floats (``last_read_angles`` is None before the first odometry read),
+        for a driver that integrates the robot itself (:mod:`rmipp.sim.physics.team_drive`).
+        """
+        return (
+            self._x,
+            self._y,
+            self._theta,
+            self._angle_left,
+            self._angle_right,
+            self._last_angles,
+            self._cmd_left,
+            self._cmd_right,
+        )
+
+    def set_kinematic_state(
+        self,
+        x: float,
+        y: float,
+        theta: float,
+        angle_left: float,
+        angle_right: float,
+        last_read_angles: tuple[float, float] | None,
+        cmd_left: float,
+        cmd_right: float,
+    ) -> None:
+        """Restore a state from :meth:`kinematic_state` (no validation: the driver's own)."""
+        self._x, self._y, self._theta = x, y, theta
+        self._angle_left, self._angle_right = angle_left, angle_right
+        self._last_angles = last_read_angles
+        self._cmd_left, self._cmd_right = cmd_left, cmd_right
+
     def step(self, dt: float | None = None) -> None:
         """Advance by ``dt`` (default ``self.dt``) with the current wheel commands."""
         dt = self.dt if dt is None else float(dt)
@@ -402,6 +439,21 @@ class KinematicWorld:
     @property
     def steps(self) -> int:
         return self._steps
+
+    @property
+    def kinematic_robots(self) -> tuple[KinematicRobot, ...]:
+        """The added robots, in order (advanced by :meth:`step`)."""
+        return tuple(self.robots)
+
+    @property
+    def has_bodies(self) -> bool:
+        """Always False (no physics engine; the interface of World)."""
+        return False
+
+    def advance_clock(self, n: int) -> None:
+        """Count ``n`` steps without moving the robots (for a driver that integrates them
+        itself, :mod:`rmipp.sim.physics.team_drive`)."""
+        self._steps += int(n)
 
     def step(self, n: int = 1) -> None:
         if int(n) != n or n < 0:

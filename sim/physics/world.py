@@ -350,6 +350,23 @@ class World:
         else:
             raise ValueError(f"cannot attach {robot!r}: neither a body nor a step(dt) method")
 
+    @property
+    def kinematic_robots(self) -> tuple[Any, ...]:
+        """The attached kinematic robots (advanced by :meth:`step`), in attachment order."""
+        return tuple(self._kinematic)
+
+    @property
+    def has_bodies(self) -> bool:
+        """Whether a physics robot is attached (then :meth:`step` runs the engine)."""
+        return self._dynamic > 0
+
+    def advance_clock(self, n: int) -> None:
+        """Count ``n`` steps without moving anything (for a driver that integrates the
+        kinematic robots itself, :mod:`rmipp.sim.physics.team_drive`; no physics bodies)."""
+        if self._dynamic:
+            raise ValueError("advance_clock needs a world without physics robots")
+        self._steps += int(n)
+
     def step(self, n: int = 1) -> None:
         """Advance the simulation by ``n`` fixed time steps.
 
