@@ -13,14 +13,16 @@ import math
 from typing import Literal
 
 import numpy as np
+import scipy.linalg
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 from numpy.typing import ArrayLike, NDArray
 
 from rmipp.sim.physics.robot import OdometryIncrement, OdometryNoise, wrap_angle
 
-__all__ = ["PoseEstimator", "motion_jacobians"]
+__all__ = ["PoseEstimator", "motion_jacobians", "position_update"]
 
 _H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+_I3 = np.eye(3)
 _TWO_PI = 2.0 * math.pi
 
 
@@ -43,6 +45,30 @@ def motion_jacobians(
     G = np.array([[1.0, 0.0, -tr * s], [0.0, 1.0, tr * c], [0.0, 0.0, 1.0]])
     V = np.array([[-tr * s, c, 0.0], [tr * c, s, 0.0], [1.0, 0.0, 1.0]])
     return G, V
+
+
+def position_update(
+    x: NDArray[np.float64], P: NDArray[np.float64], z: NDArray[np.float64], R: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """EKF update with a position fix: filterpy's ``ExtendedKalmanFilter.update`` for
+    ``H = [I_2 0]``, ``Hx(x) = H x``, residual ``z - H x`` (Thrun et al. 2005, Table 3.3).
+
+    ``x`` (3, 1), ``P`` (3, 3), ``z`` (2, 1), ``R`` (2, 2); returns the posterior ``(x, P)``
+    with the Joseph-form covariance ``(I - K H) P (I - K H)^T + K R K^T``. These are
+    filterpy's numpy and scipy calls in filterpy's order, so the numbers are filterpy's bit for
+    bit (``tests/sim/physics/test_localization.py`` compares them on random cases); what is
+    left out is its bookkeeping (copies of z, x and P, the likelihood caches), which costs
+    more than the arithmetic at one fix per robot and second.
+    """
+    PHT = np.dot(P, _H.T)
+    S = np.dot(_H, PHT) + R
+    SI = scipy.linalg.inv(S)
+    K = PHT.dot(SI)
+    y = z - _H @ x
+    x = x + np.dot(K, y)
+    I_KH = _I3 - np.dot(K, _H)
+    P = np.dot(I_KH, P).dot(I_KH.T) + np.dot(K, R).dot(K.T)
+    return x, P
 
 
 def _upper(cov: NDArray[np.float64]) -> tuple[float, float, float, float, float, float]:
@@ -100,7 +126,8 @@ class PoseEstimator:
     ``mu = g(mu, u)``, ``Sigma = G Sigma G^T + V M V^T``. Fix update with ``H = [I_2 0]``,
     ``R = fix_std^2 I_2``; the heading is wrapped to [-pi, pi) after every step. The
     prediction is evaluated in closed form (:meth:`predict_values`), the fix update by
-    filterpy (``ExtendedKalmanFilter.update``, Joseph form).
+    :func:`position_update`, filterpy's ``ExtendedKalmanFilter.update`` (Joseph form) without
+    its bookkeeping, equal to it bit for bit.
     """
 
     def __init__(
@@ -299,14 +326,9 @@ class PoseEstimator:
             f.update(z)
             f.x[2] = wrap_angle(f.x[2])
             return
-        f.x = np.array(self._mean).reshape(3, 1)
-        f.P = _full(self._cov)
-        f.update(
-            z.reshape(2, 1),
-            HJacobian=lambda x: _H,
-            Hx=lambda x: _H @ x,
-            R=self._R,
-            residual=_pos_residual,
+        # the filter object keeps the posterior, as after its own update
+        f.x, f.P = position_update(
+            np.array(self._mean).reshape(3, 1), _full(self._cov), z.reshape(2, 1), self._R
         )
         x, y, th = f.x[:, 0].tolist()
         th = wrap_angle(th)
