@@ -87,3 +87,84 @@ def test_count_obstacles_throughput(benchmark) -> None:
         b = rng.uniform(0, 20, (20_000, 2))
         counts = benchmark(world.count_obstacles, a, b)
     assert counts.shape == (20_000,)
+
+
+# ---------------------------------------------------------------------- one mission area
+#: The mission's motion setup (scenarios/paper_n7_f2.toml with the defaults of [motion] and
+#: [localization], sim.mission.setup): 240 Hz world steps, 20 Hz control, odometry noise
+#: alphas (0.02, 0.005, 0.02, 0.005), the filter's model with its floors (1e-4, slip 0.01),
+#: one position fix per second of std 0.2 m, pure pursuit with look-ahead 0.6 m.
+AREA_NOISE = OdometryNoise(0.02, 0.005, 0.02, 0.005)
+AREA_MODEL = OdometryNoise(0.0201, 0.0051, 0.0201, 0.0051, wheel_slip=0.01)
+AREA_MOVES = ((1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
+def _area_team(seed: int) -> tuple:
+    """A world and 7 robots with planner-like paths: 30 cells of a 1 m grid each."""
+    rng = np.random.default_rng(seed)
+    streams = np.random.SeedSequence(seed).spawn(2 * N_ROBOTS)
+    world = World((), size=(25.0, 25.0), time_step=1.0 / 240.0)
+    robots, ests, paths = [], [], []
+    for i in range(N_ROBOTS):
+        cell = np.array([0.5, 2.5 + 3.0 * i])
+        path = [cell.copy()]
+        while len(path) < 30:  # a self-avoiding-ish walk that keeps inside the world
+            step = np.array(AREA_MOVES[rng.integers(0, 8)], dtype=float)
+            if np.all((path[-1] + step > 0) & (path[-1] + step < 25)):
+                path.append(path[-1] + step)
+        pose = (cell[0], cell[1], 0.0)
+        robots.append(
+            make_robot(
+                "kinematic", world, pose, odometry_noise=AREA_NOISE,
+                rng=np.random.default_rng(streams[2 * i]),
+            )
+        )
+        ests.append(
+            PoseEstimator(
+                pose, 1e-4, odometry_noise=AREA_MODEL, fix_rate=1.0, fix_std=0.2,
+                rng=np.random.default_rng(streams[2 * i + 1]),
+            )
+        )
+        paths.append(np.array(path))
+    return world, robots, ests, paths
+
+
+def _drive_area(fused: bool, seed: int = 5) -> tuple[float, list]:
+    """CPU seconds of one area's drive, and its reports."""
+    world, robots, ests, paths = _area_team(seed)
+    with world:
+        c0 = time.process_time()
+        reports = drive(
+            world, robots, ests, paths,
+            params=PursuitParams(lookahead=0.6, arrival_tolerance=0.25),
+            on_waypoint=lambda *args: None, on_tick=lambda *args: None, tick_every=0.2,
+            fused=fused,
+        )
+        return time.process_time() - c0, reports
+
+
+def test_drive_area_fused_against_per_robot(benchmark) -> None:
+    """The fused kinematic driver against the per-robot loop on one mission-like area:
+    the same reports bit for bit, and the CPU-time ratio (target >= 2)."""
+    per_robot: list[float] = []
+    fused: list[float] = []
+
+    def both() -> None:
+        t_ref, ref = _drive_area(fused=False)
+        t_new, new = _drive_area(fused=True)
+        per_robot.append(t_ref)
+        fused.append(t_new)
+        for a, b in zip(ref, new, strict=True):
+            assert a.true_trajectory.tobytes() == b.true_trajectory.tobytes()
+            assert a.est_trajectory.tobytes() == b.est_trajectory.tobytes()
+            assert (a.status, a.time, a.waypoints_passed) == (b.status, b.time, b.waypoints_passed)
+
+    benchmark.pedantic(both, rounds=3, iterations=1)
+    ratio = min(per_robot) / min(fused)
+    benchmark.extra_info.update(
+        per_robot_cpu_s=min(per_robot), fused_cpu_s=min(fused), ratio=ratio, target=2.0
+    )
+    print(
+        f"\none area, 7 robots: per-robot loop {min(per_robot):.3f} s, fused "
+        f"{min(fused):.3f} s CPU: {ratio:.2f}x (target >= 2x)"
+    )
