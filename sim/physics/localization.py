@@ -62,7 +62,7 @@ def position_update(
     """
     PHT = np.dot(P, _H.T)
     S = np.dot(_H, PHT) + R
-    SI = scipy.linalg.inv(S)
+    SI = scipy.linalg.inv(S, check_finite=False)  # the inputs are finite (update_fix)
     K = PHT.dot(SI)
     y = z - _H @ x
     x = x + np.dot(K, y)

@@ -133,19 +133,20 @@ def drive_fused(
         while True:
             t_world = world.time
             t = t_world - t0
-            msg = (t_world, t, tick % record_n == 0, tick >= max_ticks, 1 if tick else 0)
+            publish = on_tick is not None and tick % tick_n == 0
+            msg = (t_world, t, tick % record_n == 0, tick >= max_ticks, 1 if tick else 0, publish)
             driving = j = 0
             try:
                 for j in range(n):
                     driving += sends[j](msg)
             except BaseException:
                 if tick:  # as in the per-robot loop, every robot has moved for this tick
-                    step_only = (t_world, t, False, False, 2)
+                    step_only = (t_world, t, False, False, 2, False)
                     for send in sends[j + 1 :]:
                         send(step_only)
                 raise
-            if on_tick is not None and tick % tick_n == 0:
-                on_tick(
+            if publish:
+                on_tick(  # type: ignore[misc]
                     t,
                     np.array(true_now, dtype=float).reshape(n, 3),
                     np.array(est_now, dtype=float).reshape(n, 3),
@@ -170,13 +171,12 @@ def _lane(
     true_now: list[tuple[float, float, float]],
     est_now: list[tuple[float, float, float]],
 ) -> Generator[bool, tuple[float, float, bool, bool, bool], None]:
-    """One robot's ticks. Receives ``(t_world, t, record, timeout, step)`` with ``step`` 0
-    (the first tick: control only), 1 (integrate the last command, then control) or 2
-    (integrate only), yields whether the robot is still driving. Every block below is the
+    """One robot's ticks. Receives ``(t_world, t, record, timeout, step, publish)`` with
+    ``step`` 0 (the first tick: control only), 1 (integrate the last command, then control)
+    or 2 (integrate only) and ``publish`` when the poses go to ``on_tick`` (into ``true_now``
+    and ``est_now``), yields whether the robot is still driving. Every block below is the
     method named in its comment, statement for statement, on local variables."""
-    hypot, sqrt, sin, cos, atan2, isfinite = (
-        math.hypot, math.sqrt, math.sin, math.cos, math.atan2, math.isfinite
-    )
+    hypot, sqrt, sin, cos, atan2 = math.hypot, math.sqrt, math.sin, math.cos, math.atan2
     # robot state (KinematicRobot)
     x, y, th, ang_l, ang_r, last, cmd_l, cmd_r = robot.kinematic_state()
     has_read = last is not None
@@ -230,7 +230,7 @@ def _lane(
     try:
         msg = yield True
         while True:
-            t_world, t, record, timeout, step = msg
+            t_world, t, record, timeout, step, publish = msg
             if step:
                 # ---- KinematicRobot.step(dt)
                 wl, wr = cmd_l, cmd_r
@@ -255,7 +255,8 @@ def _lane(
                 th = (th + dth + _PI) % _TWO_PI - _PI
                 ang_l += wl * dt
                 ang_r += wr * dt
-                true_now[i] = (x, y, th)
+                if publish:
+                    true_now[i] = (x, y, th)
             if status != "driving" or step == 2:
                 msg = yield status == "driving"
                 continue
@@ -316,7 +317,8 @@ def _lane(
                 est.maybe_fix((x, y, th), t_world)
                 (mx, my, mth), (p11, p12, p13, p22, p23, p33) = est.filter_values()
                 next_fix = est.next_fix
-            est_now[i] = (mx, my, mth)
+            if publish:
+                est_now[i] = (mx, my, mth)
             # ---- statistics (drive)
             positions += (x, y)
             loc_last = hypot(x - mx, y - my)
@@ -327,7 +329,7 @@ def _lane(
                 v = omega = 0.0
             else:
                 # ---- PurePursuit.update_values(mx, my, mth, t)
-                if not (isfinite(mx) and isfinite(my) and isfinite(mth)):
+                if mx * 0.0 + my * 0.0 + mth * 0.0 != 0.0:  # inf or nan somewhere
                     raise ValueError(
                         f"pose_est must be three finite numbers, got {(mx, my, mth)!r}"
                     )
@@ -446,6 +448,7 @@ def _lane(
             if status != "driving":
                 v = omega = 0.0
                 tr.status, tr.end_time = status, t
+                est_now[i] = (mx, my, mth)  # final: it does not change any more
             half = 0.5 * omega * TRACK_WIDTH
             left = (v - half) / WHEEL_RADIUS
             right = (v + half) / WHEEL_RADIUS
