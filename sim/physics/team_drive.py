@@ -40,9 +40,10 @@ from numpy.typing import NDArray
 from rmipp.sim.physics.chassis import TRACK_WIDTH, WHEEL_RADIUS
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.normals import BufferedNormals
-from rmipp.sim.physics.odometry import _ONE_METRE
+from rmipp.sim.physics.odometry import _ONE_METRE, OdometryNoise
 from rmipp.sim.physics.pursuit import PurePursuit
-from rmipp.sim.physics.robot import KinematicRobot
+from rmipp.sim.physics.robot import KinematicRobot, KinematicWorld
+from rmipp.sim.physics.world import World
 
 __all__ = ["Track", "drive_fused", "fused_applies"]
 
@@ -70,16 +71,55 @@ class Track:
     end_time: float = 0.0
 
 
+#: The methods whose statements :func:`_lane` runs inline (or, for ``step``, replaces).
+_INLINED: dict[type, tuple[str, ...]] = {
+    KinematicRobot: (
+        "pose_values", "read_odometry_values", "command", "step", "_wheel_angles",
+        "_apply_wheel_speeds",
+    ),
+    PoseEstimator: ("pose_values", "predict_values", "maybe_fix"),
+    OdometryNoise: ("corrupt_values", "covariance_values"),
+    PurePursuit: ("update_values", "_project", "_point_at"),
+    World: ("step",),
+    KinematicWorld: ("step",),
+}
+_ORIGINAL = {(cls, name): getattr(cls, name) for cls, names in _INLINED.items() for name in names}
+
+
+def _as_written(obj: Any) -> bool:
+    """Whether ``obj`` has the methods :func:`_lane` inlines as they are written (none
+    replaced on its class or on the object: a stub or a wrapper in a test, say)."""
+    cls = type(obj)
+    own = getattr(obj, "__dict__", {})
+    return all(
+        getattr(cls, name) is _ORIGINAL[cls, name] and name not in own for name in _INLINED[cls]
+    )
+
+
 def fused_applies(world: Any, robots: Sequence[Any], estimators: Sequence[Any]) -> bool:
     """Whether :func:`drive_fused` gives the per-robot driver's results for this team.
 
     True for kinematic robots (exactly :class:`KinematicRobot`) that are all and only the
-    robots of a world without physics bodies, EKF or dead-reckoning estimators, and random
-    streams that are not shared (the draws are buffered per stream).
+    robots of a world without physics bodies, EKF or dead-reckoning estimators, random
+    streams that are not shared (the draws are buffered per stream), and the inlined methods
+    as written (a method replaced on a class or an object, say a stub estimator in a test,
+    sends the team to the per-robot loop, which calls it).
     """
-    if not all(type(r) is KinematicRobot for r in robots):
+    if type(world) not in (World, KinematicWorld) or not _as_written(world):
         return False
-    if not all(type(e) is PoseEstimator and e.kind in ("ekf", "odometry") for e in estimators):
+    if not all(type(r) is KinematicRobot and _as_written(r) for r in robots):
+        return False
+    if not all(
+        type(e) is PoseEstimator and e.kind in ("ekf", "odometry") and _as_written(e)
+        for e in estimators
+    ):
+        return False
+    noises = [r.odometry_noise for r in robots] + [e.odometry_noise for e in estimators]
+    if not all(type(m) is OdometryNoise and _as_written(m) for m in noises):
+        return False
+    if not all(
+        getattr(PurePursuit, m) is _ORIGINAL[PurePursuit, m] for m in _INLINED[PurePursuit]
+    ):
         return False
     if getattr(world, "has_bodies", True) or not callable(getattr(world, "advance_clock", None)):
         return False

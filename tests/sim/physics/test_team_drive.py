@@ -216,3 +216,33 @@ def test_physics_robots_use_the_per_robot_loop() -> None:
         assert not fused_applies(world, [robot], [est])
         (rep,) = drive(world, [robot], [est], [np.array([[0.5, 0.5], [1.5, 0.5]])], max_time=10)
         assert rep.status == "arrived"
+
+
+def test_replaced_methods_send_the_team_to_the_per_robot_loop(monkeypatch) -> None:
+    """A stub that replaces an inlined method (on the class or the object) must be called:
+    the team then runs in the per-robot loop, which calls it."""
+    case = dict(seed=31, n=2, max_len=6)
+    world, robots, ests, paths = _build(case)
+    assert fused_applies(world, robots, ests)
+    original = PoseEstimator.pose_values
+    bias = (0.3, -0.2, 0.0)
+
+    def biased(self):
+        x, y, th = original(self)
+        return x + bias[0], y + bias[1], th
+
+    with monkeypatch.context() as mp:
+        mp.setattr(PoseEstimator, "pose_values", biased)
+        assert not fused_applies(world, robots, ests)
+        seen = []
+        drive(world, robots, ests, paths,
+              on_waypoint=lambda i, wp, tp, ep, t: seen.append(ep[:2] - tp[:2]))
+        assert seen
+        # the drive followed the biased estimate: readings are offset by about the bias
+        assert np.allclose(np.mean(seen, axis=0), bias[:2], atol=0.15)
+    world, robots, ests, paths = _build(case)
+    monkeypatch.setattr(robots[1], "step", lambda dt=None: None)
+    assert not fused_applies(world, robots, ests)
+    world, robots, ests, paths = _build(case)
+    monkeypatch.setattr(KinematicWorld, "step", lambda self, n=1: None)
+    assert not fused_applies(world, robots, ests)
