@@ -379,6 +379,9 @@ class _Mission:
                 on_waypoint=on_waypoint,
                 on_tick=on_tick,
                 tick_every=1.0 / self.sc.recording.pose_rate,
+                # the reports' trajectories are not read (poses reach the observer through
+                # on_tick): record only the first and the last tick
+                record_every=self.sc.motion.max_area_time,
             )
         self.t += max(rep.time for rep in reports)
         self.faults.after_drive(self, start, readings)  # no readings after a failure
