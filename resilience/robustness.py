@@ -26,6 +26,7 @@ import logging
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rmipp.resilience.certificates import anchor_witnesses
 from rmipp.resilience.milp import (
     degree_certificate,
     degree_conditions,
@@ -34,6 +35,7 @@ from rmipp.resilience.milp import (
 )
 
 __all__ = [
+    "CERTIFICATE_MIN_NODES",
     "ENUMERATION_MAX_NODES",
     "MAX_NODES",
     "PAIR_LIST_MAX_NODES",
@@ -63,6 +65,11 @@ ENUMERATION_MAX_NODES = MAX_NODES
 #: Above this many nodes :func:`violating_pair` does not scan the list of all 3**n / 2 pairs:
 #: it takes a degree certificate or the MILP's pair.
 PAIR_LIST_MAX_NODES = 14
+
+#: From this many nodes on :func:`is_rs_robust` looks for a cheap violating pair
+#: (:func:`rmipp.resilience.certificates.anchor_witnesses`, tens of microseconds a graph) before
+#: it enumerates; below, the enumeration is about as cheap (0.005 ms a graph at n = 7).
+CERTIFICATE_MIN_NODES = 12
 
 #: Number of float32 entries of one chunk of in-neighbour counts (small chunks stay in cache).
 _CHUNK_ENTRIES = 1 << 16
@@ -313,7 +320,10 @@ def is_rs_robust(adjacency: ArrayLike, r: int, s: int) -> bool | NDArray[np.bool
     Cost O(M n^2 2^n) time and O(chunk n 2^n) memory.
 
     Before that, the in-degree conditions of :func:`rmipp.resilience.milp.degree_conditions`
-    settle the graphs they can (O(n^2) each). Above :data:`ENUMERATION_MAX_NODES` nodes the
+    settle the graphs they can (O(n^2) each), and from :data:`CERTIFICATE_MIN_NODES` nodes on
+    an explicit violating pair of :func:`rmipp.resilience.certificates.anchor_witnesses`
+    (verified against the definition) settles a graph as not robust; only the graphs without
+    either are enumerated. Above :data:`ENUMERATION_MAX_NODES` nodes the
     graphs left over go to the mixed-integer programme of Usevitch and Panagou (Automatica
     2020, :func:`rmipp.resilience.milp.rs_robust_milp`) instead of the enumeration; both are
     exact, so the answer does not depend on the route.
@@ -331,6 +341,10 @@ def is_rs_robust(adjacency: ArrayLike, r: int, s: int) -> bool | NDArray[np.bool
     verdict = degree_conditions(stack, r, s)
     result = verdict == 1
     todo = np.flatnonzero(verdict < 0)
+    if todo.size and n >= CERTIFICATE_MIN_NODES:
+        # A verified violating pair settles a graph as not robust; the rest are enumerated.
+        found = anchor_witnesses(stack[todo], r, s)[0]
+        todo = todo[~found]
     if todo.size:
         rest = stack[todo] if todo.size < stack.shape[0] else stack
         m = rest.shape[0]
@@ -351,8 +365,9 @@ def violating_pair(
     The pair is a certificate: none of the three conditions of LeBlanc et al. 2013, Def. 5 holds
     for it. ``adjacency`` is one (n, n) matrix. Scans all :func:`disjoint_subset_pairs` and
     returns the first failing pair in that order. Above :data:`PAIR_LIST_MAX_NODES` nodes the
-    pair is a degree certificate (:func:`rmipp.resilience.milp.degree_certificate`) or the
-    MILP's (:func:`rmipp.resilience.milp.milp_violating_pair`).
+    pair is a degree certificate (:func:`rmipp.resilience.milp.degree_certificate`), an anchor
+    pair (:func:`rmipp.resilience.certificates.anchor_witnesses`) or the MILP's
+    (:func:`rmipp.resilience.milp.milp_violating_pair`).
     """
     arr = validate_adjacency(adjacency)
     if arr.ndim != 2:
@@ -360,7 +375,15 @@ def violating_pair(
     n = arr.shape[-1]
     r, s = validate_rs(r, s, n)
     if n > PAIR_LIST_MAX_NODES:
-        return degree_certificate(arr, r, s) or milp_violating_pair(arr, r, s)
+        pair = degree_certificate(arr, r, s)
+        if pair is None:
+            found, s1, s2 = anchor_witnesses(arr[None], r, s)
+            if found[0]:
+                pair = (
+                    frozenset(np.flatnonzero(s1[0]).tolist()),
+                    frozenset(np.flatnonzero(s2[0]).tolist()),
+                )
+        return pair or milp_violating_pair(arr, r, s)
     values = subset_values(arr[None], r)[:, 0].astype(np.int16)
     first, second = disjoint_subset_pairs(n)
     bad = np.flatnonzero(values[first] + values[second] < s)

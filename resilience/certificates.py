@@ -1,0 +1,150 @@
+"""Cheap certificates of NON-robustness: explicit violating pairs found in O(n^2) per graph.
+
+A digraph fails (r, s)-robustness (LeBlanc, Zhang, Koutsoukos, Sundaram, IEEE JSAC 31(4),
+2013, Def. 5) exactly when some pair of nonempty disjoint node sets (S1, S2) breaks all three
+conditions: ``X_S1 != S1``, ``X_S2 != S2`` and ``|X_S1| + |X_S2| < s``, where ``X_S`` holds the
+nodes of S with at least r in-neighbours outside S. The exact check of
+:mod:`rmipp.resilience.robustness` enumerates all 2**n subsets (about 60 ms a graph at n = 20);
+most sampled meeting graphs of a big team fail, and this module settles those in microseconds
+by constructing such a pair. A pair is returned only when it has been verified against the
+definition, so a graph with a witness is not robust; a graph without one is left to the exact
+check (the verdicts stay exact).
+
+Construction (the ``anchor`` pair). Pick a node i of small in-degree ``d_i``. Let S1 be i with
+``max(0, d_i - r + 1)`` of its in-neighbours: then i has at most ``r - 1`` in-neighbours outside
+S1, so ``i`` is not in ``X_S1`` and condition 1 fails. For S2 take the *r-core* of the rest,
+the largest set ``K`` inside ``V \\ S1`` whose every node has at most ``r - 1`` in-neighbours
+outside ``K``: then ``X_S2`` is empty and condition 2 fails as soon as K is nonempty, and
+condition 3 fails when ``|X_S1| < s`` (always so when ``d_i <= r + s - 2``, because then
+``|X_S1| <= |S1| - 1 <= s - 1``). The sets with that property are closed under union (a node's
+in-neighbours outside a union are among those outside its own set), so the largest one is
+unique and peeling finds it, as for the k-core of Seidman ("Network structure and minimum
+degree", Social Networks 5, 1983): repeatedly drop the nodes with r or more in-neighbours
+outside the current set. Any violating pair whose S2 has an empty ``X_S2`` can be widened to
+``(S1, core(V \\ S1))``, so for the anchor sets tried nothing is lost by the choice of S2.
+
+The in-neighbours joining i are the ones with the most in-neighbours among i's in-neighbours
+(so that they, too, tend to stay out of ``X_S1``); several anchors (the lowest in-degrees) are
+tried per graph. The pair is the degree certificate of
+:func:`rmipp.resilience.milp.degree_certificate` widened: there ``d_i < r`` and S1 = {i}.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["anchor_witnesses", "is_violating_pair", "r_core", "x_counts"]
+
+#: Anchors (lowest in-degree nodes) tried per graph by :func:`anchor_witnesses`.
+ANCHORS = 3
+
+
+def x_counts(
+    adjacency: NDArray[np.bool_], member: NDArray[np.bool_], r: int
+) -> NDArray[np.bool_]:
+    """``X_S^r`` of one set per graph: (M, n) mask of the nodes of S with >= r in-neighbours
+    outside S.
+
+    ``adjacency`` (M, n, n) boolean, ``member`` (M, n) boolean marks S in each graph.
+    """
+    outside = ~member
+    # in-neighbours of v outside S: sum_u A[u, v] [u not in S]
+    counts = np.einsum("mu,muv->mv", outside.astype(np.int16), adjacency.astype(np.int16))
+    return member & (counts >= r)
+
+
+def r_core(adjacency: NDArray[np.bool_], within: NDArray[np.bool_], r: int) -> NDArray[np.bool_]:
+    """Largest K inside ``within`` (M, n) whose nodes all have < r in-neighbours outside K.
+
+    Peeling (see the module notes); (M, n) boolean, all False where no such set exists.
+    """
+    adj = adjacency.astype(np.int16)
+    core = within.copy()
+    for _ in range(adjacency.shape[-1]):
+        counts = np.einsum("mu,muv->mv", (~core).astype(np.int16), adj)
+        drop = core & (counts >= r)
+        if not drop.any():
+            break
+        core &= ~drop
+    return core
+
+
+def anchor_witnesses(
+    adjacency: NDArray[np.bool_], r: int, s: int, anchors: int = ANCHORS
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Verified violating pairs of the anchor construction (module notes), one per graph.
+
+    Parameters
+    ----------
+    adjacency : ndarray of bool, shape (M, n, n)
+        Validated stack (empty diagonal), ``adjacency[m, u, v]`` for the edge u -> v.
+    r, s : int
+        Robustness parameters (validated).
+    anchors : int
+        Lowest in-degree nodes tried as the anchor i, per graph.
+
+    Returns
+    -------
+    found, S1, S2 : ndarray of bool, shapes (M,), (M, n), (M, n)
+        ``found[m]`` when graph m has a witness; then ``(S1[m], S2[m])`` violates Def. 5 of
+        LeBlanc et al. 2013 (checked here by :func:`is_violating_pair`). Rows without a witness
+        are all False.
+    """
+    m, n, _ = adjacency.shape
+    found = np.zeros(m, dtype=bool)
+    s1_out = np.zeros((m, n), dtype=bool)
+    s2_out = np.zeros((m, n), dtype=bool)
+    if m == 0:
+        return found, s1_out, s2_out
+    adj16 = adjacency.astype(np.int16)
+    deg = adj16.sum(axis=1)  # (M, n) in-degrees
+    order = np.argsort(deg, axis=1, kind="stable")
+    for a in range(min(anchors, n)):
+        todo = np.flatnonzero(~found)
+        if todo.size == 0:
+            break
+        g = adjacency[todo]
+        g16 = adj16[todo]
+        i = order[todo, a]
+        d_i = deg[todo, i]
+        need = np.maximum(d_i - r + 1, 0)  # in-neighbours of i that join S1
+        inn = g[np.arange(todo.size), :, i]  # (k, n): in-neighbours of i
+        # Rank i's in-neighbours by their in-neighbours among N_in(i) + i (ties: lower index).
+        pool = inn.copy()
+        pool[np.arange(todo.size), i] = True
+        score = np.einsum("ku,kuv->kv", pool.astype(np.int16), g16)
+        score = np.where(inn, score, -1)
+        rank = np.argsort(-score, axis=1, kind="stable")
+        pick = np.arange(n)[None, :] < need[:, None]
+        s1 = np.zeros((todo.size, n), dtype=bool)
+        np.put_along_axis(s1, rank, pick, axis=1)
+        s1 &= inn
+        s1[np.arange(todo.size), i] = True
+        s2 = r_core(g, ~s1, r)
+        ok = is_violating_pair(g, s1, s2, r, s)
+        hit = todo[ok]
+        found[hit] = True
+        s1_out[hit] = s1[ok]
+        s2_out[hit] = s2[ok]
+    return found, s1_out, s2_out
+
+
+def is_violating_pair(
+    adjacency: NDArray[np.bool_],
+    s1: NDArray[np.bool_],
+    s2: NDArray[np.bool_],
+    r: int,
+    s: int,
+) -> NDArray[np.bool_]:
+    """True where (S1, S2) breaks all three conditions of LeBlanc et al. 2013, Def. 5.
+
+    Stacks: ``adjacency`` (M, n, n), ``s1`` and ``s2`` (M, n). Both sets must be nonempty
+    and disjoint (else False).
+    """
+    x1 = x_counts(adjacency, s1, r)
+    x2 = x_counts(adjacency, s2, r)
+    n1, n2 = s1.sum(axis=1), s2.sum(axis=1)
+    k1, k2 = x1.sum(axis=1), x2.sum(axis=1)
+    valid = (n1 > 0) & (n2 > 0) & ~np.any(s1 & s2, axis=1)
+    return valid & (k1 < n1) & (k2 < n2) & (k1 + k2 < s)

@@ -1,0 +1,132 @@
+"""Tests of resilience.certificates: every witness against the definition, verdicts against
+enumeration and brute force."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rmipp.resilience import robustness
+from rmipp.resilience.certificates import anchor_witnesses, is_violating_pair, r_core
+from rmipp.resilience.robustness import is_rs_robust, validate_adjacency
+from tests.resilience import brute_force as bf
+
+
+def _check_witness(g: np.ndarray, s1: np.ndarray, s2: np.ndarray, r: int, s: int) -> None:
+    """The pair breaks all three conditions of LeBlanc et al. 2013, Def. 5 (brute force)."""
+    a = frozenset(np.flatnonzero(s1).tolist())
+    b = frozenset(np.flatnonzero(s2).tolist())
+    assert a
+    assert b
+    assert not (a & b)
+    xa, xb = bf.x_set(g, a, r), bf.x_set(g, b, r)
+    assert len(xa) < len(a)
+    assert len(xb) < len(b)
+    assert len(xa) + len(xb) < s
+
+
+@st.composite
+def cases(draw, max_n: int = 12):
+    n = draw(st.integers(3, max_n))
+    density = draw(st.floats(0.2, 1.0))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    g = validate_adjacency(rng.random((n, n)) < density)
+    r = draw(st.integers(1, (n + 1) // 2 + 1))
+    s = draw(st.integers(1, n))
+    return g, r, s
+
+
+@settings(max_examples=150, deadline=None)
+@given(case=cases())
+def test_witnesses_are_real_and_verdicts_match_enumeration(case) -> None:
+    g, r, s = case
+    found, s1, s2 = anchor_witnesses(g[None], r, s)
+    exact = bool(is_rs_robust(g, r, s))
+    if found[0]:
+        _check_witness(g, s1[0], s2[0], r, s)
+        assert not exact
+    else:
+        assert not s1[0].any()
+        assert not s2[0].any()
+
+
+@settings(max_examples=60, deadline=None)
+@given(case=cases(max_n=7))
+def test_verdicts_with_certificates_match_brute_force(case) -> None:
+    g, r, s = case
+    saved = robustness.CERTIFICATE_MIN_NODES
+    robustness.CERTIFICATE_MIN_NODES = 2  # the certificate route at every size
+    try:
+        verdict = bool(is_rs_robust(g, r, s))
+    finally:
+        robustness.CERTIFICATE_MIN_NODES = saved
+    assert verdict == bf.rs_robust(g, r, s)
+
+
+@pytest.mark.parametrize("n", [12, 14, 16])
+def test_stacks_of_big_graphs_match_the_enumeration(n: int) -> None:
+    # Meeting-like graphs: most fail, a few are robust; the certificate route (n >= 12) and
+    # the enumeration alone give the same verdicts, and the witnesses are verified.
+    rng = np.random.default_rng(n)
+    P = rng.uniform(0.2, 1.0, size=(n, n))
+    graphs = validate_adjacency(rng.random((60, n, n)) < P)
+    r = s = 3 if n < 16 else 4
+    found, s1, s2 = anchor_witnesses(graphs, r, s)
+    assert found.any()
+    for k in np.flatnonzero(found)[:10]:
+        _check_witness(graphs[k], s1[k], s2[k], r, s)
+    assert is_violating_pair(graphs[found], s1[found], s2[found], r, s).all()
+    with_cert = is_rs_robust(graphs, r, s)
+    values = robustness.subset_values(graphs, r)
+    alone = robustness._robust_from_values(values, s)
+    np.testing.assert_array_equal(with_cert, alone)
+    assert not with_cert[found].any()
+
+
+def test_r_core_is_the_largest_closed_set() -> None:
+    # Brute force over all subsets of the allowed set: the largest set K whose nodes all have
+    # fewer than r in-neighbours outside K, against peeling.
+    rng = np.random.default_rng(1)
+    for _ in range(40):
+        n = 7
+        g = validate_adjacency(rng.random((n, n)) < 0.5)
+        within = rng.random(n) < 0.7
+        r = int(rng.integers(1, 4))
+        best: frozenset[int] = frozenset()
+        allowed = np.flatnonzero(within)
+        for mask in range(1 << allowed.size):
+            k = frozenset(int(allowed[i]) for i in range(allowed.size) if mask >> i & 1)
+            if not bf.x_set(g, k, r) and len(k) > len(best):
+                best = k
+        core = r_core(g[None], within[None], r)[0]
+        assert frozenset(np.flatnonzero(core).tolist()) == best
+        # union-closed: the largest is unique, so it contains every closed set (checked on best)
+        assert not bf.x_set(g, best, r)
+
+
+def test_low_in_degree_anchor_is_found() -> None:
+    # Complete digraph on 8 nodes minus all but 3 in-edges of node 0: with r = 3, s = 3 node 0
+    # (d = 3 <= r + s - 2) anchors a witness.
+    n = 8
+    g = np.ones((n, n), dtype=bool)
+    g[3:, 0] = False
+    g = validate_adjacency(g)
+    found, s1, s2 = anchor_witnesses(g[None], 3, 3)
+    assert found[0]
+    assert s1[0, 0]
+    _check_witness(g, s1[0], s2[0], 3, 3)
+
+
+def test_complete_digraph_has_no_witness() -> None:
+    g = validate_adjacency(np.ones((9, 9), dtype=bool))
+    found, _, _ = anchor_witnesses(g[None], 3, 3)
+    assert not found[0]
+
+
+def test_empty_stack() -> None:
+    found, s1, s2 = anchor_witnesses(np.zeros((0, 5, 5), dtype=bool), 2, 2)
+    assert found.shape == (0,)
+    assert s1.shape == s2.shape == (0, 5)
