@@ -11,17 +11,24 @@ each, although only the best subarea needs a precise score. Here the subareas of
    Maron and Moore, "Hoeffding races", NIPS 1993, with a normal instead of a Hoeffding bound);
 3. the survivors get twice the samples per placement, until one is left whose standard error is
    below ``tolerance``, or all survivors have the full budget;
-4. the winner sb* is always sampled to the full budget.
+4. the winner sb* keeps the samples of the stage that settled it: its mean ``P_r`` has a
+   standard error below ``tolerance`` (or the full budget). With ``winner_budget`` it is
+   sampled on to the full budget, as before, and its scores are the exhaustive ones bit for
+   bit. Sampling to the stated tolerance (the usual sequential stopping rule of Monte Carlo,
+   e.g. Asmussen and Glynn, "Stochastic Simulation", Springer 2007, Sec. III.1) matters for big
+   teams: at n = 20 one graph that no certificate settles costs about 0.1 s, and the full
+   budget of sb* alone cost about 7,100 s CPU.
 
 The standard error of a subarea's mean is ``sqrt(sum_i v_i) / K`` over its K placements, with
 ``v_i = p~ (1 - p~) / N_i`` and the Agresti-Coull ``p~ = (hits + 1) / (N_i + 2)``, so that a
 placement with no robust graph yet is not taken as certain.
 
 The graphs of placement i are drawn from the same stream as the exhaustive search's, in
-consecutive batches: a placement's first N graphs are the first N of the exhaustive search, so
-at the full budget its ``P_r`` is the exhaustive value bit for bit. A choice differs from the
-exhaustive one only when the exhaustive winner was dropped (an error of at most
-``1 - confidence`` under the normal approximation) or two finalists tie. Placements whose exact
+consecutive batches (common random numbers): a placement's first N graphs are the first N of
+the exhaustive search, so at the full budget its ``P_r`` is the exhaustive value bit for bit.
+A choice differs from the exhaustive one only when the exhaustive winner was dropped (an error
+of at most ``1 - confidence`` under the normal approximation) or two finalists tie. Placements
+whose exact
 diagram :func:`rmipp.resilience.diagram.select_diagram` affords (``method="auto"`` or
 ``"exact"``) are exact and never sampled.
 
@@ -84,6 +91,9 @@ class SearchOptions:
         Cap on simulated runs per placement. Default 10,000 (the exhaustive count).
     max_rounds : int
         Cap on rounds per run. Default 1000.
+    winner_budget : bool
+        Sample sb* on to the full budget after the race (the exhaustive scores of sb* bit for
+        bit) instead of stopping at ``tolerance``. Default False.
     """
 
     tolerance: float = 0.0025
@@ -93,6 +103,7 @@ class SearchOptions:
     rounds_batch: int = 200
     rounds_samples: int = 10_000
     max_rounds: int = 1000
+    winner_budget: bool = False
 
     def __post_init__(self) -> None:
         for name in ("tolerance", "rounds_tolerance"):
@@ -101,6 +112,8 @@ class SearchOptions:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if not 0.5 < self.confidence < 1.0:
             raise ValueError(f"confidence must lie in (0.5, 1), got {self.confidence!r}")
+        if not isinstance(self.winner_budget, bool):
+            raise ValueError(f"winner_budget must be a bool, got {self.winner_budget!r}")
         for name in ("first_batch", "rounds_batch", "rounds_samples", "max_rounds"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -213,7 +226,8 @@ def race(
             break
     means = {k: candidates[k].mean for k in alive}
     winner = max(alive, key=lambda k: (means[k], -k))
-    candidates[winner].sample_to(samples, r, s)
+    if options.winner_budget:
+        candidates[winner].sample_to(samples, r, s)
     return winner
 
 

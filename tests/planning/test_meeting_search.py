@@ -27,7 +27,7 @@ def _plans(method="monte_carlo", rounds=False, **opts):
 
 
 def test_same_choice_and_finalist_scores_bit_for_bit():
-    _, exhaustive, adaptive = _plans()
+    _, exhaustive, adaptive = _plans(winner_budget=True)
     for ex, ad in zip(exhaustive.meetings, adaptive.meetings, strict=True):
         assert ad.chosen == ex.chosen
         # The winner is sampled to the full budget from the exhaustive streams: same numbers.
@@ -35,6 +35,44 @@ def test_same_choice_and_finalist_scores_bit_for_bit():
         np.testing.assert_array_equal(ad.placement, ex.placement)
         assert (ad.chosen_score.probability_samples == BUDGET).all()
         assert ad.random_subarea == ex.random_subarea
+
+
+@pytest.mark.parametrize("tolerance", [0.01, 0.02])
+def test_winner_is_sampled_to_the_tolerance(tolerance):
+    _, exhaustive, adaptive = _plans(tolerance=tolerance, first_batch=100)
+    _, _, full = _plans(tolerance=tolerance, first_batch=100, winner_budget=True)
+    stopped_early = False
+    for ex, ad, fu in zip(exhaustive.meetings, adaptive.meetings, full.meetings, strict=True):
+        assert ad.chosen == fu.chosen == ex.chosen  # the race decides sb* before the last batch
+        sc = ad.chosen_score
+        drawn = sc.probability_samples
+        assert (drawn == drawn[0]).all()
+        if drawn[0] < BUDGET:
+            stopped_early = True
+            # below the tolerance (Agresti-Coull errors, as in the race) ...
+            hits = np.round(sc.probabilities * drawn)
+            p = (hits + 1.0) / (drawn + 2.0)
+            se = math.sqrt(np.sum(p * (1 - p) / drawn)) / drawn.size
+            assert se < tolerance
+            # ... and the first N graphs of the exhaustive streams: a prefix of the same draw
+            for k, value in enumerate(sc.probabilities):
+                assert abs(value - ex.chosen_score.probabilities[k]) < 5 * math.sqrt(
+                    0.25 / drawn[k]
+                )
+        assert (fu.chosen_score.probability_samples == BUDGET).all()
+    assert stopped_early
+
+
+def test_winner_prefix_is_the_exhaustive_stream():
+    from rmipp.planning.meeting_search import Candidate
+
+    rng = np.random.default_rng(2)
+    P = rng.uniform(0.3, 1.0, (5, 5))
+    np.fill_diagonal(P, 0.0)
+    cand = Candidate(0, P[None], [99], [0])
+    cand.sample_to(400, 2, 2)
+    one = probability_rs_robust(P, 2, 2, method="monte_carlo", samples=400, seed=99)
+    assert cand.values[0] == one.value
 
 
 def test_dropped_subareas_cost_less_and_keep_an_error():
