@@ -34,7 +34,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["anchor_witnesses", "is_violating_pair", "r_core", "x_counts"]
+__all__ = [
+    "anchor_witnesses",
+    "is_violating_pair",
+    "r_core",
+    "small_set_certificates",
+    "x_counts",
+]
 
 #: Anchors (lowest in-degree nodes) tried per graph by :func:`anchor_witnesses`.
 ANCHORS = 3
@@ -148,3 +154,86 @@ def is_violating_pair(
     k1, k2 = x1.sum(axis=1), x2.sum(axis=1)
     valid = (n1 > 0) & (n2 > 0) & ~np.any(s1 & s2, axis=1)
     return valid & (k1 < n1) & (k2 < n2) & (k1 + k2 < s)
+
+
+#: Frontier entries (sets times graphs) of one step of :func:`small_set_certificates`.
+_FRONTIER_ENTRIES = 1 << 19
+
+
+def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDArray[np.bool_]:
+    """True where (r, s)-robustness is PROVEN by a pruned search over small sets; (M,).
+
+    Write ``v[S] = n`` when ``X_S = S`` and ``|X_S|`` otherwise; a pair (S1, S2) breaks
+    Def. 5 of LeBlanc et al. 2013 exactly when ``v[S1] + v[S2] < s`` (``s <= n``), so both
+    ``v[S1] < s`` and ``v[S2] < s``, and the smaller set has at most ``K = floor(n / 2)``
+    nodes. A graph in which no set of at most K nodes has ``v < s`` is therefore robust. The
+    search grows sets in increasing node order (each set once) and prunes a set when every
+    extension of at most K nodes keeps ``s`` or more nodes with r in-neighbours outside (then
+    ``v >= s`` for all of them): node u of S can only lose that status when it gains inside
+    in-neighbours, at most ``min(K - |S|, later_u)`` of them, ``later_u`` its in-neighbours
+    of higher index. A False entry proves nothing (a small set with ``v < s`` exists; the
+    exact check decides). Cost: tens of thousands of sets for the dense 20-node graphs of
+    meetings (about 16 ms a graph against 60-100 ms for the enumeration).
+
+    ``adjacency`` is a validated boolean stack (M, n, n), ``s <= n``.
+    """
+    m, n, _ = adjacency.shape
+    proven = np.zeros(m, dtype=bool)
+    if m == 0:
+        return proven
+    k_max = n // 2
+    # Relabel each graph by decreasing in-degree (robustness does not depend on the labels):
+    # sets of high-degree nodes, which keep their outside in-neighbours, are pruned early
+    # (measured: 16 ms against 30 ms a graph at n = 20).
+    order = np.argsort(-adjacency.sum(axis=1), axis=1, kind="stable")
+    rows = np.arange(m)[:, None, None]
+    adjacency = adjacency[rows, order[:, :, None], order[:, None, :]]
+    adj = adjacency.astype(np.int8)
+    deg = adj.sum(axis=1, dtype=np.int16)  # (M, n)
+    need = deg - r + 1  # inside in-neighbours that make a node lose r outside ones
+    # later[g, j, u]: in-neighbours of u with index > j in graph g
+    later = np.flip(np.cumsum(np.flip(adj, axis=1), axis=1, dtype=np.int16), axis=1)
+    later = np.concatenate([later[:, 1:], np.zeros((m, 1, n), np.int16)], axis=1)
+    # the empty set as the root of every graph's search
+    gid = np.arange(m)
+    member = np.zeros((m, n), dtype=bool)
+    inside = np.zeros((m, n), dtype=np.int16)
+    top = np.full(m, -1)
+    failed = np.zeros(m, dtype=bool)
+    nodes = np.arange(n)
+    for size in range(1, k_max + 1):
+        if gid.size == 0:
+            break
+        rem = k_max - size
+        out_g, out_m, out_i, out_t = [], [], [], []
+        step = max(1, _FRONTIER_ENTRIES // n)
+        for start in range(0, gid.size, step):
+            sl = slice(start, start + step)
+            fi, ji = np.nonzero(nodes[None, :] > top[sl, None])
+            fi += start
+            g = gid[fi]
+            keep = ~failed[g]
+            fi, ji, g = fi[keep], ji[keep], g[keep]
+            mem = member[fi]
+            mem[np.arange(fi.size), ji] = True
+            ins = inside[fi] + adj[g, ji, :]
+            bad = mem & (ins >= need[g])
+            nbad = bad.sum(axis=1)
+            hit = nbad >= max(1, size - s + 1)  # v[S] < s: a small set a pair may start from
+            if hit.any():
+                failed[np.unique(g[hit])] = True
+            possible = mem & (ins + np.minimum(rem, later[g, ji, :]) >= need[g])
+            alive = ((mem & ~possible).sum(axis=1) < s) & ~failed[g]
+            if rem > 0:
+                out_g.append(g[alive])
+                out_m.append(mem[alive])
+                out_i.append(ins[alive])
+                out_t.append(ji[alive])
+        if not out_g:
+            break
+        gid = np.concatenate(out_g)
+        member = np.concatenate(out_m)
+        inside = np.concatenate(out_i)
+        top = np.concatenate(out_t)
+    proven[:] = ~failed
+    return proven

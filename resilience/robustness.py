@@ -26,7 +26,7 @@ import logging
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rmipp.resilience.certificates import anchor_witnesses
+from rmipp.resilience.certificates import anchor_witnesses, small_set_certificates
 from rmipp.resilience.milp import (
     degree_certificate,
     degree_conditions,
@@ -37,6 +37,7 @@ from rmipp.resilience.milp import (
 __all__ = [
     "CERTIFICATE_MIN_NODES",
     "ENUMERATION_MAX_NODES",
+    "ROBUST_CERTIFICATE_MIN_NODES",
     "MAX_NODES",
     "PAIR_LIST_MAX_NODES",
     "SPLIT_MIN_NODES",
@@ -70,6 +71,11 @@ PAIR_LIST_MAX_NODES = 14
 #: (:func:`rmipp.resilience.certificates.anchor_witnesses`, tens of microseconds a graph) before
 #: it enumerates; below, the enumeration is about as cheap (0.005 ms a graph at n = 7).
 CERTIFICATE_MIN_NODES = 12
+
+#: From this many nodes on :func:`is_rs_robust` tries to prove robustness by the pruned
+#: small-set search (:func:`rmipp.resilience.certificates.small_set_certificates`, about 16 ms
+#: a 20-node graph) before the enumeration (60-100 ms there; 6 ms at 16 nodes).
+ROBUST_CERTIFICATE_MIN_NODES = 18
 
 #: Number of float32 entries of one chunk of in-neighbour counts (small chunks stay in cache).
 _CHUNK_ENTRIES = 1 << 16
@@ -322,8 +328,10 @@ def is_rs_robust(adjacency: ArrayLike, r: int, s: int) -> bool | NDArray[np.bool
     Before that, the in-degree conditions of :func:`rmipp.resilience.milp.degree_conditions`
     settle the graphs they can (O(n^2) each), and from :data:`CERTIFICATE_MIN_NODES` nodes on
     an explicit violating pair of :func:`rmipp.resilience.certificates.anchor_witnesses`
-    (verified against the definition) settles a graph as not robust; only the graphs without
-    either are enumerated. Above :data:`ENUMERATION_MAX_NODES` nodes the
+    (verified against the definition) settles a graph as not robust, and from
+    :data:`ROBUST_CERTIFICATE_MIN_NODES` on the small-set search of
+    :func:`rmipp.resilience.certificates.small_set_certificates` proves the robust ones it
+    can; only the graphs left are enumerated. Above :data:`ENUMERATION_MAX_NODES` nodes the
     graphs left over go to the mixed-integer programme of Usevitch and Panagou (Automatica
     2020, :func:`rmipp.resilience.milp.rs_robust_milp`) instead of the enumeration; both are
     exact, so the answer does not depend on the route.
@@ -345,6 +353,10 @@ def is_rs_robust(adjacency: ArrayLike, r: int, s: int) -> bool | NDArray[np.bool
         # A verified violating pair settles a graph as not robust; the rest are enumerated.
         found = anchor_witnesses(stack[todo], r, s)[0]
         todo = todo[~found]
+    if todo.size and n >= ROBUST_CERTIFICATE_MIN_NODES:
+        proven = small_set_certificates(stack[todo], r, s)
+        result[todo[proven]] = True
+        todo = todo[~proven]
     if todo.size:
         rest = stack[todo] if todo.size < stack.shape[0] else stack
         m = rest.shape[0]

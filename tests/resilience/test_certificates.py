@@ -9,7 +9,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rmipp.resilience import robustness
-from rmipp.resilience.certificates import anchor_witnesses, is_violating_pair, r_core
+from rmipp.resilience.certificates import (
+    anchor_witnesses,
+    is_violating_pair,
+    r_core,
+    small_set_certificates,
+)
 from rmipp.resilience.robustness import is_rs_robust, validate_adjacency
 from tests.resilience import brute_force as bf
 
@@ -57,13 +62,44 @@ def test_witnesses_are_real_and_verdicts_match_enumeration(case) -> None:
 @given(case=cases(max_n=7))
 def test_verdicts_with_certificates_match_brute_force(case) -> None:
     g, r, s = case
-    saved = robustness.CERTIFICATE_MIN_NODES
-    robustness.CERTIFICATE_MIN_NODES = 2  # the certificate route at every size
+    saved = robustness.CERTIFICATE_MIN_NODES, robustness.ROBUST_CERTIFICATE_MIN_NODES
+    # both certificate routes at every size
+    robustness.CERTIFICATE_MIN_NODES = robustness.ROBUST_CERTIFICATE_MIN_NODES = 2
     try:
         verdict = bool(is_rs_robust(g, r, s))
     finally:
-        robustness.CERTIFICATE_MIN_NODES = saved
+        robustness.CERTIFICATE_MIN_NODES, robustness.ROBUST_CERTIFICATE_MIN_NODES = saved
     assert verdict == bf.rs_robust(g, r, s)
+
+
+@settings(max_examples=150, deadline=None)
+@given(case=cases())
+def test_small_set_proofs_are_robust_graphs(case) -> None:
+    g, r, s = case
+    proven = bool(small_set_certificates(g[None], r, s)[0])
+    exact = bool(is_rs_robust(g, r, s))
+    if proven:
+        assert exact
+    # the claim behind it, by enumeration: no set of at most n/2 nodes has v < s
+    n = len(g)
+    values = robustness.subset_values(g[None], r)[:, 0]
+    sizes = robustness.subset_membership(n).sum(axis=1)
+    small_low = bool(np.any((values < s) & (sizes <= n // 2) & (sizes > 0)))
+    assert proven == (not small_low)
+
+
+def test_small_set_search_proves_dense_meeting_graphs() -> None:
+    # 20 nodes, dense links: the union graphs of a meeting after a few rounds. Every proof is
+    # a robust graph (enumeration), and most robust graphs are proven.
+    n, r, s = 20, 5, 5
+    rng = np.random.default_rng(4)
+    P = rng.uniform(0.45, 1.0, size=(n, n))
+    graphs = validate_adjacency(rng.random((6, n, n)) < P)
+    proven = small_set_certificates(graphs, r, s)
+    values = robustness.subset_values(graphs, r)
+    exact = robustness._robust_from_values(values, s)
+    assert not (proven & ~exact).any()
+    assert proven.sum() >= 1
 
 
 @pytest.mark.parametrize("n", [12, 14, 16])
