@@ -37,9 +37,9 @@ from rmipp.resilience.milp import (
 __all__ = [
     "CERTIFICATE_MIN_NODES",
     "ENUMERATION_MAX_NODES",
-    "ROBUST_CERTIFICATE_MIN_NODES",
     "MAX_NODES",
     "PAIR_LIST_MAX_NODES",
+    "ROBUST_CERTIFICATE_MIN_NODES",
     "SPLIT_MIN_NODES",
     "disjoint_subset_pairs",
     "is_rs_robust",
