@@ -9,6 +9,8 @@ more free cells). For each size the script
   "adaptive"``) with an empty meeting-plan cache, so the mission builds its plan: the row
   holds the mission's wall time, its CPU time and the wall time of its meeting plan
   (``timings["meetings"]``);
+* with ``--plan-cpu``, builds the adaptive plan alone first and records its CPU seconds
+  (``time.process_time``; the mission then reuses it, its columns still include it);
 * times the exhaustive plan (the paper's procedure) where ``n <= --exhaustive-max``
   (CPU and wall seconds of :func:`rmipp.planning.meetings.select_meetings`).
 
@@ -34,6 +36,7 @@ OUT = ROOT / "docs" / "scaling"
 FIELDS = [
     "n", "F", "subareas", "plan_adaptive_wall_s", "mission_wall_s", "mission_cpu_s",
     "plan_exhaustive_cpu_s", "plan_exhaustive_wall_s", "sb_adaptive", "sb_exhaustive",
+    "plan_adaptive_cpu_s", "commit",
 ]
 #: F tolerated by a team of n robots (W-MSR needs n >= 2F + 1); 12 -> 3 and 20 -> 4 are the
 #: targets of the scaling issue.
@@ -66,9 +69,7 @@ def team_scenario(n: int):
     )
 
 
-def exhaustive_plan(sc) -> tuple[float, float, list[int]]:
-    """CPU and wall seconds of the exhaustive plan of ``sc`` and its sb*."""
-    from rmipp.planning.meetings import select_meetings
+def _grid_and_comm(sc):
     from rmipp.sim.mission import setup
     from rmipp.sim.mission.cache import offline, world_key
     from rmipp.sim.physics.world import World
@@ -77,6 +78,29 @@ def exhaustive_plan(sc) -> tuple[float, float, list[int]]:
     with World([o.to_box() for o in sc.world.obstacles], size=tuple(sc.world.size),
                time_step=sc.motion.time_step) as world:
         comm, _ = setup.comm_map(sc, grid, world, setup.radio_model(sc))
+    return grid, comm
+
+
+def adaptive_plan(sc) -> tuple[float, float]:
+    """CPU and wall seconds of the mission's adaptive plan of ``sc``, built alone.
+
+    Built through :func:`rmipp.sim.mission.setup.meeting_plan`, so the mission that follows
+    finds it in the offline cache and its own time excludes the plan.
+    """
+    from rmipp.sim.mission import setup
+
+    grid, comm = _grid_and_comm(sc)
+    t0, w0 = time.process_time(), time.perf_counter()
+    setup.meeting_plan(sc, grid, comm, sc.team.n, sc.consensus.F)
+    return time.process_time() - t0, time.perf_counter() - w0
+
+
+def exhaustive_plan(sc) -> tuple[float, float, list[int]]:
+    """CPU and wall seconds of the exhaustive plan of ``sc`` and its sb*."""
+    from rmipp.planning.meetings import select_meetings
+    from rmipp.sim.mission import setup
+
+    grid, comm = _grid_and_comm(sc)
     arguments = setup.meeting_arguments(sc, sc.team.n, sc.consensus.F)
     arguments["search"] = "exhaustive"
     t0, w0 = time.process_time(), time.perf_counter()
@@ -84,8 +108,20 @@ def exhaustive_plan(sc) -> tuple[float, float, list[int]]:
     return time.process_time() - t0, time.perf_counter() - w0, [m.chosen for m in plan.meetings]
 
 
-def measure(n: int, exhaustive: bool) -> dict[str, object]:
-    """One row of the table (see the module notes)."""
+def _commit() -> str:
+    import subprocess
+
+    out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                         capture_output=True, text=True, check=False)
+    return out.stdout.strip()
+
+
+def measure(n: int, exhaustive: bool, plan_first: bool = False) -> dict[str, object]:
+    """One row of the table (see the module notes).
+
+    With ``plan_first`` the adaptive plan is built (and timed in CPU seconds) alone before
+    the mission, which then reuses it; the mission columns include the plan either way.
+    """
     from rmipp.sim.mission import cache
     from rmipp.sim.mission.loop import run_mission
 
@@ -95,14 +131,25 @@ def measure(n: int, exhaustive: bool) -> dict[str, object]:
         # the world stays in this process's memory from one size to the next).
         cache.clear()
         os.environ["RMIPP_CACHE"] = scratch
+        plan_cpu = plan_wall = None
+        if plan_first:
+            plan_cpu, plan_wall = adaptive_plan(sc)
+            logger.info("n=%d: adaptive plan %.1f s CPU, %.1f s wall", n, plan_cpu, plan_wall)
         t0, w0 = time.process_time(), time.perf_counter()
         result = run_mission(sc, progress=lambda text: logger.info("n=%d: %s", n, text))
         cpu, wall = time.process_time() - t0, time.perf_counter() - w0
+        if plan_first:  # the mission's figures then exclude the plan: add it back
+            cpu += plan_cpu
+            wall += plan_wall
     row: dict[str, object] = {
         "n": n,
         "F": sc.consensus.F,
         "subareas": sc.planning.subareas,
-        "plan_adaptive_wall_s": round(result.timings.get("meetings", float("nan")), 2),
+        "plan_adaptive_wall_s": round(
+            plan_wall if plan_first else result.timings.get("meetings", float("nan")), 2
+        ),
+        "plan_adaptive_cpu_s": "" if plan_cpu is None else round(plan_cpu, 2),
+        "commit": _commit(),
         "mission_wall_s": round(wall, 2),
         "mission_cpu_s": round(cpu, 2),
         "plan_exhaustive_cpu_s": "",
@@ -146,6 +193,7 @@ def figure(rows: list[dict[str, str]], path: Path) -> None:
         ("mission_wall_s", "whole mission, kinematic, wall (adaptive plan included)", "o-", "C0"),
         ("mission_cpu_s", "whole mission, kinematic, CPU", "o:", "C0"),
         ("plan_adaptive_wall_s", "meeting plan, adaptive, wall", "s-", "C1"),
+        ("plan_adaptive_cpu_s", "meeting plan, adaptive, CPU", "s:", "C1"),
         ("plan_exhaustive_wall_s", "meeting plan, exhaustive, wall", "^-", "C2"),
         ("plan_exhaustive_cpu_s", "meeting plan, exhaustive, CPU", "^:", "C2"),
     ):
@@ -176,6 +224,8 @@ def main() -> None:
                         help="time the exhaustive plan up to this team size")
     parser.add_argument("--out", type=Path, default=OUT / "team_size.csv")
     parser.add_argument("--figure-only", action="store_true")
+    parser.add_argument("--plan-cpu", action="store_true",
+                        help="build and time the adaptive plan alone (CPU seconds) first")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
@@ -189,13 +239,12 @@ def main() -> None:
                 raise ValueError(f"team size {n}: expected one of {sorted(TOLERANCE)}")
             if any(int(r["n"]) == n for r in read_rows(args.out)):
                 continue
-            row = measure(n, n <= args.exhaustive_max)
-            new = not args.out.exists()
-            with args.out.open("a", newline="") as fh:
-                writer = csv.DictWriter(fh, fieldnames=FIELDS)
-                if new:
-                    writer.writeheader()
-                writer.writerow(row)
+            row = measure(n, n <= args.exhaustive_max, args.plan_cpu)
+            rows = [*read_rows(args.out), row]
+            with args.out.open("w", newline="") as fh:
+                writer = csv.DictWriter(fh, fieldnames=FIELDS, restval="")
+                writer.writeheader()
+                writer.writerows(rows)
             logger.info("n=%d done: %s", n, row)
     figure(read_rows(args.out), args.out.with_suffix(".png"))
 
