@@ -6,6 +6,10 @@
   before the enumeration; ratio against the enumeration alone.
 * Subset values of n = 16 and 20 node graphs: split tables against the matrix product (the hot
   path of the 12-20 robot plans; ratio of one run).
+* Certificates against the exact check at n = 20, r = s = 5 (the 20-robot, F = 4 plan): graphs
+  of one round of a meeting-like link matrix (most fail; a verified violating pair settles them)
+  and unions of two rounds (most robust; the small-set search proves them), against the
+  enumeration alone; same verdicts, CPU ratio.
 * The paper_n7_f2 meeting plan, ``search="adaptive"`` against ``"exhaustive"`` (target: at least
   5x less CPU time, the same sb*).
 * Adaptive plans for 12 robots, F = 3 (target under 2 minutes) and 20 robots, F = 4 (under 10
@@ -165,6 +169,49 @@ def test_subset_values_split_tables(benchmark, n, graphs) -> None:
         new_ms_per_graph=round(1e3 * new_cpu / graphs, 1),
         old_ms_per_graph=round(1e3 * old_cpu / graphs, 1),
         ratio_old_over_new=round(old_cpu / new_cpu, 1),
+    )
+    assert old_cpu / new_cpu > 2.0
+
+
+def _meeting_like(n: int, seed: int) -> np.ndarray:
+    """Link probabilities of n robots close together: most links likely, a tail of weak ones."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0.0, 5.0, size=(n, 2))
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=-1)
+    p = np.clip(1.05 - d / 6.0, 0.05, 0.98) * rng.uniform(0.8, 1.0, size=(n, n))
+    np.fill_diagonal(p, 0.0)
+    return p
+
+
+@pytest.mark.parametrize("rounds", [1, 2])
+def test_certificates_against_exact_n20(benchmark, rounds) -> None:
+    n, r, s, m = 20, 5, 5, 24
+    P = _meeting_like(n, 3)
+    rng = np.random.default_rng(rounds)
+    graphs = np.zeros((m, n, n), dtype=bool)
+    for _ in range(rounds):
+        graphs |= rng.random((m, n, n)) < P
+    graphs = robustness.validate_adjacency(graphs)
+    robustness.subset_membership(n)  # cached outside the timing
+
+    def exact_only():
+        return np.concatenate(
+            [_robust_from_values(subset_values(graphs[k : k + 4], r), s) for k in range(0, m, 4)]
+        )
+
+    (new, new_cpu, _) = benchmark.pedantic(
+        lambda: _timed(lambda: is_rs_robust(graphs, r, s)), rounds=1, iterations=1
+    )
+    old, old_cpu, _ = _timed(exact_only)
+    assert new.tolist() == old.tolist()
+    _report(
+        benchmark,
+        rounds=rounds,
+        robust=int(new.sum()),
+        graphs=m,
+        new_ms_per_graph=round(1e3 * new_cpu / m, 2),
+        exact_ms_per_graph=round(1e3 * old_cpu / m, 1),
+        ratio_exact_over_new=round(old_cpu / new_cpu, 1),
     )
     assert old_cpu / new_cpu > 2.0
 
