@@ -28,9 +28,8 @@ consecutive batches (common random numbers): a placement's first N graphs are th
 the exhaustive search, so at the full budget its ``P_r`` is the exhaustive value bit for bit.
 A choice differs from the exhaustive one only when the exhaustive winner was dropped (an error
 of at most ``1 - confidence`` under the normal approximation) or two finalists tie. Placements
-whose exact
-diagram :func:`rmipp.resilience.diagram.select_diagram` affords (``method="auto"`` or
-``"exact"``) are exact and never sampled.
+whose exact diagram :func:`rmipp.resilience.diagram.select_diagram` affords (``method="auto"``
+or ``"exact"``) are exact and never sampled.
 
 Expected rounds (paper Sec. IV, ``#_t``) are simulated per placement until their standard
 error is below ``rounds_tolerance`` (or ``rounds_samples`` runs), exactly from the diagram
