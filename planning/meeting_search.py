@@ -31,12 +31,10 @@ of at most ``1 - confidence`` under the normal approximation) or two finalists t
 whose exact diagram :func:`rmipp.resilience.diagram.select_diagram` affords (``method="auto"``
 or ``"exact"``) are exact and never sampled.
 
-Expected rounds (paper Sec. IV, ``#_t``) are computed for sb* and sb^r, the two subareas the
-mission reads (``all_rounds`` for every subarea, as the exhaustive search), and simulated per
-placement until their standard error is below ``rounds_tolerance`` (or ``rounds_samples``
-runs), exactly from the diagram where it exists: a first batch of ``rounds_batch`` runs,
-then in one batch the runs its variance asks for (two-stage sampling), and so on. Every
-estimate keeps its standard error.
+Expected rounds (paper Sec. IV, ``#_t``) are simulated per placement until their standard
+error is below ``rounds_tolerance`` (or ``rounds_samples`` runs), exactly from the diagram
+where it exists: a first batch of ``rounds_batch`` runs, then in one batch the runs its
+variance asks for (two-stage sampling), and so on. Every estimate keeps its standard error.
 """
 
 from __future__ import annotations
@@ -59,7 +57,6 @@ from rmipp.planning.meetings import (
     int_seed,
     link_matrix,
     prepare_subarea,
-    random_subarea,
 )
 from rmipp.resilience.diagram import RobustnessDiagram, select_diagram
 from rmipp.resilience.montecarlo import simulate_rounds
@@ -96,9 +93,6 @@ class SearchOptions:
     winner_budget : bool
         Sample sb* on to the full budget after the race (the exhaustive scores of sb* bit for
         bit) instead of stopping at ``tolerance``. Default False.
-    all_rounds : bool
-        Expected rounds of every feasible subarea, as the exhaustive search records them,
-        instead of only sb* and sb^r, the two the mission reads. Default False.
     """
 
     tolerance: float = 0.0025
@@ -109,7 +103,6 @@ class SearchOptions:
     rounds_samples: int = 10_000
     max_rounds: int = 1000
     winner_budget: bool = False
-    all_rounds: bool = False
 
     def __post_init__(self) -> None:
         for name in ("tolerance", "rounds_tolerance"):
@@ -118,9 +111,8 @@ class SearchOptions:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if not 0.5 < self.confidence < 1.0:
             raise ValueError(f"confidence must lie in (0.5, 1), got {self.confidence!r}")
-        for name in ("winner_budget", "all_rounds"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
+        if not isinstance(self.winner_budget, bool):
+            raise ValueError(f"winner_budget must be a bool, got {self.winner_budget!r}")
         for name in ("first_batch", "rounds_batch", "rounds_samples", "max_rounds"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -322,14 +314,9 @@ def _adaptive_area(
         winner = candidates[
             race(candidates, r, s, samples=budget, method=method, options=options)
         ].subarea
-    # The mission reads the expected rounds of sb* and sb^r only (planned and random rounds,
-    # paper Table II); the other subareas get them with ``all_rounds``.
-    wanted = {winner}
-    if candidates:
-        wanted.add(random_subarea(entropy, a, [c.subarea for c in candidates]))
     for cand in candidates:
         free, placements = prepared[cand.subarea]
-        if rounds and (options.all_rounds or cand.subarea in wanted):
+        if rounds:
             rnds, rnd_err, rnd_cut = rounds_of(cand, r, s, method, options)
         else:
             rnds, rnd_err, rnd_cut = np.empty(0), np.empty(0), np.empty(0, dtype=bool)

@@ -47,7 +47,6 @@ __all__ = [
     "int_seed",
     "link_matrix",
     "prepare_subarea",
-    "random_subarea",
     "select_meetings",
 ]
 
@@ -468,13 +467,6 @@ def select_meetings(
     return MeetingPlan(tuple(meetings), n, rr, ss_, m, f, samples, int(entropy))
 
 
-def random_subarea(entropy: int, a: int, feasible: list[int]) -> int:
-    """sb^r of area ``a``: a uniform pick among the ``feasible`` subarea indices (in order),
-    from the stream ``SeedSequence(entropy, spawn_key=(1, a))``."""
-    pick = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(1, a)))
-    return feasible[int(pick.integers(len(feasible)))]
-
-
 def area_meeting(
     a: int, scores: tuple[SubareaScore, ...], n: int, entropy: int, chosen: int | None = None
 ) -> AreaMeeting:
@@ -490,7 +482,8 @@ def area_meeting(
     if chosen is None:
         means = np.array([scores[j].mean for j in feasible])
         chosen = feasible[int(np.argmax(means))]
-    random_sb = random_subarea(entropy, a, feasible)
+    pick = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(1, a)))
+    random_sb = feasible[int(pick.integers(len(feasible)))]
     logger.info("area %d: sb* = %d (mean P_r %.4f), sb^r = %d (mean P_r %.4f)",
                 a, chosen, scores[chosen].mean, random_sb, scores[random_sb].mean)
     return AreaMeeting(a, chosen, scores, random_sb)

@@ -114,19 +114,12 @@ def test_exact_placements_are_not_sampled():
                 assert (a.probability_samples == 0).all()
 
 
-@pytest.mark.parametrize("all_rounds", [False, True])
-def test_rounds_agree_within_their_errors(all_rounds):
-    _, exhaustive, adaptive = _plans(rounds=True, rounds_tolerance=0.05, all_rounds=all_rounds)
+def test_rounds_agree_within_their_errors():
+    _, exhaustive, adaptive = _plans(rounds=True, rounds_tolerance=0.05)
     for ex, ad in zip(exhaustive.meetings, adaptive.meetings, strict=True):
-        read = {ad.chosen, ad.random_subarea}  # the subareas whose rounds the mission reads
         for a, e in zip(ad.scores, ex.scores, strict=True):
             if not a.feasible:
                 continue
-            if not all_rounds and a.subarea not in read:
-                assert a.rounds.size == 0
-                assert math.isnan(a.mean_rounds)
-                continue
-            assert a.rounds.size == e.rounds.size
             finite = np.isfinite(e.rounds)
             assert (np.isfinite(a.rounds) == finite).all()
             gap = np.abs(a.rounds - e.rounds)[finite]
