@@ -166,7 +166,10 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
     Write ``v[S] = n`` when ``X_S = S`` and ``|X_S|`` otherwise; a pair (S1, S2) breaks
     Def. 5 of LeBlanc et al. 2013 exactly when ``v[S1] + v[S2] < s`` (``s <= n``), so both
     ``v[S1] < s`` and ``v[S2] < s``, and the smaller set has at most ``K = floor(n / 2)``
-    nodes. A graph in which no set of at most K nodes has ``v < s`` is therefore robust. The
+    nodes. A graph in which no set of at most K nodes has ``v < s`` is therefore robust; a
+    small set with ``v = s - 1`` is harmless when the r-core of its complement is empty
+    (its partner would need ``v = 0``, an r-closed set outside it, and every such set lies in
+    that core; see :func:`r_core`). The
     search grows sets in increasing node order (each set once) and prunes a set when every
     extension of at most K nodes keeps ``s`` or more nodes with r in-neighbours outside (then
     ``v >= s`` for all of them): node u of S can only lose that status when it gains inside
@@ -221,6 +224,13 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
             nbad = bad.sum(axis=1)
             hit = nbad >= max(1, size - s + 1)  # v[S] < s: a small set a pair may start from
             if hit.any():
+                # v[S] = s - 1 leaves its partner v = 0: an r-closed set outside S, which
+                # exists exactly when the r-core of the complement is nonempty.
+                last = hit & (size - nbad == s - 1)
+                if last.any():
+                    k = np.flatnonzero(last)
+                    core = r_core(adjacency[g[k]], ~mem[k], r)
+                    hit[k[~core.any(axis=1)]] = False
                 failed[np.unique(g[hit])] = True
             possible = mem & (ins + np.minimum(rem, later[g, ji, :]) >= need[g])
             alive = ((mem & ~possible).sum(axis=1) < s) & ~failed[g]

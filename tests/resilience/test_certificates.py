@@ -80,12 +80,19 @@ def test_small_set_proofs_are_robust_graphs(case) -> None:
     exact = bool(is_rs_robust(g, r, s))
     if proven:
         assert exact
-    # the claim behind it, by enumeration: no set of at most n/2 nodes has v < s
+    # the claim behind it, by enumeration: every set of at most n/2 nodes with v < s has
+    # v = s - 1 and a complement without an r-closed subset (brute force over its subsets)
     n = len(g)
     values = robustness.subset_values(g[None], r)[:, 0]
-    sizes = robustness.subset_membership(n).sum(axis=1)
-    small_low = bool(np.any((values < s) & (sizes <= n // 2) & (sizes > 0)))
-    assert proven == (not small_low)
+    member = robustness.subset_membership(n)
+    sizes = member.sum(axis=1)
+    closed = np.flatnonzero(values == 0)  # X_S empty (v = 0 means X_S = {} != S)
+    harmless = True
+    for mask in np.flatnonzero((values < s) & (sizes <= n // 2) & (sizes > 0)):
+        if values[mask] < s - 1 or np.any((closed & int(mask)) == 0):
+            harmless = False
+            break
+    assert proven == harmless
 
 
 def test_small_set_search_proves_dense_meeting_graphs() -> None:
