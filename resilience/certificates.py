@@ -160,8 +160,8 @@ def is_violating_pair(
 _FRONTIER_ENTRIES = 1 << 19
 
 
-def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDArray[np.bool_]:
-    """True where (r, s)-robustness is PROVEN by a pruned search over small sets; (M,).
+def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDArray[np.int8]:
+    """Verdicts of a pruned search over small sets: 1 robust, 0 not robust, -1 undecided; (M,).
 
     Write ``v[S] = n`` when ``X_S = S`` and ``|X_S|`` otherwise; a pair (S1, S2) breaks
     Def. 5 of LeBlanc et al. 2013 exactly when ``v[S1] + v[S2] < s`` (``s <= n``), so both
@@ -174,16 +174,17 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
     extension of at most K nodes keeps ``s`` or more nodes with r in-neighbours outside (then
     ``v >= s`` for all of them): node u of S can only lose that status when it gains inside
     in-neighbours, at most ``min(K - |S|, later_u)`` of them, ``later_u`` its in-neighbours
-    of higher index. A False entry proves nothing (a small set with ``v < s`` exists; the
-    exact check decides). Cost: tens of thousands of sets for the dense 20-node graphs of
-    meetings (about 16 ms a graph against 60-100 ms for the enumeration).
+    of higher index. A small set S with ``v < s`` whose complement has a nonempty r-core K
+    gives the violating pair (S, K) (``v[K] = 0``): 0, not robust. Otherwise -1 proves
+    nothing (a small set with ``v < s - 1`` and no closed partner; the exact check decides).
+    Cost: tens of thousands of sets for the dense 20-node graphs of meetings (about 16 ms a
+    graph against 60-100 ms for the enumeration).
 
     ``adjacency`` is a validated boolean stack (M, n, n), ``s <= n``.
     """
     m, n, _ = adjacency.shape
-    proven = np.zeros(m, dtype=bool)
     if m == 0:
-        return proven
+        return np.zeros(0, dtype=np.int8)
     k_max = n // 2
     # Relabel each graph by decreasing in-degree (robustness does not depend on the labels):
     # sets of high-degree nodes, which keep their outside in-neighbours, are pruned early
@@ -203,6 +204,7 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
     inside = np.zeros((m, n), dtype=np.int16)
     top = np.full(m, -1)
     failed = np.zeros(m, dtype=bool)
+    witnessed = np.zeros(m, dtype=bool)
     nodes = np.arange(n)
     for size in range(1, k_max + 1):
         if gid.size == 0:
@@ -224,13 +226,14 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
             nbad = bad.sum(axis=1)
             hit = nbad >= max(1, size - s + 1)  # v[S] < s: a small set a pair may start from
             if hit.any():
-                # v[S] = s - 1 leaves its partner v = 0: an r-closed set outside S, which
-                # exists exactly when the r-core of the complement is nonempty.
-                last = hit & (size - nbad == s - 1)
-                if last.any():
-                    k = np.flatnonzero(last)
-                    core = r_core(adjacency[g[k]], ~mem[k], r)
-                    hit[k[~core.any(axis=1)]] = False
+                # A partner with v = 0 is an r-closed set outside S; one exists exactly when
+                # the r-core of the complement is nonempty, and then (S, core) is a
+                # violating pair. Without it, v[S] = s - 1 leaves no partner at all.
+                k = np.flatnonzero(hit)
+                core = r_core(adjacency[g[k]], ~mem[k], r).any(axis=1)
+                witnessed[np.unique(g[k[core]])] = True
+                harmless = ~core & (size - nbad[k] == s - 1)
+                hit[k[harmless]] = False
                 failed[np.unique(g[hit])] = True
             possible = mem & (ins + np.minimum(rem, later[g, ji, :]) >= need[g])
             alive = ((mem & ~possible).sum(axis=1) < s) & ~failed[g]
@@ -245,5 +248,6 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
         member = np.concatenate(out_m)
         inside = np.concatenate(out_i)
         top = np.concatenate(out_t)
-    proven[:] = ~failed
-    return proven
+    verdict = np.where(failed, np.int8(-1), np.int8(1))
+    verdict[witnessed] = 0
+    return verdict

@@ -354,9 +354,9 @@ def is_rs_robust(adjacency: ArrayLike, r: int, s: int) -> bool | NDArray[np.bool
         found = anchor_witnesses(stack[todo], r, s)[0]
         todo = todo[~found]
     if todo.size and n >= ROBUST_CERTIFICATE_MIN_NODES:
-        proven = small_set_certificates(stack[todo], r, s)
-        result[todo[proven]] = True
-        todo = todo[~proven]
+        settled = small_set_certificates(stack[todo], r, s)
+        result[todo[settled == 1]] = True
+        todo = todo[settled < 0]
     if todo.size:
         rest = stack[todo] if todo.size < stack.shape[0] else stack
         m = rest.shape[0]

@@ -76,10 +76,11 @@ def test_verdicts_with_certificates_match_brute_force(case) -> None:
 @given(case=cases())
 def test_small_set_proofs_are_robust_graphs(case) -> None:
     g, r, s = case
-    proven = bool(small_set_certificates(g[None], r, s)[0])
+    verdict = int(small_set_certificates(g[None], r, s)[0])
+    proven = verdict == 1
     exact = bool(is_rs_robust(g, r, s))
-    if proven:
-        assert exact
+    if verdict >= 0:
+        assert exact == proven
     # the claim behind it, by enumeration: every set of at most n/2 nodes with v < s has
     # v = s - 1 and a complement without an r-closed subset (brute force over its subsets)
     n = len(g)
@@ -102,11 +103,12 @@ def test_small_set_search_proves_dense_meeting_graphs() -> None:
     rng = np.random.default_rng(4)
     P = rng.uniform(0.45, 1.0, size=(n, n))
     graphs = validate_adjacency(rng.random((6, n, n)) < P)
-    proven = small_set_certificates(graphs, r, s)
+    verdict = small_set_certificates(graphs, r, s)
     values = robustness.subset_values(graphs, r)
     exact = robustness._robust_from_values(values, s)
-    assert not (proven & ~exact).any()
-    assert proven.sum() >= 1
+    assert not ((verdict == 1) & ~exact).any()
+    assert not ((verdict == 0) & exact).any()
+    assert (verdict == 1).sum() >= 1
 
 
 @pytest.mark.parametrize("n", [12, 14, 16])
