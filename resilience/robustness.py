@@ -72,10 +72,11 @@ PAIR_LIST_MAX_NODES = 14
 #: it enumerates; below, the enumeration is about as cheap (0.005 ms a graph at n = 7).
 CERTIFICATE_MIN_NODES = 12
 
-#: From this many nodes on :func:`is_rs_robust` tries to prove robustness by the pruned
-#: small-set search (:func:`rmipp.resilience.certificates.small_set_certificates`, about 16 ms
-#: a 20-node graph) before the enumeration (60-100 ms there; 6 ms at 16 nodes).
-ROBUST_CERTIFICATE_MIN_NODES = 18
+#: From this many nodes on :func:`is_rs_robust` runs the pruned small-set search
+#: (:func:`rmipp.resilience.certificates.small_set_certificates`) before the enumeration.
+#: Measured on unions of two rounds of a meeting-like matrix: 1.9 against 3.1 ms a graph at
+#: 16 nodes, 7.7 against 15.1 at 18, 14.8 against 73.8 at 20.
+ROBUST_CERTIFICATE_MIN_NODES = 16
 
 #: Number of float32 entries of one chunk of in-neighbour counts (small chunks stay in cache).
 _CHUNK_ENTRIES = 1 << 16
