@@ -193,15 +193,16 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
     rows = np.arange(m)[:, None, None]
     adjacency = adjacency[rows, order[:, :, None], order[:, None, :]]
     adj = adjacency.astype(np.int8)
-    deg = adj.sum(axis=1, dtype=np.int16)  # (M, n)
-    need = deg - r + 1  # inside in-neighbours that make a node lose r outside ones
-    # later[g, j, u]: in-neighbours of u with index > j in graph g
-    later = np.flip(np.cumsum(np.flip(adj, axis=1), axis=1, dtype=np.int16), axis=1)
-    later = np.concatenate([later[:, 1:], np.zeros((m, 1, n), np.int16)], axis=1)
+    # slack[u] = need_u - (in-neighbours of u inside S), need_u = d_u - r + 1: u has at most
+    # r - 1 in-neighbours outside S (it is "bad", not in X_S) exactly when slack <= 0.
+    need = (adj.sum(axis=1, dtype=np.int16) - r + 1).astype(np.int8)  # (M, n)
+    # later[g, j, u]: in-neighbours of u with index > j in graph g (at most n - 1: int8)
+    later = np.flip(np.cumsum(np.flip(adj, axis=1), axis=1, dtype=np.int8), axis=1)
+    later = np.concatenate([later[:, 1:], np.zeros((m, 1, n), np.int8)], axis=1)
     # the empty set as the root of every graph's search
     gid = np.arange(m)
     member = np.zeros((m, n), dtype=bool)
-    inside = np.zeros((m, n), dtype=np.int16)
+    slack = need.copy()
     top = np.full(m, -1)
     failed = np.zeros(m, dtype=bool)
     witnessed = np.zeros(m, dtype=bool)
@@ -210,6 +211,7 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
         if gid.size == 0:
             break
         rem = k_max - size
+        gain = np.minimum(later, np.int8(rem))  # inside in-neighbours still to come, at most
         out_g, out_m, out_i, out_t = [], [], [], []
         step = max(1, _FRONTIER_ENTRIES // n)
         for start in range(0, gid.size, step):
@@ -217,12 +219,12 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
             fi, ji = np.nonzero(nodes[None, :] > top[sl, None])
             fi += start
             g = gid[fi]
-            keep = ~failed[g]
+            keep = ~(failed | witnessed)[g]
             fi, ji, g = fi[keep], ji[keep], g[keep]
             mem = member[fi]
             mem[np.arange(fi.size), ji] = True
-            ins = inside[fi] + adj[g, ji, :]
-            bad = mem & (ins >= need[g])
+            sla = slack[fi] - adj[g, ji, :]
+            bad = mem & (sla <= 0)
             nbad = bad.sum(axis=1)
             hit = nbad >= max(1, size - s + 1)  # v[S] < s: a small set a pair may start from
             if hit.any():
@@ -235,18 +237,20 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
                 harmless = ~core & (size - nbad[k] == s - 1)
                 hit[k[harmless]] = False
                 failed[np.unique(g[hit])] = True
-            possible = mem & (ins + np.minimum(rem, later[g, ji, :]) >= need[g])
-            alive = ((mem & ~possible).sum(axis=1) < s) & ~failed[g]
-            if rem > 0:
-                out_g.append(g[alive])
-                out_m.append(mem[alive])
-                out_i.append(ins[alive])
-                out_t.append(ji[alive])
+            if rem == 0:
+                continue
+            # members that may still become bad; the others stay in X_S in every extension
+            possible = (mem & (sla <= gain[g, ji, :])).sum(axis=1)
+            alive = (size - possible < s) & ~(failed | witnessed)[g]
+            out_g.append(g[alive])
+            out_m.append(mem[alive])
+            out_i.append(sla[alive])
+            out_t.append(ji[alive])
         if not out_g:
             break
         gid = np.concatenate(out_g)
         member = np.concatenate(out_m)
-        inside = np.concatenate(out_i)
+        slack = np.concatenate(out_i)
         top = np.concatenate(out_t)
     verdict = np.where(failed, np.int8(-1), np.int8(1))
     verdict[witnessed] = 0
