@@ -64,3 +64,15 @@ def graph_probability(graph: np.ndarray, P: np.ndarray) -> float:
             if u != v:
                 prob *= P[u, v] if graph[u, v] else 1.0 - P[u, v]
     return prob
+
+
+def assert_violating_pair(adjacency, a: frozenset[int], b: frozenset[int], r: int, s: int) -> None:
+    """(a, b) breaks all three conditions of LeBlanc et al. 2013, Def. 5: both nonempty and
+    disjoint, neither fully r-reachable, and fewer than s reachable nodes between them."""
+    assert a
+    assert b
+    assert not (a & b)
+    xa, xb = x_set(adjacency, a, r), x_set(adjacency, b, r)
+    assert len(xa) < len(a)
+    assert len(xb) < len(b)
+    assert len(xa) + len(xb) < s

@@ -20,16 +20,9 @@ from tests.resilience import brute_force as bf
 
 
 def _check_witness(g: np.ndarray, s1: np.ndarray, s2: np.ndarray, r: int, s: int) -> None:
-    """The pair breaks all three conditions of LeBlanc et al. 2013, Def. 5 (brute force)."""
-    a = frozenset(np.flatnonzero(s1).tolist())
-    b = frozenset(np.flatnonzero(s2).tolist())
-    assert a
-    assert b
-    assert not (a & b)
-    xa, xb = bf.x_set(g, a, r), bf.x_set(g, b, r)
-    assert len(xa) < len(a)
-    assert len(xb) < len(b)
-    assert len(xa) + len(xb) < s
+    """The pair (as boolean masks) breaks all three conditions of Def. 5 (brute force)."""
+    bf.assert_violating_pair(g, frozenset(np.flatnonzero(s1).tolist()),
+                             frozenset(np.flatnonzero(s2).tolist()), r, s)
 
 
 @st.composite

@@ -183,14 +183,7 @@ def test_violating_pair_is_a_certificate(n: int) -> None:
             pair = violating_pair(g, r, s)
             assert (pair is None) == bool(ok)
             if pair is not None:
-                a, b = pair
-                assert a
-                assert b
-                assert not (a & b)
-                xa, xb = bf.x_set(g, a, r), bf.x_set(g, b, r)
-                assert len(xa) < len(a)
-                assert len(xb) < len(b)
-                assert len(xa) + len(xb) < s
+                bf.assert_violating_pair(g, *pair, r, s)
 
 
 @pytest.mark.parametrize("n", range(2, 9))
