@@ -31,10 +31,14 @@ of at most ``1 - confidence`` under the normal approximation) or two finalists t
 whose exact diagram :func:`rmipp.resilience.diagram.select_diagram` affords (``method="auto"``
 or ``"exact"``) are exact and never sampled.
 
-Expected rounds (paper Sec. IV, ``#_t``) are simulated per placement until their standard
-error is below ``rounds_tolerance`` (or ``rounds_samples`` runs), exactly from the diagram
-where it exists: a first batch of ``rounds_batch`` runs, then in one batch the runs its
-variance asks for (two-stage sampling), and so on. Every estimate keeps its standard error.
+Expected rounds (paper Sec. IV, ``#_t``) are computed exactly from the diagram where it exists
+and simulated otherwise, until the standard error of a subarea's mean rounds over its
+placements (the number the mission reports) is below ``rounds_tolerance``: a first batch of
+``rounds_batch`` runs per placement, then the runs of the Neyman allocation over the
+placements, re-estimated until the target holds (or ``rounds_samples`` runs). Before, every
+placement was sampled to the tolerance on its own (``rounds_scope="placement"``): K = 10
+placements then drew about K times the runs that the subarea's mean needs. Every estimate keeps
+its standard error.
 """
 
 from __future__ import annotations
@@ -83,9 +87,15 @@ class SearchOptions:
     first_batch : int
         Graphs per placement in the first stage. Default 250.
     rounds_tolerance : float
-        Target standard error of each placement's expected rounds. Default 0.05.
+        Target standard error of the expected rounds (of the estimate ``rounds_scope`` names).
+        Default 0.05.
+    rounds_scope : {"subarea", "placement"}
+        ``"subarea"`` (default): the mean rounds of a subarea over its placements, the paper's
+        ``#_t`` as the mission reports it, meets the tolerance (Neyman allocation of the runs
+        over the placements); ``"placement"``: every placement's own estimate does (with
+        ``rounds_batch = 200`` the search before the subarea scope, bit for bit).
     rounds_batch : int
-        Simulated runs of the first (and smallest) batch of the expected rounds. Default 200.
+        Simulated runs of the first batch of the expected rounds (per placement). Default 50.
     rounds_samples : int
         Cap on simulated runs per placement. Default 10,000 (the exhaustive count).
     max_rounds : int
@@ -99,7 +109,8 @@ class SearchOptions:
     confidence: float = 0.999
     first_batch: int = 250
     rounds_tolerance: float = 0.05
-    rounds_batch: int = 200
+    rounds_scope: str = "subarea"
+    rounds_batch: int = 50
     rounds_samples: int = 10_000
     max_rounds: int = 1000
     winner_budget: bool = False
@@ -111,6 +122,10 @@ class SearchOptions:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if not 0.5 < self.confidence < 1.0:
             raise ValueError(f"confidence must lie in (0.5, 1), got {self.confidence!r}")
+        if self.rounds_scope not in ("subarea", "placement"):
+            raise ValueError(
+                f"rounds_scope must be 'subarea' or 'placement', got {self.rounds_scope!r}"
+            )
         if not isinstance(self.winner_budget, bool):
             raise ValueError(f"winner_budget must be a bool, got {self.winner_budget!r}")
         for name in ("first_batch", "rounds_batch", "rounds_samples", "max_rounds"):
@@ -230,13 +245,100 @@ def race(
     return winner
 
 
+class _RoundsSample:
+    """Running sums of the simulated rounds of one placement (its own random stream)."""
+
+    def __init__(self, P: NDArray[np.float64], seed: int) -> None:
+        self.P = P
+        self.rng = np.random.default_rng(seed)
+        self.total = self.total_sq = 0.0
+        self.runs = self.unfinished = 0
+
+    def draw(self, runs: int, r: int, s: int, max_rounds: int) -> None:
+        rounds, left = simulate_rounds(self.P, r, s, runs, max_rounds, self.rng)
+        self.total += float(rounds.sum())
+        self.total_sq += float(np.square(rounds, dtype=np.float64).sum())
+        self.runs += runs
+        self.unfinished += left
+
+    @property
+    def mean(self) -> float:
+        return self.total / self.runs
+
+    @property
+    def variance(self) -> float:
+        """Sample variance of the rounds of one run."""
+        mean = self.mean
+        return max(self.total_sq / self.runs - mean * mean, 0.0) * self.runs / max(self.runs - 1, 1)
+
+    @property
+    def stderr(self) -> float:
+        return math.sqrt(self.variance / self.runs)
+
+
+def _rounds_per_placement(sample: _RoundsSample, r: int, s: int, options: SearchOptions) -> None:
+    """Two-stage sampling of one placement to ``rounds_tolerance`` (Stein 1945)."""
+    batch = options.rounds_batch
+    while True:
+        batch = min(batch, options.rounds_samples - sample.runs)
+        sample.draw(batch, r, s, options.max_rounds)
+        if sample.stderr < options.rounds_tolerance or sample.runs >= options.rounds_samples:
+            return
+        # The runs the variance so far asks for, drawn as one batch (at least ``rounds_batch``),
+        # since one simulation of many runs costs about as many robustness calls as one of few.
+        batch = max(
+            options.rounds_batch,
+            math.ceil(sample.variance / options.rounds_tolerance**2) - sample.runs,
+        )
+
+
+def _rounds_of_subarea(
+    samples: list[_RoundsSample], placements: int, r: int, s: int, options: SearchOptions
+) -> None:
+    """Sample the placements until the subarea's mean rounds meets ``rounds_tolerance``.
+
+    The mean over the K placements has the variance ``sum_i v_i / n_i / K^2`` (exact and
+    impossible placements add nothing), so the target is ``sum_i v_i / n_i <= (K tol)^2``. After a
+    first batch of ``rounds_batch`` runs each, every placement gets the runs of the Neyman
+    allocation (Neyman, "On the two different aspects of the representative method", JRSS 97,
+    1934: for a fixed total, ``n_i`` proportional to the standard deviation ``sigma_i`` minimises
+    the variance of the mean), ``n_i = sigma_i sum_j sigma_j / (K tol)^2``, with the variances
+    re-estimated after every stage. When every ``n_i`` is at least its allocation the target
+    holds, so each stage that does not stop draws at least one run (or every placement is at
+    ``rounds_samples``).
+    """
+    for sample in samples:
+        sample.draw(min(options.rounds_batch, options.rounds_samples), r, s, options.max_rounds)
+    target = (placements * options.rounds_tolerance) ** 2
+    while samples:
+        if sum(x.variance / x.runs for x in samples) <= target:
+            return
+        sigma = [math.sqrt(x.variance) for x in samples]
+        scale = sum(sigma) / target
+        more = [
+            min(max(math.ceil(sd * scale) - x.runs, 0), options.rounds_samples - x.runs)
+            for sd, x in zip(sigma, samples, strict=True)
+        ]
+        if not any(more):
+            return
+        for extra, sample in zip(more, samples, strict=True):
+            if extra:
+                sample.draw(extra, r, s, options.max_rounds)
+
+
 def rounds_of(
     cand: Candidate, r: int, s: int, method: str, options: SearchOptions
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    """Expected rounds of every placement of ``cand``: values, standard errors, truncated."""
+    """Expected rounds of every placement of ``cand``: values, standard errors, truncated.
+
+    ``options.rounds_scope`` says which estimate meets ``rounds_tolerance``: the subarea's mean
+    over its placements (what the mission reports, :func:`_rounds_of_subarea`) or each
+    placement's own (:func:`_rounds_per_placement`).
+    """
     k = len(cand.matrices)
     values, errors = np.empty(k), np.empty(k)
     truncated = np.zeros(k, dtype=bool)
+    sampled: dict[int, _RoundsSample] = {}
     for i, P in enumerate(cand.matrices):
         if cand.diagrams[i] is not None or not is_rs_robust(P > 0, r, s):
             res = expected_rounds(
@@ -249,27 +351,14 @@ def rounds_of(
             )
             values[i], errors[i], truncated[i] = res.value, res.stderr, res.truncated
             continue
-        rng = np.random.default_rng(cand.rounds_seeds[i])
-        total = total_sq = 0.0
-        runs = unfinished = 0
-        batch = options.rounds_batch
-        while True:
-            batch = min(batch, options.rounds_samples - runs)
-            rounds, left = simulate_rounds(P, r, s, batch, options.max_rounds, rng)
-            total += float(rounds.sum())
-            total_sq += float(np.square(rounds, dtype=np.float64).sum())
-            runs += batch
-            unfinished += left
-            mean = total / runs
-            var = max(total_sq / runs - mean * mean, 0.0) * runs / max(runs - 1, 1)
-            err = math.sqrt(var / runs)
-            if err < options.rounds_tolerance or runs >= options.rounds_samples:
-                break
-            # Two-stage sampling (Stein 1945): the runs the variance so far asks for, drawn as
-            # one batch (at least ``rounds_batch``), since one simulation of many runs costs
-            # about as many robustness calls as one of few.
-            batch = max(options.rounds_batch, math.ceil(var / options.rounds_tolerance**2) - runs)
-        values[i], errors[i], truncated[i] = mean, err, unfinished > 0
+        sampled[i] = _RoundsSample(P, cand.rounds_seeds[i])
+    if options.rounds_scope == "placement":
+        for sample in sampled.values():
+            _rounds_per_placement(sample, r, s, options)
+    else:
+        _rounds_of_subarea(list(sampled.values()), k, r, s, options)
+    for i, sample in sampled.items():
+        values[i], errors[i], truncated[i] = sample.mean, sample.stderr, sample.unfinished > 0
     return values, errors, truncated
 
 

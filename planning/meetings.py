@@ -138,6 +138,15 @@ class SubareaScore:
         return float(np.mean(self.rounds)) if self.rounds.size else math.nan
 
     @property
+    def mean_rounds_stderr(self) -> float:
+        """Standard error of :attr:`mean_rounds` from the estimators' own errors:
+        ``sqrt(sum_i stderr_i^2) / K`` (the adaptive search's target, see
+        :mod:`planning.meeting_search`)."""
+        if not self.rounds_stderr.size:
+            return math.nan
+        return float(np.sqrt(np.sum(self.rounds_stderr**2)) / self.rounds_stderr.size)
+
+    @property
     def best(self) -> int:
         """Index of the placement with the highest ``P_r`` (first one on ties)."""
         if not self.probabilities.size:

@@ -10,6 +10,7 @@ import pytest
 from rmipp.planning.meeting_search import SearchOptions
 from rmipp.planning.meetings import select_meetings
 from rmipp.resilience.probability import probability_rs_robust
+from rmipp.resilience.rounds import expected_rounds
 from tests.planning.test_meetings import link_probability, small_grid
 
 KW = dict(n=5, F=1, m=2, f=4, samples=4, seed=3)
@@ -114,8 +115,9 @@ def test_exact_placements_are_not_sampled():
                 assert (a.probability_samples == 0).all()
 
 
-def test_rounds_agree_within_their_errors():
-    _, exhaustive, adaptive = _plans(rounds=True, rounds_tolerance=0.05)
+@pytest.mark.parametrize("scope", ["subarea", "placement"])
+def test_rounds_agree_within_their_errors(scope):
+    _, exhaustive, adaptive = _plans(rounds=True, rounds_tolerance=0.05, rounds_scope=scope)
     for ex, ad in zip(exhaustive.meetings, adaptive.meetings, strict=True):
         for a, e in zip(ad.scores, ex.scores, strict=True):
             if not a.feasible:
@@ -125,12 +127,25 @@ def test_rounds_agree_within_their_errors():
             gap = np.abs(a.rounds - e.rounds)[finite]
             tol = 5 * np.hypot(a.rounds_stderr, e.rounds_stderr)[finite] + 1e-9
             assert (gap <= tol).all()
-            assert (a.rounds_stderr[finite] < 0.05 + 1e-12).all() or (a.rounds_stderr == 0).all()
+            # the subarea's mean, as the mission reports it, against the exhaustive one
+            assert abs(a.mean_rounds - e.mean_rounds) <= 5 * math.hypot(
+                a.mean_rounds_stderr, e.mean_rounds_stderr
+            ) + 1e-9
+            if scope == "placement":
+                assert (a.rounds_stderr[finite] < 0.05 + 1e-12).all()
+            else:
+                assert a.mean_rounds_stderr < 0.05 + 1e-12
 
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("tolerance", 0.0), ("confidence", 1.0), ("first_batch", 0), ("rounds_tolerance", -1.0)],
+    [
+        ("tolerance", 0.0),
+        ("confidence", 1.0),
+        ("first_batch", 0),
+        ("rounds_tolerance", -1.0),
+        ("rounds_scope", "area"),
+    ],
 )
 def test_bad_options_raise(field, value):
     with pytest.raises(ValueError, match=field):
@@ -153,7 +168,9 @@ def test_rounds_take_few_batches_and_meet_their_tolerance(monkeypatch):
         return real(P, r, s, samples, max_rounds, rng)
 
     monkeypatch.setattr(meeting_search, "simulate_rounds", counting)
-    _, exhaustive, adaptive = _plans(rounds=True, rounds_tolerance=0.02)
+    _, exhaustive, adaptive = _plans(
+        rounds=True, rounds_tolerance=0.02, rounds_scope="placement", rounds_batch=200
+    )
     simulated = [
         (a.rounds_stderr[k], e.rounds[k], e.rounds_stderr[k], a.rounds[k])
         for ad, ex in zip(adaptive.meetings, exhaustive.meetings, strict=True)
@@ -169,3 +186,68 @@ def test_rounds_take_few_batches_and_meet_their_tolerance(monkeypatch):
     for err, ex_value, ex_err, ad_value in simulated:
         assert err < 0.02 or err == pytest.approx(0.0)
         assert abs(ad_value - ex_value) <= 5 * math.hypot(err, ex_err) + 1e-9
+
+
+def _counting_runs(monkeypatch) -> list[int]:
+    from rmipp.planning import meeting_search
+
+    runs: list[int] = []
+    real = meeting_search.simulate_rounds
+
+    def counting(P, r, s, samples, max_rounds, rng):
+        runs.append(samples)
+        return real(P, r, s, samples, max_rounds, rng)
+
+    monkeypatch.setattr(meeting_search, "simulate_rounds", counting)
+    return runs
+
+
+@pytest.mark.parametrize("tolerance", [0.02, 0.05])
+def test_subarea_rounds_meet_the_tolerance_with_fewer_runs(monkeypatch, tolerance):
+    runs = _counting_runs(monkeypatch)
+    _, exhaustive, per_placement = _plans(
+        rounds=True, rounds_tolerance=tolerance, rounds_scope="placement", rounds_batch=200
+    )
+    placement_runs = sum(runs)
+    runs.clear()
+    _, _, per_subarea = _plans(rounds=True, rounds_tolerance=tolerance)
+    subarea_runs = sum(runs)
+    assert subarea_runs < placement_runs / 2  # K = 4 placements: the mean needs fewer runs
+    checked = 0
+    for ex, pl, sa in zip(exhaustive.meetings, per_placement.meetings, per_subarea.meetings,
+                          strict=True):
+        assert sa.chosen == pl.chosen == ex.chosen  # the rounds never decide sb*
+        for e, a in zip(ex.scores, sa.scores, strict=True):
+            if not a.feasible or not np.isfinite(e.rounds).all():
+                continue
+            checked += 1
+            # the stated error of the subarea's mean: within the target ...
+            assert a.mean_rounds_stderr < tolerance + 1e-12
+            # ... and honest: the exhaustive mean (10,000 runs a placement) lies within it
+            assert abs(a.mean_rounds - e.mean_rounds) <= 5 * math.hypot(
+                a.mean_rounds_stderr, e.mean_rounds_stderr
+            ) + 1e-9
+    assert checked
+
+
+def test_neyman_allocation_meets_its_target_and_favours_the_spread(monkeypatch):
+    """A placement whose rounds vary more gets more runs; the target variance holds."""
+    from rmipp.planning.meeting_search import SearchOptions, _rounds_of_subarea, _RoundsSample
+
+    n, r, s = 5, 2, 2
+    sure = np.full((n, n), 0.97)
+    weak = np.full((n, n), 0.45)
+    for P in (sure, weak):
+        np.fill_diagonal(P, 0.0)
+    options = SearchOptions(rounds_tolerance=0.03, rounds_batch=30)
+    samples = [_RoundsSample(sure, 1), _RoundsSample(weak, 2)]
+    _rounds_of_subarea(samples, 2, r, s, options)
+    assert samples[1].runs > samples[0].runs
+    assert sum(x.variance / x.runs for x in samples) <= (2 * 0.03) ** 2
+    # against the exact expected rounds of the robustness diagram (n = 5)
+    for x, P in ((samples[0], sure), (samples[1], weak)):
+        exact = expected_rounds(P, r, s, method="exact")
+        assert exact.method == "exact"
+        # (+ 3 / runs: when every run took the same rounds the sample variance is 0, and the
+        # rule of three bounds the chance of a different count at 95 %)
+        assert abs(x.mean - exact.value) <= 5 * x.stderr + 3 / x.runs
