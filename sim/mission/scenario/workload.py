@@ -50,7 +50,11 @@ simulated runs need one round instead of :data:`TYPICAL_ROUNDS`: it may take ten
 than predicted (quickstart, Monte Carlo: 0.32 s measured, 2.7 s modelled; world_50m and
 world_100m with the adaptive search: 2.2 s and 3.8 s measured, 42 s and 64 s modelled). The
 adaptive search is modelled at the exhaustive figure over :data:`ADAPTIVE_SPEEDUP`, the
-smallest speed-up measured.
+smallest speed-up measured, up to 11 robots. From 12 robots on the robustness checks rest on
+certificates (violating pairs, the small-set search) whose cost the formula ``c(n)`` no longer
+describes (at n = 16 it predicted 47 h for a plan that takes minutes); there the adaptive plan
+is modelled by its measured CPU seconds per placement (:data:`ADAPTIVE_PLACEMENT_SECONDS`:
+0.15 s at 12 robots, 7.4 s at 20, paper_n7_f2 world).
 """
 
 from __future__ import annotations
@@ -111,6 +115,17 @@ COMM_ON_DEMAND_PER_CELL = 7.0e-4
 #: The adaptive meeting search's speed-up over the exhaustive one, the smallest measured on
 #: paper_n7_f2 (docs/scaling.md, "Meeting plan": 3.5x worst, 8.0x median over 22 worlds).
 ADAPTIVE_SPEEDUP = 3.5
+#: From this team size on the robustness checks use certificates
+#: (``rmipp.resilience.robustness.CERTIFICATE_MIN_NODES``; a test keeps the two equal) and the
+#: adaptive plan is modelled by :data:`ADAPTIVE_PLACEMENT_SECONDS`, not by ``check_cost``.
+CERTIFICATE_MIN_NODES = 12
+#: Measured CPU seconds per placement of the adaptive plan with certificates, by team size, in
+#: the paper_n7_f2 world with 4,000 graphs a placement (``benchmarks/bench_scale.py
+#: ::test_meeting_plan_large_team`` and ``scripts/team_size_scaling.py --plan-cpu``;
+#: docs/scaling.md, "Team size"); log-linear in n between and beyond them.
+ADAPTIVE_PLACEMENT_SECONDS = {12: 0.15, 20: 7.4}
+#: Graphs per placement of the measurements above (the plan's budget scales them).
+ADAPTIVE_CALIBRATION_SAMPLES = 4000
 
 _HOUR = 3600.0
 
@@ -135,6 +150,20 @@ def check_cost(n: int) -> float:
     return CHECK_SECONDS + CHECK_PER_SUBSET * n * n * 2.0**n
 
 
+def adaptive_placement_seconds(n: int, probability_samples: int) -> float:
+    """Seconds per placement of the adaptive plan from :data:`CERTIFICATE_MIN_NODES` robots on:
+    :data:`ADAPTIVE_PLACEMENT_SECONDS` interpolated log-linearly in n (extrapolated along the
+    nearest two points), scaled by the budget of graphs a placement."""
+    sizes = sorted(ADAPTIVE_PLACEMENT_SECONDS)
+    lo = max([k for k in sizes if k <= n] or sizes[:1])
+    hi = min([k for k in sizes if k > lo] or sizes[-1:])
+    if hi == lo:
+        lo, hi = sizes[-2], sizes[-1]
+    a, b = math.log(ADAPTIVE_PLACEMENT_SECONDS[lo]), math.log(ADAPTIVE_PLACEMENT_SECONDS[hi])
+    seconds = math.exp(a + (b - a) * (n - lo) / (hi - lo))
+    return seconds * max(1.0, probability_samples / ADAPTIVE_CALIBRATION_SAMPLES)
+
+
 def uses_diagram(n: int, method: str) -> bool:
     """Whether the meeting plan evaluates placements exactly (a decision diagram)."""
     return method == "exact" or (method == "auto" and n * (n - 1) <= AUTO_MAX_UNCERTAIN)
@@ -145,10 +174,14 @@ def meeting_plan_seconds(
     method: str, search: str = "exhaustive",
 ) -> float:
     """Predicted seconds of the offline meeting plan (see module notes); the adaptive search
-    is predicted at the exhaustive figure over :data:`ADAPTIVE_SPEEDUP`."""
+    is predicted at the exhaustive figure over :data:`ADAPTIVE_SPEEDUP`, and from
+    :data:`CERTIFICATE_MIN_NODES` robots on by its measured cost a placement
+    (:func:`adaptive_placement_seconds`)."""
     placements = max(areas - 1, 0) * subareas * meeting_samples
     if uses_diagram(n, method):
         per = DIAGRAM_SECONDS.get(n, DIAGRAM_SECONDS[max(DIAGRAM_SECONDS)])
+    elif search == "adaptive" and n >= CERTIFICATE_MIN_NODES:
+        per = adaptive_placement_seconds(n, probability_samples)
     else:
         c = check_cost(n)
         per = probability_samples * c + ROUND_RUNS * (TYPICAL_ROUNDS * c + RUN_SECONDS)

@@ -280,3 +280,34 @@ def test_the_shipped_big_worlds_are_predicted_with_their_approximations():
     exhaustive = wl.meeting_plan_seconds(7, 4, 6, 5, 4000, "monte_carlo", "exhaustive")
     adaptive = wl.meeting_plan_seconds(7, 4, 6, 5, 4000, "monte_carlo", "adaptive")
     assert adaptive == pytest.approx(exhaustive / wl.ADAPTIVE_SPEEDUP)
+
+
+def test_the_certificate_threshold_mirrors_the_robustness_checks():
+    from rmipp.resilience import robustness
+
+    assert wl.CERTIFICATE_MIN_NODES == robustness.CERTIFICATE_MIN_NODES
+
+
+def test_large_teams_use_the_measured_adaptive_cost():
+    # the calibration points themselves, per placement: (m - 1) f K placements
+    for n, seconds in wl.ADAPTIVE_PLACEMENT_SECONDS.items():
+        assert wl.meeting_plan_seconds(n, 3, 5, 10, 4000, "monte_carlo", "adaptive") == (
+            pytest.approx(100 * seconds))
+    sizes = range(wl.CERTIFICATE_MIN_NODES, 25)
+    per = [wl.adaptive_placement_seconds(n, 4000) for n in sizes]
+    assert (np.diff(per) > 0).all()  # grows with the team, beyond the points too
+    assert wl.adaptive_placement_seconds(20, 8000) == pytest.approx(2 * per[20 - 12])
+    # a 16-robot plan is minutes, not the 47 h of the exhaustive formula over its speed-up
+    assert wl.meeting_plan_seconds(16, 3, 5, 10, 4000, "monte_carlo", "adaptive") < 3600
+    assert wl.meeting_plan_seconds(16, 3, 5, 10, 4000, "monte_carlo", "exhaustive") > 24 * 3600
+    # below the certificates the adaptive search stays at the exhaustive figure over the speed-up
+    assert wl.meeting_plan_seconds(8, 3, 10, 10, 4000, "monte_carlo", "adaptive") == (
+        pytest.approx(wl.meeting_plan_seconds(8, 3, 10, 10, 4000, "monte_carlo") / 3.5))
+
+
+def test_a_twenty_robot_team_is_accepted():
+    sc = parse_scenario({
+        "team": {"n": 20}, "consensus": {"F": 4}, "attack": {"robots": [0, 5, 10, 15]},
+        "planning": {"subareas": 5}})  # refused before: the exhaustive formula gave days
+    plan = wl.estimate_work(sc).meeting_plan
+    assert 60.0 < plan < wl.work_limit()
