@@ -169,14 +169,19 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
     nodes. A graph in which no set of at most K nodes has ``v < s`` is therefore robust; a
     small set with ``v = s - 1`` is harmless when the r-core of its complement is empty
     (its partner would need ``v = 0``, an r-closed set outside it, and every such set lies in
-    that core; see :func:`r_core`). The
+    that core; see :func:`r_core`). In general a small set with ``v[S] = t`` is harmless when
+    the ``(r + s - 1 - t)``-core of its complement is empty: a partner S2 with
+    ``v[S2] = w <= s - 1 - t`` has ``T = S2 - X_S2`` nonempty, and every node of T has at most
+    ``r - 1`` in-neighbours outside S2 plus the ``w`` nodes of ``X_S2``, so T lies in the
+    ``(r + w)``-core of the complement, which grows with w. The
     search grows sets in increasing node order (each set once) and prunes a set when every
     extension of at most K nodes keeps ``s`` or more nodes with r in-neighbours outside (then
     ``v >= s`` for all of them): node u of S can only lose that status when it gains inside
     in-neighbours, at most ``min(K - |S|, later_u)`` of them, ``later_u`` its in-neighbours
     of higher index. A small set S with ``v < s`` whose complement has a nonempty r-core K
     gives the violating pair (S, K) (``v[K] = 0``): 0, not robust. Otherwise -1 proves
-    nothing (a small set with ``v < s - 1`` and no closed partner; the exact check decides).
+    nothing (a small set with ``v < s - 1``, no closed partner and a nonempty wider core; the
+    exact check decides).
     Cost: tens of thousands of sets for the dense 20-node graphs of meetings (about 16 ms a
     graph against 60-100 ms for the enumeration).
 
@@ -234,7 +239,23 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
                 k = np.flatnonzero(hit)
                 core = r_core(adjacency[g[k]], ~mem[k], r).any(axis=1)
                 witnessed[np.unique(g[k[core]])] = True
-                harmless = ~core & (size - nbad[k] == s - 1)
+                # A partner with v = w <= s - 1 - v[S] keeps w nodes with r outside
+                # in-neighbours; the others have at most r - 1 + w outside the rest, so they
+                # lie in the (r + w)-core of the complement: without it, S has no partner.
+                slack_v = s - 1 - (size - nbad[k])
+                harmless = ~core & (slack_v == 0)
+                # A wider core K_w (w <= s - 1 - v[S]) with |X_K| <= s - 1 - v[S] and
+                # X_K != K is itself such a partner: (S, K_w) is a violating pair.
+                for q in np.unique(slack_v[~core & (slack_v > 0)]):
+                    sel = np.flatnonzero(~core & (slack_v == q))
+                    sub, outside = adjacency[g[k[sel]]], ~mem[k[sel]]
+                    for w in range(1, int(q) + 1):
+                        wide = r_core(sub, outside, r + w)
+                        size_k = wide.sum(axis=1)
+                        x = x_counts(sub, wide, r).sum(axis=1)
+                        pair = (size_k > 0) & (x <= q) & (x < size_k)
+                        witnessed[np.unique(g[k[sel[pair]]])] = True
+                    harmless[sel[size_k == 0]] = True
                 hit[k[harmless]] = False
                 failed[np.unique(g[hit])] = True
             if rem == 0:

@@ -3,6 +3,8 @@ enumeration and brute force."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -74,16 +76,21 @@ def test_small_set_proofs_are_robust_graphs(case) -> None:
     exact = bool(is_rs_robust(g, r, s))
     if verdict >= 0:
         assert exact == proven
-    # the claim behind it, by enumeration: every set of at most n/2 nodes with v < s has
-    # v = s - 1 and a complement without an r-closed subset (brute force over its subsets)
+    # the claim behind it, by enumeration: every set S of at most n/2 nodes with v[S] < s has
+    # a complement without a nonempty subset T whose nodes all have fewer than
+    # r + s - 1 - v[S] in-neighbours outside T (brute force over all subsets)
     n = len(g)
     values = robustness.subset_values(g[None], r)[:, 0]
     member = robustness.subset_membership(n)
     sizes = member.sum(axis=1)
-    closed = np.flatnonzero(values == 0)  # X_S empty (v = 0 means X_S = {} != S)
+    outside = (~member).astype(int) @ g.astype(int)  # (2^n, n): in-neighbours outside T
     harmless = True
     for mask in np.flatnonzero((values < s) & (sizes <= n // 2) & (sizes > 0)):
-        if values[mask] < s - 1 or np.any((closed & int(mask)) == 0):
+        threshold = r + s - 1 - int(values[mask])
+        closed = np.flatnonzero(
+            (sizes > 0) & np.all(~member | (outside < threshold), axis=1)
+        )
+        if np.any((closed & int(mask)) == 0):
             harmless = False
             break
     assert proven == harmless
@@ -168,3 +175,19 @@ def test_empty_stack() -> None:
     found, s1, s2 = anchor_witnesses(np.zeros((0, 5, 5), dtype=bool), 2, 2)
     assert found.shape == (0,)
     assert s1.shape == s2.shape == (0, 5)
+
+
+def test_graphs_of_the_twenty_robot_plan_are_decided_by_the_small_set_search() -> None:
+    """24 sampled meeting graphs of the 20-robot, F = 4 plan (r = s = 5) that the search of
+    single closed partners left to the enumeration (about 85 ms a graph): the wider cores now
+    prove or refute most of them, and every verdict is the enumeration's."""
+    data = np.load(Path(__file__).parent / "data" / "meeting_graphs_n20.npz")
+    n = int(data["n"])
+    graphs = np.unpackbits(data["packed"], axis=1)[:, : n * n].reshape(-1, n, n).astype(bool)
+    graphs = validate_adjacency(graphs)
+    verdict = small_set_certificates(graphs, 5, 5)
+    exact = robustness._robust_from_values(robustness.subset_values(graphs, 5), 5)
+    decided = verdict >= 0
+    assert ((verdict == 1) == exact)[decided].all()
+    assert (verdict == 1).sum() >= 12  # proofs
+    assert (verdict == 0).sum() >= 3  # witnesses
