@@ -54,8 +54,8 @@ smallest speed-up measured, up to 11 robots. From 12 robots on the robustness ch
 certificates (violating pairs, the small-set search) whose cost the formula ``c(n)`` no longer
 describes (at n = 16 it predicted 47 h for a plan that takes minutes); there the adaptive plan
 is modelled by its measured CPU seconds per placement (:data:`ADAPTIVE_PLACEMENT_SECONDS`:
-0.125 s at 12 robots, 3.95 s at 20, paper_n7_f2 world: 24.9 s and 394.6 s CPU for plans of 200
-and 100 placements).
+0.125 s at 12 robots, 0.87 s at 16, 3.95 s at 20, paper_n7_f2 world: 24.9 s, 86.8 s and
+394.6 s CPU for plans of 200, 100 and 100 placements).
 """
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ CERTIFICATE_MIN_NODES = 12
 #: the paper_n7_f2 world with 4,000 graphs a placement (``benchmarks/bench_scale.py
 #: ::test_meeting_plan_large_team`` and ``scripts/team_size_scaling.py --plan-cpu``;
 #: docs/scaling.md, "Team size"); log-linear in n between and beyond them.
-ADAPTIVE_PLACEMENT_SECONDS = {12: 0.125, 20: 3.95}
+ADAPTIVE_PLACEMENT_SECONDS = {12: 0.125, 16: 0.87, 20: 3.95}
 #: Graphs per placement of the measurements above (the plan's budget scales them).
 ADAPTIVE_CALIBRATION_SAMPLES = 4000
 
