@@ -206,7 +206,7 @@ def figure(rows: list[dict[str, str]], path: Path) -> None:
         ax.annotate(text, (n, limit), textcoords="offset points", xytext=(-110, 6), fontsize=8)
     ax.set_yscale("log")
     ax.set_xlabel("team size n (F: 4->1, 6->1, 8->2, 12->3, 16->3, 20->4)")
-    ax.set_ylabel("seconds (shared 2-core machine, load 5-9)")
+    ax.set_ylabel("seconds (shared 2-core machine, load about 3)")
     ax.set_title("paper_n7_f2 world: time against team size")
     ax.set_xticks(sorted(TOLERANCE_SHOWN))
     ax.set_xlim(3, 21)
