@@ -157,17 +157,22 @@ def test_unknown_search_raises():
         select_meetings(small_grid(), link_probability, **KW, search="greedy")
 
 
-def test_rounds_take_few_batches_and_meet_their_tolerance(monkeypatch):
+def _counting_runs(monkeypatch) -> list[int]:
     from rmipp.planning import meeting_search
 
-    calls: list[int] = []
+    runs: list[int] = []
     real = meeting_search.simulate_rounds
 
     def counting(P, r, s, samples, max_rounds, rng):
-        calls.append(samples)
+        runs.append(samples)
         return real(P, r, s, samples, max_rounds, rng)
 
     monkeypatch.setattr(meeting_search, "simulate_rounds", counting)
+    return runs
+
+
+def test_rounds_take_few_batches_and_meet_their_tolerance(monkeypatch):
+    calls = _counting_runs(monkeypatch)
     _, exhaustive, adaptive = _plans(
         rounds=True, rounds_tolerance=0.02, rounds_scope="placement", rounds_batch=200
     )
@@ -186,20 +191,6 @@ def test_rounds_take_few_batches_and_meet_their_tolerance(monkeypatch):
     for err, ex_value, ex_err, ad_value in simulated:
         assert err < 0.02 or err == pytest.approx(0.0)
         assert abs(ad_value - ex_value) <= 5 * math.hypot(err, ex_err) + 1e-9
-
-
-def _counting_runs(monkeypatch) -> list[int]:
-    from rmipp.planning import meeting_search
-
-    runs: list[int] = []
-    real = meeting_search.simulate_rounds
-
-    def counting(P, r, s, samples, max_rounds, rng):
-        runs.append(samples)
-        return real(P, r, s, samples, max_rounds, rng)
-
-    monkeypatch.setattr(meeting_search, "simulate_rounds", counting)
-    return runs
 
 
 @pytest.mark.parametrize("tolerance", [0.02, 0.05])
