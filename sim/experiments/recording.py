@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
-import tempfile
 from collections import defaultdict
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -34,6 +32,8 @@ from typing import Any
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+
+from rmipp.sim.files import atomic_path
 
 __all__ = ["METRICS", "RULE_COLOURS", "record_experiment", "run_metrics"]
 
@@ -100,30 +100,23 @@ def record_experiment(path: str | Path, lines: Iterable[Mapping[str, Any]], *,
     by_scenario: dict[str, list[Mapping[str, Any]]] = defaultdict(list)
     for line in lines:
         by_scenario[str(line.get("scenario") or "experiment")].append(line)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
     rec = rr.RecordingStream(application_id)
     rec.set_log_time_enabled(False)
-    try:
-        rec.save(tmp)
-        if name is not None:
-            rec.send_recording_name(str(name))
-        tabs = [_log_scenario(rec, rr.escape_entity_path_part(s), s, group)
-                for s, group in by_scenario.items()]
-        rec.send_blueprint(rrb.Blueprint(
-            rrb.Tabs(*tabs), rrb.BlueprintPanel(state="collapsed"),
-            rrb.SelectionPanel(state="collapsed"),
-            rrb.TimePanel(timeline="run", state="expanded", play_state="following"),
-            collapse_panels=False))
-        rec.flush()
-        rec.disconnect()
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        rec.disconnect()
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp:
+        try:
+            rec.save(tmp)
+            if name is not None:
+                rec.send_recording_name(str(name))
+            tabs = [_log_scenario(rec, rr.escape_entity_path_part(s), s, group)
+                    for s, group in by_scenario.items()]
+            rec.send_blueprint(rrb.Blueprint(
+                rrb.Tabs(*tabs), rrb.BlueprintPanel(state="collapsed"),
+                rrb.SelectionPanel(state="collapsed"),
+                rrb.TimePanel(timeline="run", state="expanded", play_state="following"),
+                collapse_panels=False))
+            rec.flush()
+        finally:
+            rec.disconnect()
     log.info("wrote experiment recording %s (%d runs)", path, len(lines))
     return path
 

@@ -45,6 +45,7 @@ from typing import Any, TextIO
 
 from rmipp.sim.experiments.processes import LOCK_NAME, DirectoryLock, die_with_parent
 from rmipp.sim.experiments.progress import Progress
+from rmipp.sim.files import atomic_file
 from rmipp.sim.mission.scenario import Scenario, parse_scenario, scenario_to_dict
 from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
 
@@ -203,12 +204,8 @@ def _append(fh: TextIO, obj: Mapping[str, Any]) -> None:
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".part")
-    with tmp.open("w") as fh:
+    with atomic_file(path) as fh:
         fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    tmp.replace(path)
 
 
 def _canonical(lines: Iterable[Mapping[str, Any]]) -> list[Mapping[str, Any]]:

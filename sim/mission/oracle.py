@@ -30,8 +30,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -40,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rmipp.planning.gp import Hyperparameters, fit_hyperparameters
+from rmipp.sim.files import atomic_file
 from rmipp.sim.mission.cache import cache_directory, offline, world_key
 from rmipp.sim.mission.plan_cache import code_fingerprint
 from rmipp.sim.mission.scenario import Scenario
@@ -177,15 +176,8 @@ def _cached(path: Path, key: str, build: Callable[[], OracleFit]) -> OracleFit:
         logger.warning("unreadable oracle cache %s (%s): refitting", path, exc)
     fit = build()
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as fh:
-                json.dump({"key": key, **asdict(fit)}, fh)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_file(path) as fh:
+            json.dump({"key": key, **asdict(fit)}, fh)
     except OSError as exc:
         logger.warning("could not cache the oracle fit in %s: %s", path, exc)
     return fit

@@ -25,7 +25,6 @@ import importlib.util
 import json
 import logging
 import os
-import tempfile
 import time
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
@@ -37,6 +36,7 @@ import numpy as np
 from rmipp.planning.grid import Grid
 from rmipp.planning.meeting_io import FORMAT, plan_from_arrays, plan_to_arrays
 from rmipp.planning.meetings import MeetingPlan
+from rmipp.sim.files import atomic_file
 
 __all__ = ["CODE_MODULES", "KEY_VERSION", "cached_plan", "code_fingerprint", "link_arrays",
            "plan_key", "plan_path"]
@@ -149,15 +149,8 @@ def _load(path: Path, key: str) -> MeetingPlan | None:
 
 
 def _store(path: Path, key: str, plan: MeetingPlan) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".npz.tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, key=np.array(key), **plan_to_arrays(plan))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(path, "wb") as fh:
+        np.savez(fh, key=np.array(key), **plan_to_arrays(plan))
     logger.info("meeting plan cached in %s", path)
 
 

@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from rmipp.sim.files import atomic_file
+
 __all__ = ["MeetingOutcome", "MissionResult", "RobotOutcome", "write_json"]
 
 
@@ -281,8 +283,6 @@ def _finite_or_none(obj: Any) -> Any:
 def write_json(result: MissionResult, path: str | Path) -> Path:
     """Write ``result`` as JSON atomically (a temporary file renamed into place)."""
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(target.name + ".part")
-    tmp.write_text(json.dumps(_finite_or_none(result.to_dict()), indent=2) + "\n")
-    tmp.replace(target)
+    with atomic_file(target) as fh:
+        fh.write(json.dumps(_finite_or_none(result.to_dict()), indent=2) + "\n")
     return target

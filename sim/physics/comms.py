@@ -34,7 +34,6 @@ import hashlib
 import logging
 import math
 import os
-import tempfile
 from collections import OrderedDict
 from pathlib import Path
 
@@ -43,6 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from rmipp.planning.gp import Hyperparameters, fit_hyperparameters
+from rmipp.sim.files import atomic_file
 from rmipp.sim.physics.geometry import as_points
 from rmipp.sim.physics.radio import ObstacleCounter, RadioModel, _count
 
@@ -619,20 +619,14 @@ def _store_cached(
     directory = Path(cache_dir)
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / f"commmap-{key[:32]}.npz"
-    # Write to a temporary file then rename, so concurrent builds never see a partial file.
-    fd, tmp = tempfile.mkstemp(dir=directory, suffix=".npz.tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            # A dense map stores its N x N matrix (as before); an on-demand one its weights.
-            arrays = {"p": result.p} if result.dense else {
-                "weights": result.weights, "offsets": result.offsets}
-            np.savez(
-                fh, key=np.array(key), centres=result.centres, free=result.free,
-                hyper=result.hyper.as_array(), targets=result.targets,
-                observations=result.observations, mean=np.array(result.mean), **arrays,
-            )
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    # Written whole or not at all, so concurrent builds never see a partial file.
+    with atomic_file(path, "wb") as fh:
+        # A dense map stores its N x N matrix (as before); an on-demand one its weights.
+        arrays = {"p": result.p} if result.dense else {
+            "weights": result.weights, "offsets": result.offsets}
+        np.savez(
+            fh, key=np.array(key), centres=result.centres, free=result.free,
+            hyper=result.hyper.as_array(), targets=result.targets,
+            observations=result.observations, mean=np.array(result.mean), **arrays,
+        )
     log.info("communication map cached in %s", path)
