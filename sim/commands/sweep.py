@@ -30,6 +30,7 @@ from rmipp.sim.experiments.tables import (
     rule_summary,
     write_csv,
 )
+from rmipp.sim.files import atomic_file
 from rmipp.sim.mission.scenario import Scenario, ScenarioError, load_scenario, with_overrides
 
 __all__ = [
@@ -278,7 +279,8 @@ def run(args: argparse.Namespace) -> int:
             markdown_table(header, md_rows),
         ]
     )
-    (out / "summary.md").write_text(text)
+    with atomic_file(out / "summary.md") as fh:
+        fh.write(text)
     from rmipp.sim.experiments.figures import plot_sweep  # loads matplotlib
 
     plot_sweep(

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rmipp.sim.experiments.tables import Estimate, TableOneRow, TableTwoRow
+from rmipp.sim.files import atomic_file
 from rmipp.sim.mission.observer import NullObserver
 from rmipp.sim.mission.scenario import Scenario, with_overrides
 
@@ -169,9 +170,12 @@ def fig6_data(scenario: Scenario, seed: int = 0, robot: int | None = None) -> Fi
 
 def _save(fig: Any, path: str | Path) -> Path:
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(target, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    try:
+        with atomic_file(target, "wb") as fh:
+            fig.savefig(fh, format=target.suffix.lstrip(".") or "png", dpi=110,
+                        bbox_inches="tight")
+    finally:
+        plt.close(fig)
     return target
 
 

@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from rmipp.sim.files import atomic_file
+
 __all__ = [
     "EXTRA_METRICS",
     "PROPORTIONS",
@@ -558,7 +560,8 @@ def write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
         writer.writeheader()
         for row in rows:
             writer.writerow({k: _cell(v) for k, v in row.items()})
-    target.write_text(buf.getvalue())
+    with atomic_file(target) as fh:
+        fh.write(buf.getvalue())
     return target
 
 
