@@ -112,7 +112,10 @@ def tables_markdown(lines: list[dict], runs: int, backend: str) -> str:
             f"{backend}. Ours: mean [95 % t confidence interval] over runs of the per-run "
             "averages over well-behaving robots; paper values copied from the paper; "
             "ours/paper is the ratio of the means. NR - R is the paired difference over seeds. "
-            "Proportions (P_r) carry Wilson intervals, inside [0, 1].",
+            "Proportions (P_r) carry Wilson intervals, inside [0, 1]; they bound the variance "
+            "of a per-run value by p (1 - p), so they are conservative. At sb* every run has "
+            "the same P_r (the offline plan belongs to the world): its interval is that bound, "
+            "not a spread between runs.",
             "",
             *([interval_note(runs), ""] if interval_note(runs) else []),
             "## Table I: resilient (R) and non-resilient (NR) MIPP",
