@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_file", "atomic_path"]
+__all__ = ["atomic_file", "atomic_path", "atomic_write_text"]
 
 
 def _umask() -> int:
@@ -72,3 +72,10 @@ def atomic_file(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO[An
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` whole or not at all (:func:`atomic_file`)."""
+    with atomic_file(path) as fh:
+        fh.write(text)
+    return Path(path)

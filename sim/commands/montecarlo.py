@@ -26,7 +26,7 @@ from rmipp.sim.experiments.tables import (
     table_one,
     table_two,
 )
-from rmipp.sim.files import atomic_file
+from rmipp.sim.files import atomic_write_text
 from rmipp.sim.mission.scenario import Scenario, load_scenario, with_overrides
 
 __all__ = [
@@ -188,8 +188,7 @@ def run(args: argparse.Namespace) -> int:
         scenario, out=out, retry_failed=args.retry_failed, **experiment_options(args)
     )
     text = summary_markdown(scenario, result)
-    with atomic_file(out / "summary.md") as fh:
-        fh.write(text)
+    atomic_write_text(out / "summary.md", text)
     print(text)
     print(f"results: {result.results_path} ({result.ran} run now, {result.skipped} already done)")
     if args.record is not None and result.lines:

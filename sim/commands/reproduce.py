@@ -40,7 +40,7 @@ from rmipp.sim.experiments.tables import (
     table_two_csv,
     write_csv,
 )
-from rmipp.sim.files import atomic_file
+from rmipp.sim.files import atomic_write_text
 from rmipp.sim.mission.scenario import Scenario, list_scenarios, load_scenario, with_overrides
 
 __all__ = [
@@ -176,8 +176,7 @@ def run(args: argparse.Namespace) -> int:
     paper = load_paper_values()
     one, two = table_one(lines, paper), table_two(lines, paper)
     text = tables_markdown(lines, args.runs, args.backend)
-    with atomic_file(out / "tables.md") as fh:
-        fh.write(text)
+    atomic_write_text(out / "tables.md", text)
     write_csv(out / "table1.csv", table_one_csv(one))
     write_csv(out / "table2.csv", table_two_csv(two))
     print(text)

@@ -30,7 +30,7 @@ from rmipp.sim.experiments.tables import (
     rule_summary,
     write_csv,
 )
-from rmipp.sim.files import atomic_file
+from rmipp.sim.files import atomic_write_text
 from rmipp.sim.mission.scenario import Scenario, ScenarioError, load_scenario, with_overrides
 
 __all__ = [
@@ -279,8 +279,7 @@ def run(args: argparse.Namespace) -> int:
             markdown_table(header, md_rows),
         ]
     )
-    with atomic_file(out / "summary.md") as fh:
-        fh.write(text)
+    atomic_write_text(out / "summary.md", text)
     from rmipp.sim.experiments.figures import plot_sweep  # loads matplotlib
 
     plot_sweep(

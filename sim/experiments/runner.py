@@ -45,7 +45,7 @@ from typing import Any, TextIO
 
 from rmipp.sim.experiments.processes import LOCK_NAME, DirectoryLock, die_with_parent
 from rmipp.sim.experiments.progress import Progress
-from rmipp.sim.files import atomic_file
+from rmipp.sim.files import atomic_write_text
 from rmipp.sim.mission.scenario import Scenario, parse_scenario, scenario_to_dict
 from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
 
@@ -201,11 +201,6 @@ def _append(fh: TextIO, obj: Mapping[str, Any]) -> None:
     fh.write(_dumps(obj) + "\n")
     fh.flush()
     os.fsync(fh.fileno())
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    with atomic_file(path) as fh:
-        fh.write(text)
 
 
 def _canonical(lines: Iterable[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
@@ -504,7 +499,7 @@ def run_experiment(
                 "or choose a new directory"
             )
         fresh = not manifest_path.exists() and not results.exists()
-        _atomic_write(manifest_path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+        atomic_write_text(manifest_path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
         outcome = _run_experiment_locked(
             directory, scenario_dict, runs, seed_start, rules, retry_failed, task, progress,
             label, scheduler, workers, offline,
@@ -592,7 +587,7 @@ def _run_experiment_locked(
     complete = all(line_key(s, r) in done for s, r in wanted)
     if complete:
         lines = [dict(d) for d in _canonical(read_results(results))]
-        _atomic_write(results, "".join(_dumps(d) + "\n" for d in lines))
+        atomic_write_text(results, "".join(_dumps(d) + "\n" for d in lines))
     else:  # pragma: no cover - only when the executor stops early
         lines = list(done.values())
     selected = {line_key(s, r) for s, r in wanted}

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from rmipp.sim.files import atomic_file
+from rmipp.sim.files import atomic_write_text
 
 __all__ = [
     "EXTRA_METRICS",
@@ -560,8 +560,7 @@ def write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
         writer.writeheader()
         for row in rows:
             writer.writerow({k: _cell(v) for k, v in row.items()})
-    with atomic_file(target) as fh:
-        fh.write(buf.getvalue())
+    atomic_write_text(target, buf.getvalue())
     return target
 
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from rmipp.sim.files import atomic_file
+from rmipp.sim.files import atomic_write_text
 
 __all__ = ["MeetingOutcome", "MissionResult", "RobotOutcome", "write_json"]
 
@@ -283,6 +283,5 @@ def _finite_or_none(obj: Any) -> Any:
 def write_json(result: MissionResult, path: str | Path) -> Path:
     """Write ``result`` as JSON atomically (a temporary file renamed into place)."""
     target = Path(path)
-    with atomic_file(target) as fh:
-        fh.write(json.dumps(_finite_or_none(result.to_dict()), indent=2) + "\n")
+    atomic_write_text(target, json.dumps(_finite_or_none(result.to_dict()), indent=2) + "\n")
     return target

@@ -9,7 +9,7 @@ import stat
 import numpy as np
 import pytest
 
-from rmipp.sim.files import atomic_file, atomic_path
+from rmipp.sim.files import atomic_file, atomic_path, atomic_write_text
 
 
 def _umask() -> int:
@@ -98,3 +98,10 @@ def test_mode_is_checked(tmp_path) -> None:
     ):
         pass
     assert list(tmp_path.iterdir()) == []
+
+
+def test_write_text_is_utf8_and_returns_the_path(tmp_path) -> None:
+    target = tmp_path / "summary.md"
+    assert atomic_write_text(target, "err(s_k) \u00b1 0.1\n") == target
+    assert target.read_bytes() == "err(s_k) \u00b1 0.1\n".encode()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.md"]
