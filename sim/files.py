@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_file", "atomic_path", "atomic_write_text"]
+__all__ = ["FILE_MODE", "atomic_file", "atomic_path", "atomic_write_text"]
 
 
 def _umask() -> int:
@@ -31,7 +31,7 @@ def _umask() -> int:
 
 
 #: Read once: ``os.umask`` can only be read by setting it, which is not thread-safe.
-_FILE_MODE = 0o666 & ~_umask()
+FILE_MODE = 0o666 & ~_umask()
 
 
 @contextmanager
@@ -50,7 +50,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     tmp = Path(name)
     try:
         yield tmp
-        os.chmod(tmp, _FILE_MODE)
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, target)
     except BaseException:
         tmp.unlink(missing_ok=True)

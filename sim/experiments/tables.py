@@ -553,7 +553,6 @@ def _cell(value: Any) -> str:
 def write_csv(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
     """Write dicts as CSV (header from the first row; floats in full precision, NaN empty)."""
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
     buf = io.StringIO()
     if rows:
         writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")

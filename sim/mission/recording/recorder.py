@@ -22,6 +22,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from rmipp.sim.files import FILE_MODE
 from rmipp.sim.mission.observer import Obstacle
 from rmipp.sim.mission.recording.blueprint import Layout, default_blueprint
 from rmipp.sim.mission.recording.comm import log_round
@@ -532,9 +533,7 @@ class RerunRecorder:
             self._rec.flush()
             self._rec.disconnect()
             self._closed = True
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(self.temporary_path, 0o666 & ~umask)  # mkstemp made it private (0600)
+            os.chmod(self.temporary_path, FILE_MODE)  # mkstemp made it private (0600)
             os.replace(self.temporary_path, self.path)
         except BaseException:
             self.abort()
