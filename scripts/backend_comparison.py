@@ -2,7 +2,8 @@
 
 KIN and PHYS are ``rmipp reproduce`` (or ``montecarlo``) output directories of the same
 configurations and seeds, one run with ``--backend kinematic``, one with ``--backend physics``
-(one sub-directory with a ``results.jsonl`` per configuration). Writes ``backends.md`` and
+(one sub-directory with a ``results.jsonl``, or the compressed ``results.jsonl.gz`` of
+``docs/reproduction/runs``, per configuration). Writes ``backends.md`` and
 ``backends.csv`` into ``--out`` (default PHYS): per configuration, rule and metric the mean on
 each backend and the paired difference physics - kinematic with its 95 % t-interval, then
 whether the paper's comparison NR - R has the same verdict on both
@@ -12,18 +13,19 @@ whether the paper's comparison NR - R has the same verdict on both
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 from rmipp.sim.experiments.backends import compare_backends, conclusions, verdict
 from rmipp.sim.experiments.runner import read_results
-from rmipp.sim.experiments.tables import RULE_LABELS, TABLE1_METRICS, markdown_table
+from rmipp.sim.experiments.tables import RULE_LABELS, TABLE1_METRICS, markdown_table, write_csv
+from rmipp.sim.files import atomic_write_text
 
 
 def _lines(directory: Path) -> list[dict]:
     out: list[dict] = []
-    for path in sorted(directory.glob("*/results.jsonl")):
-        out += read_results(path)
+    for sub in sorted(p for p in directory.iterdir() if p.is_dir()):
+        plain, packed = sub / "results.jsonl", sub / "results.jsonl.gz"
+        out += read_results(plain if plain.exists() else packed)
     return out
 
 
@@ -51,20 +53,18 @@ def main() -> None:
           f"{c.kinematic.format()} ({verdict(c.kinematic)})",
           f"{c.physics.format()} ({verdict(c.physics)})", "yes" if c.same_verdict else "NO"]
          for c in verdicts])
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "backends.md").write_text(
+    atomic_write_text(
+        out / "backends.md",
         "# Physics against kinematic, same seeds\n\n"
         f"Kinematic runs from `{args.kinematic}`, physics runs from `{args.physics}`; mean [95 % "
         "t-interval] over the seeds both backends ran; the difference is paired by seed.\n\n"
         + table + "\n\n## Does the kinematic shortcut change the paper's comparison?\n\n"
         + same + "\n")
-    with (out / "backends.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["configuration", "rule", "metric", "kinematic_mean", "physics_mean",
-                    "difference_mean", "difference_low", "difference_high", "pairs"])
-        for r in rows:
-            w.writerow([r.configuration, r.rule, r.metric, r.kinematic.mean, r.physics.mean,
-                        r.difference.mean, r.difference.low, r.difference.high, r.difference.n])
+    write_csv(out / "backends.csv", [
+        {"configuration": r.configuration, "rule": r.rule, "metric": r.metric,
+         "kinematic_mean": r.kinematic.mean, "physics_mean": r.physics.mean,
+         "difference_mean": r.difference.mean, "difference_low": r.difference.low,
+         "difference_high": r.difference.high, "pairs": r.difference.n} for r in rows])
     print(same)
 
 

@@ -30,6 +30,7 @@ picklable function :func:`execute` of (task function, scenario dict, seed, rule)
 from __future__ import annotations
 
 import concurrent.futures as cf
+import gzip
 import json
 import logging
 import math
@@ -158,12 +159,17 @@ def read_results(path: str | Path, *, repair: bool = False) -> list[dict[str, An
     """The lines of a results file; a torn last line (crash mid-write) is dropped.
 
     With ``repair`` the file is also truncated after its last complete line so that appending
-    can continue. A damaged line that is not the last raises ValueError.
+    can continue. A damaged line that is not the last raises ValueError. A path ending in
+    ``.gz`` (the compressed archives of ``docs/reproduction/runs``) is read through gzip; it
+    cannot be repaired.
     """
     path = Path(path)
     if not path.exists():
         return []
-    data = path.read_bytes()
+    compressed = path.suffix == ".gz"
+    if compressed and repair:
+        raise ValueError(f"{path}: a compressed results file cannot be repaired; gunzip it first")
+    data = gzip.decompress(path.read_bytes()) if compressed else path.read_bytes()
     lines: list[dict[str, Any]] = []
     good_end = 0
     pos = 0

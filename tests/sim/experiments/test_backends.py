@@ -5,12 +5,18 @@ Oracle: scipy's paired t-test (ttest_rel) for the intervals, hand-made records f
 
 from __future__ import annotations
 
+import gzip
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy import stats
 
 from rmipp.sim.experiments.backends import compare_backends, conclusions, verdict
-from rmipp.sim.experiments.tables import Estimate
+from rmipp.sim.experiments.tables import Estimate, read_csv
 
 
 def _line(config, seed, rule, err, status="ok"):
@@ -62,3 +68,33 @@ def test_verdict_of_degenerate_intervals():
     assert verdict(Estimate(1.0, nan, nan, 1, nan)) == "no interval"
     assert verdict(Estimate(-1.0, -2.0, -0.5, 5, 1.0)) == "< 0"
     assert verdict(Estimate(0.1, -0.1, 0.3, 5, 1.0)) == "includes 0"
+
+
+def test_script_reads_plain_and_compressed_directories(tmp_path):
+    """scripts/backend_comparison.py on a plain KIN and a gzipped PHYS directory (as committed)."""
+    def write(directory, lines, packed):
+        sub = directory / "c"
+        sub.mkdir(parents=True)
+        body = "".join(json.dumps({"key": f"{d['seed']}/{d['rule']}", **d}) + "\n" for d in lines)
+        if packed:
+            (sub / "results.jsonl.gz").write_bytes(gzip.compress(body.encode()))
+        else:
+            (sub / "results.jsonl").write_text(body)
+
+    kin = [_line("c", s, rule, 0.1 + 0.01 * s + (0.3 if rule == "linear" else 0.0))
+           for s in range(6) for rule in ("wmsr", "linear")]
+    phy = [{**d, "record": {**d["record"], "robots": [
+        {**d["record"]["robots"][0], "err_signal": d["record"]["robots"][0]["err_signal"] + 0.02},
+        d["record"]["robots"][1]]}} for d in kin]
+    write(tmp_path / "kin", kin, packed=False)
+    write(tmp_path / "phy", phy, packed=True)
+    script = Path(__file__).resolve().parents[3] / "scripts" / "backend_comparison.py"
+    subprocess.run([sys.executable, str(script), str(tmp_path / "kin"), str(tmp_path / "phy"),
+                    "--out", str(tmp_path / "out")], check=True, capture_output=True)
+    rows = [r for r in read_csv(tmp_path / "out" / "backends.csv")
+            if r["metric"] == "err_signal"]
+    assert {r["rule"] for r in rows} == {"wmsr", "linear"}
+    for r in rows:
+        assert r["pairs"] == 6
+        assert r["difference_mean"] == pytest.approx(0.02)
+    assert "same verdict" in (tmp_path / "out" / "backends.md").read_text()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import io
 import json
 import os
@@ -288,6 +289,17 @@ def test_torn_line_is_truncated_on_repair(tmp_path):
     path.write_text(good + '{"key": "1/wm')
     assert len(read_results(path, repair=True)) == 1
     assert path.read_text() == good
+
+
+def test_compressed_results_read_like_the_plain_file(tmp_path):
+    plain = tmp_path / RESULTS
+    plain.write_text('{"key": "0/wmsr", "status": "ok"}\n{"key": "0/linear", "status": "ok"}\n')
+    packed = tmp_path / (RESULTS + ".gz")
+    packed.write_bytes(gzip.compress(plain.read_bytes()))
+    assert read_results(packed) == read_results(plain)
+    assert len(read_results(packed)) == 2
+    with pytest.raises(ValueError, match="cannot be repaired"):
+        read_results(packed, repair=True)
 
 
 @pytest.mark.parametrize(
