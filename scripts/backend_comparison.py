@@ -2,11 +2,11 @@
 
 KIN and PHYS are ``rmipp reproduce`` (or ``montecarlo``) output directories of the same
 configurations and seeds, one run with ``--backend kinematic``, one with ``--backend physics``
-(one sub-directory with a ``results.jsonl``, or the compressed ``results.jsonl.gz`` of
-``docs/reproduction/runs``, per configuration). Writes ``backends.md`` and
-``backends.csv`` into ``--out`` (default PHYS): per configuration, rule and metric the mean on
-each backend and the paired difference physics - kinematic with its 95 % t-interval, then
-whether the paper's comparison NR - R has the same verdict on both
+(one sub-directory per configuration with a ``results.jsonl``, or the compressed
+``results.jsonl.gz`` of ``docs/reproduction/runs``). Writes ``backends.md``, ``backends.csv``
+and the figure ``backends.png`` into ``--out`` (default PHYS): per configuration, rule and
+metric the mean on each backend and the paired difference physics - kinematic with its 95 %
+t-interval, then whether the paper's comparison NR - R has the same verdict on both
 (:mod:`rmipp.sim.experiments.backends`).
 """
 
@@ -16,6 +16,7 @@ import argparse
 from pathlib import Path
 
 from rmipp.sim.experiments.backends import compare_backends, conclusions, verdict
+from rmipp.sim.experiments.figures import plot_backend_conclusions
 from rmipp.sim.experiments.runner import read_results
 from rmipp.sim.experiments.tables import RULE_LABELS, TABLE1_METRICS, markdown_table, write_csv
 from rmipp.sim.files import atomic_write_text
@@ -48,10 +49,12 @@ def main() -> None:
           str(r.difference.n)] for r in rows])
     verdicts = conclusions(kin, phy)
     same = markdown_table(
-        ["configuration", "metric", "NR - R, kinematic", "NR - R, physics", "same verdict"],
+        ["configuration", "metric", "NR - R, kinematic", "NR - R, physics", "same verdict",
+         "physics - kinematic of NR - R (paired)", "seeds"],
         [[c.configuration, TABLE1_METRICS[c.metric],
           f"{c.kinematic.format()} ({verdict(c.kinematic)})",
-          f"{c.physics.format()} ({verdict(c.physics)})", "yes" if c.same_verdict else "NO"]
+          f"{c.physics.format()} ({verdict(c.physics)})", "yes" if c.same_verdict else "NO",
+          f"{c.change.format()} ({verdict(c.change)})", str(c.change.n)]
          for c in verdicts])
     atomic_write_text(
         out / "backends.md",
@@ -59,12 +62,17 @@ def main() -> None:
         f"Kinematic runs from `{args.kinematic}`, physics runs from `{args.physics}`; mean [95 % "
         "t-interval] over the seeds both backends ran; the difference is paired by seed.\n\n"
         + table + "\n\n## Does the kinematic shortcut change the paper's comparison?\n\n"
+        "Per configuration, the paired NR - R difference on each backend over the seeds both "
+        "ran with both rules, its verdict (interval above zero, below it, or containing it), and "
+        "the paired difference of the two effects, seed by seed: an interval containing zero "
+        "means the motion model does not measurably move the effect.\n\n"
         + same + "\n")
     write_csv(out / "backends.csv", [
         {"configuration": r.configuration, "rule": r.rule, "metric": r.metric,
          "kinematic_mean": r.kinematic.mean, "physics_mean": r.physics.mean,
          "difference_mean": r.difference.mean, "difference_low": r.difference.low,
          "difference_high": r.difference.high, "pairs": r.difference.n} for r in rows])
+    plot_backend_conclusions(verdicts, out / "backends.png")
     print(same)
 
 

@@ -10,8 +10,9 @@ error, where the readings are taken, obstacle contacts).
 :func:`compare_backends` gives, per configuration, rule and metric, the mean on each backend and
 the paired difference physics - kinematic with its t-interval
 (:func:`rmipp.sim.experiments.tables.paired_difference`); :func:`conclusions` asks whether the
-paper's comparison (NR - R, paired over seeds) has the same verdict on both backends: an interval
-above zero, below zero, or containing it.
+paper's comparison (NR - R, paired over seeds) has the same verdict on both backends (an interval
+above zero, below zero, or containing it) and how far the backend moves that effect: the paired
+difference of the two NR - R differences, seed by seed.
 """
 
 from __future__ import annotations
@@ -68,6 +69,10 @@ class ConclusionRow:
     metric: str
     kinematic: Estimate
     physics: Estimate
+    #: (NR - R on physics) - (NR - R on kinematic), paired over seeds: how much the motion model
+    #: moves the paper's effect. An interval containing zero means no measurable change, which
+    #: at few seeds says more than comparing the two verdicts (each may sit near zero).
+    change: Estimate
 
     @property
     def same_verdict(self) -> bool:
@@ -135,11 +140,14 @@ def conclusions(
             continue
         kr, kn, pr, pn = parts
         for metric in metrics:
+            effect_kin = {s: kn[s][metric] - kr[s][metric] for s in seeds}
+            effect_phy = {s: pn[s][metric] - pr[s][metric] for s in seeds}
             rows.append(ConclusionRow(
                 config, metric,
                 paired_difference({s: kr[s][metric] for s in seeds},
                                   {s: kn[s][metric] for s in seeds}),
                 paired_difference({s: pr[s][metric] for s in seeds},
                                   {s: pn[s][metric] for s in seeds}),
+                paired_difference(effect_kin, effect_phy),
             ))
     return rows

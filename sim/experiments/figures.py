@@ -1,4 +1,5 @@
-"""Figures of the experiments: the paper's Fig. 6, bar charts of Tables I and II, sweep plots.
+"""Figures of the experiments: the paper's Fig. 6, bar charts of Tables I and II, sweep plots,
+and the paper's comparison NR - R on the physics and the kinematic backend side by side.
 
 Fig. 6 of Wehbe & Williams compares, for one run with n = 4 and n_a = 1, the actual field, the
 initial knowledge of the robots, and the maps learned by a well-behaving robot with resilient (R)
@@ -29,7 +30,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
-from rmipp.sim.experiments.tables import Estimate, TableOneRow, TableTwoRow
+from rmipp.sim.experiments.backends import ConclusionRow
+from rmipp.sim.experiments.tables import TABLE1_METRICS, Estimate, TableOneRow, TableTwoRow
 from rmipp.sim.files import atomic_file
 from rmipp.sim.mission.observer import NullObserver
 from rmipp.sim.mission.scenario import Scenario, with_overrides
@@ -39,6 +41,7 @@ __all__ = [
     "Fig6Data",
     "fig6_data",
     "initial_knowledge",
+    "plot_backend_conclusions",
     "plot_fig6",
     "plot_sweep",
     "plot_table_one",
@@ -271,6 +274,34 @@ def plot_table_two(rows: Sequence[TableTwoRow], path: str | Path) -> Path:
             sel[0].label,
         )
     fig.suptitle("Table II: communication at the chosen vs a random subarea")
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_backend_conclusions(rows: Sequence[ConclusionRow], path: str | Path) -> Path:
+    """The paired NR - R difference per configuration on each backend, 95 % t-intervals.
+
+    One panel per metric (the paper's three); a bar pair per configuration, kinematic and
+    physics over the same seeds (:func:`rmipp.sim.experiments.backends.conclusions`). Where
+    both bars stay clear of the zero line the kinematic shortcut does not change the verdict.
+    """
+    metrics = list(dict.fromkeys(r.metric for r in rows))
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 4), squeeze=False)
+    for ax, metric in zip(axes[0], metrics, strict=True):
+        sel = [r for r in rows if r.metric == metric]
+        x = np.arange(len(sel), dtype=float)
+        for k, (name, estimates) in enumerate(
+            (("kinematic", [r.kinematic for r in sel]), ("physics", [r.physics for r in sel]))
+        ):
+            ax.bar(x - 0.2 + 0.4 * k, [e.mean for e in estimates], 0.4,
+                   yerr=_errorbars(estimates), capsize=3, label=name)
+        ax.axhline(0.0, color="k", linewidth=0.8)
+        ax.set_xticks(x)
+        ax.set_xticklabels([f"{r.configuration}\n({r.physics.n} seeds)" for r in sel],
+                           rotation=20, fontsize=8)
+        ax.set_title(f"{TABLE1_METRICS.get(metric, metric)}: NR - R (paired)")
+        ax.legend(fontsize=8)
+    fig.suptitle("The paper's comparison on both motion backends, same seeds")
     fig.tight_layout()
     return _save(fig, path)
 

@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import matplotlib.image
 import numpy as np
 import pytest
 from scipy import stats
@@ -63,6 +64,28 @@ def test_conclusions_compare_nr_minus_r_on_both_backends():
     assert not row.same_verdict
 
 
+def test_change_of_the_effect_is_a_paired_t_interval_of_the_two_effects():
+    """(NR - R)_physics - (NR - R)_kinematic seed by seed; oracle: scipy's one-sample t-test."""
+    rng = np.random.default_rng(2)
+    kin, phy, change = [], [], []
+    for s in range(15):
+        r_k, r_p = rng.uniform(0.1, 0.2, 2)
+        e_k, e_p = 0.3 + rng.normal(0, 0.05), 0.25 + rng.normal(0, 0.05)
+        kin += [_line("c", s, "wmsr", float(r_k)), _line("c", s, "linear", float(r_k + e_k))]
+        phy += [_line("c", s, "wmsr", float(r_p)), _line("c", s, "linear", float(r_p + e_p))]
+        change.append(e_p - e_k)
+    kin.append(_line("c", 99, "wmsr", 0.1))  # one rule only: not a seed of the comparison
+    row = {r.metric: r for r in conclusions(kin, phy)}["err_signal"]
+    test = stats.ttest_1samp(change, 0.0)
+    ci = test.confidence_interval(0.95)
+    assert row.change.n == 15
+    assert row.change.mean == pytest.approx(float(np.mean(change)), abs=1e-12)
+    assert (row.change.low, row.change.high) == (pytest.approx(ci.low), pytest.approx(ci.high))
+    # err(l_k) is 2 err(s_k) in these records, so its change is twice as large
+    lengths = {r.metric: r for r in conclusions(kin, phy)}["err_length"]
+    assert lengths.change.mean == pytest.approx(2 * row.change.mean)
+
+
 def test_verdict_of_degenerate_intervals():
     nan = float("nan")
     assert verdict(Estimate(1.0, nan, nan, 1, nan)) == "no interval"
@@ -98,3 +121,6 @@ def test_script_reads_plain_and_compressed_directories(tmp_path):
         assert r["pairs"] == 6
         assert r["difference_mean"] == pytest.approx(0.02)
     assert "same verdict" in (tmp_path / "out" / "backends.md").read_text()
+    figure = tmp_path / "out" / "backends.png"
+    assert figure.read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    assert min(matplotlib.image.imread(figure).shape[:2]) > 100
