@@ -6,8 +6,8 @@ configurations and seeds, one run with ``--backend kinematic``, one with ``--bac
 ``results.jsonl.gz`` of ``docs/reproduction/runs``). Writes ``backends.md``, ``backends.csv``
 and the figure ``backends.png`` into ``--out`` (default PHYS): per configuration, rule and
 metric the mean on each backend and the paired difference physics - kinematic with its 95 %
-t-interval, then whether the paper's comparison NR - R has the same verdict on both
-(:mod:`rmipp.sim.experiments.backends`).
+t-interval, then whether the paper's comparison NR - R has the same verdict on both and how far
+physics moves it, seed by seed (:mod:`rmipp.sim.experiments.backends`).
 """
 
 from __future__ import annotations
