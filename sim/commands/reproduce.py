@@ -163,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
         result = run_experiment(
             scenario,
             out=out / scenario.name,
-            label=f"[{k}/{len(scenarios)}] {scenario.name}: ",
+            label=f"[{k}/{len(scenarios)}] {scenario.name}",
             offline=offline,
             **options,
         )

@@ -23,7 +23,7 @@ from rmipp.resilience.probability import (
     validate_probabilities,
 )
 from rmipp.resilience.robustness import is_rs_robust, violating_pair
-from rmipp.sim.commands.progress import Progress
+from rmipp.sim.progress import Progress
 
 __all__ = ["HELP", "NAME", "add_arguments", "load_matrix", "random_meeting", "run"]
 
@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{source}: n = {n}, {uncertain} uncertain links, (r, s) = ({r}, {s})")
 
     show = not getattr(args, "no_progress", False)
-    with Progress("P_r samples", show) as report:
+    with Progress(label="P_r samples", unit="graphs", enabled=show, every=5.0) as bar:
         prob = probability_rs_robust(
             P,
             r,
@@ -118,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
             method=args.method,
             samples=args.samples,
             seed=np.random.default_rng(mc_seed),
-            progress=report,
+            progress=bar.report,
         )
     detail = (
         f"{prob.node_count} diagram nodes"
@@ -127,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
     )
     print(f"P_r = {prob.value:.6f}  [{prob.method}, {detail}]")
 
-    with Progress("rounds runs", show, unit="runs") as report:
+    with Progress(label="rounds runs", enabled=show, every=5.0) as bar:
         rounds = expected_rounds(
             P,
             r,
@@ -136,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
             max_rounds=args.max_rounds,
             samples=min(args.samples, 20_000),
             seed=np.random.default_rng(rounds_seed),
-            progress=report,
+            progress=bar.report,
         )
     if not rounds.possible:
         print("expected rounds = inf  [even the union of all possible links is not robust]")

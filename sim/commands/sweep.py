@@ -227,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
         result = run_experiment(
             scenario,
             out=out / point_directory(point),
-            label=f"[{k}/{len(points)}] {point_directory(point)}: ",
+            label=f"[{k}/{len(points)}] {point_directory(point)}",
             **options,
         )
         summary = rule_summary(result.lines, METRICS)

@@ -45,9 +45,9 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from rmipp.sim.experiments.processes import LOCK_NAME, DirectoryLock, die_with_parent
-from rmipp.sim.experiments.progress import Progress
 from rmipp.sim.files import atomic_write_text
 from rmipp.sim.mission.scenario import Scenario, parse_scenario, scenario_to_dict
+from rmipp.sim.progress import Progress
 from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
 
 __all__ = [
@@ -448,6 +448,8 @@ def run_experiment(
         ``(scenario dict, seed, rule) -> (numbers, timings)``; picklable for a pool or cluster.
     progress : bool
         Show a progress line on standard error.
+    label : str
+        What the progress line names (``"[1/5] paper_n4_f1"``).
     offline : mapping, optional
         Offline products from :func:`prepare_offline`. When omitted and the default task runs
         on a pool or cluster, this process builds them once (one BLAS thread, so the numbers

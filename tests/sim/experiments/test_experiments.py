@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import gzip
-import io
 import json
 import os
 import signal
@@ -19,7 +18,6 @@ from rmipp.sim.experiments.runner import (
     MANIFEST,
     RESULTS,
     TIMINGS,
-    Progress,
     by_seed,
     execute,
     read_results,
@@ -317,37 +315,6 @@ def test_bad_settings(scenario, tmp_path, kwargs, match):
 
 
 # ------------------------------------------------------------------------------ progress
-class _Stream(io.StringIO):
-    def __init__(self, tty: bool) -> None:
-        super().__init__()
-        self._tty = tty
-
-    def isatty(self) -> bool:
-        return self._tty
-
-
-def test_progress_line_on_a_tty_and_log_lines_otherwise():
-    tty = _Stream(True)
-    bar = Progress(3, stream=tty, label="x: ")
-    for ok in (True, False, True):
-        bar.update(ok)
-    bar.close()
-    text = tty.getvalue()
-    assert "\r" in text  # a tqdm bar, redrawn in place
-    assert "3/3" in text
-    assert "failed=1" in text
-    assert "x:" in text
-    assert "100%" in text
-    plain = _Stream(False)
-    bar = Progress(40, stream=plain)
-    for _ in range(40):
-        bar.update()
-    lines = plain.getvalue().splitlines()
-    assert "\r" not in plain.getvalue()
-    assert len(lines) == 21  # the first run, then every 2 of 40
-    assert lines[-1].startswith("40/40 runs (100%)")
-
-
 # ------------------------------------------------------------------------------ CLI
 @pytest.fixture
 def cli():
