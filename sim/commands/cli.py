@@ -13,6 +13,7 @@ import logging
 import sys
 from collections.abc import Sequence
 
+from rmipp.sim.commands.outputs import signals_as_interrupt
 from rmipp.sim.threads import set_single_thread_environment
 
 # One BLAS thread (see sim.threads); this must happen before numpy loads.
@@ -80,7 +81,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.debug:
         logging.getLogger("dd").setLevel(logging.WARNING)
     try:
-        return int(args._run(args) or 0)
+        with signals_as_interrupt():  # SIGTERM and SIGHUP clean up as Ctrl-C does
+            return int(args._run(args) or 0)
     except (ValueError, FileNotFoundError, IsADirectoryError) as exc:
         if args.debug:
             raise

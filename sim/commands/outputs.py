@@ -89,7 +89,9 @@ def remove_stale_parts(target: Path) -> list[Path]:
 @contextmanager
 def signals_as_interrupt() -> Iterator[None]:
     """Within the block, SIGTERM and SIGHUP raise KeyboardInterrupt, so that the clean-up of
-    an interrupted command (removing a partial recording) runs as it does for Ctrl-C."""
+    an interrupted command runs as it does for Ctrl-C: a partial recording is removed, an
+    experiment's pool workers are stopped (their runs are not recorded; ``--resume`` runs them
+    again). :func:`rmipp.sim.commands.cli.main` wraps every command in it."""
 
     def handler(signum: int, frame: object) -> None:
         raise KeyboardInterrupt(signal.Signals(signum).name)

@@ -97,7 +97,6 @@ def run(args: argparse.Namespace) -> int:
         check_directory,
         check_writable,
         remove_stale_parts,
-        signals_as_interrupt,
     )
     from rmipp.sim.mission.loop import cache_directory, run_mission
     from rmipp.sim.mission.observer import NullObserver
@@ -149,30 +148,29 @@ def run(args: argparse.Namespace) -> int:
             bar.update(done - bar.n)
 
     observer = NullObserver()
-    with signals_as_interrupt():  # from before the recording exists: SIGTERM cleans it up
-        try:
-            if record:
-                from rmipp.sim.mission.recording import RerunRecorder
+    try:
+        if record:
+            from rmipp.sim.mission.recording import RerunRecorder
 
-                out.parent.mkdir(parents=True, exist_ok=True)
-                remove_stale_parts(out)
-                observer = RerunRecorder(
-                    out, recording_id=f"{scenario.name}-{seed}-{args.rule or ''}"
-                )
-            result = run_mission(
-                scenario, seed=seed, rule=args.rule, observer=observer, progress=progress,
-                on_step=on_step,
+            out.parent.mkdir(parents=True, exist_ok=True)
+            remove_stale_parts(out)
+            observer = RerunRecorder(
+                out, recording_id=f"{scenario.name}-{seed}-{args.rule or ''}"
             )
-        except BaseException:
-            abort = getattr(observer, "abort", None)
-            if abort is not None:
-                abort()  # a failed run leaves no recording that looks complete
-            elif record:  # interrupted while the recorder was being made
-                remove_stale_parts(out)
-            raise
-        finally:
-            if bar is not None:
-                bar.close()
+        result = run_mission(
+            scenario, seed=seed, rule=args.rule, observer=observer, progress=progress,
+            on_step=on_step,
+        )
+    except BaseException:
+        abort = getattr(observer, "abort", None)
+        if abort is not None:
+            abort()  # a failed run leaves no recording that looks complete
+        elif record:  # interrupted while the recorder was being made
+            remove_stale_parts(out)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
     observer.close()
     print(format_summary(result))
     if record:

@@ -340,13 +340,29 @@ def _run_pool(
     )
     # One task per seed: its rules run one after the other in one worker (execute_seed).
     futures = [pool.submit(execute_seed, task, group) for group in by_seed(jobs)]
+    finished = False
     try:
         for future in cf.as_completed(futures):
             yield from future.result()
+        finished = True
     finally:
         for future in futures:
             future.cancel()
+        if not finished:  # interrupted, or the consumer stopped: do not wait for running runs
+            _terminate_workers(pool)
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _terminate_workers(pool: cf.ProcessPoolExecutor) -> None:
+    """SIGTERM to the pool's worker processes, so that shutting the pool down does not wait
+    for runs nobody will record (``ProcessPoolExecutor.terminate_workers`` from Python 3.14)."""
+    terminate = getattr(pool, "terminate_workers", None)
+    if terminate is not None:  # pragma: no cover - Python >= 3.14
+        terminate()
+        return
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        with suppress(ProcessLookupError, ValueError, AttributeError):
+            process.terminate()
 
 
 def _run_dask(

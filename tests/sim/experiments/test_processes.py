@@ -15,7 +15,7 @@ import pytest
 
 from rmipp.sim.experiments import runner
 from rmipp.sim.experiments.processes import LOCK_NAME, DirectoryLock
-from rmipp.sim.experiments.runner import MANIFEST, RESULTS, run_experiment
+from rmipp.sim.experiments.runner import MANIFEST, RESULTS, read_results, run_experiment
 from rmipp.sim.mission.scenario import parse_scenario
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -75,6 +75,50 @@ def test_pool_workers_die_when_the_parent_is_killed(tmp_path):
     for w in survivors:  # do not leave them behind even when the test fails
         os.kill(w, signal.SIGKILL)
     assert survivors == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux")
+def test_sigterm_stops_a_pooled_experiment_at_once_and_cleanly(tmp_path):
+    """SIGTERM to the parent (as ``kill`` sends it) ends the experiment as Ctrl-C does: the
+    running workers are stopped instead of awaited (each would sleep 300 s), the exit is an
+    interrupt, and no semaphore is left for the resource tracker to complain about."""
+    pids = tmp_path / "pids"
+    pids.mkdir()
+    script = textwrap.dedent(f"""
+        import sys
+        from rmipp.sim.commands.outputs import signals_as_interrupt
+        from rmipp.sim.experiments.runner import run_experiment
+        from tests.sim.experiments.test_processes import SCENARIO, sleepy_task
+        try:
+            with signals_as_interrupt():
+                run_experiment(SCENARIO, runs=2, out={str(tmp_path / "exp")!r}, workers=2,
+                               task=sleepy_task, progress=False)
+        except KeyboardInterrupt:
+            sys.exit(130)
+    """)
+    env = {**os.environ, "RMIPP_TEST_PIDS": str(pids)}
+    parent = subprocess.Popen(
+        [sys.executable, "-c", script], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True
+    )
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(list(pids.glob("*.pid"))) < 2:
+            time.sleep(0.1)
+        workers = [int(p.stem) for p in pids.glob("*.pid")]
+        assert len(workers) == 2, "the workers never started"
+        parent.send_signal(signal.SIGTERM)
+        _, err = parent.communicate(timeout=60)
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait()
+        for w in workers:
+            if _alive(w):
+                os.kill(w, signal.SIGKILL)
+    assert parent.returncode == 130, err
+    assert "leaked" not in err, err
+    assert read_results(tmp_path / "exp" / RESULTS) == []  # nothing half-done was recorded
 
 
 def test_a_second_run_on_a_locked_directory_is_refused(tmp_path):
