@@ -26,7 +26,7 @@ LAYERS: dict[str, int] = {
     "rmipp.sim.commands": 5,
 }
 #: Importable from every layer: they import nothing of the project's.
-NEUTRAL = ("rmipp.sim.threads", "rmipp.sim.files", "rmipp.scenarios")
+NEUTRAL = ("rmipp.sim.threads", "rmipp.sim.files", "rmipp.sim.progress", "rmipp.scenarios")
 FOLDERS = {"resilience": "rmipp.resilience", "planning": "rmipp.planning", "sim": "rmipp.sim"}
 OLD_NAMES = ("sim", "planning", "resilience")
 
