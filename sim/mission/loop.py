@@ -392,7 +392,10 @@ class _Mission:
                 robot.localization.append(rep.localization_mean)
                 if rep.status != "arrived":
                     robot.stuck += 1
-                    self.event(f"{robot.name} {rep.status} in area {area}", "WARN")
+                    self.event(
+                        f"{robot.name} {rep.status} in area {area} after {rep.time:.2f} s",
+                        "WARN",
+                    )
                 if not readings[i]:
                     continue
                 true_xy = np.array([tp for tp, _, _ in readings[i]])
