@@ -87,6 +87,13 @@ class PursuitParams:
         waypoint improved by ``stuck_distance`` for this long.
     stuck_distance : float
         See ``stuck_time``.
+    stuck_reach : float
+        A robot that would be stuck but came within this distance of its next waypoint (by its
+        estimate) since it last made progress counts that waypoint as passed, takes its reading
+        where it is and drives on. It keeps a robot from hovering forever at a waypoint whose
+        tolerance is below the localisation error, where each position fix moves the estimate
+        before the robot can close in (docs/reproduction/physics/README.md). Well inside half a
+        cell, so the reading stays in the planned cell.
     dt : float
         Controller period used as the clock when ``update`` is called without ``t``.
     """
@@ -104,6 +111,7 @@ class PursuitParams:
     turn_gain: float = 3.0
     stuck_time: float = 5.0
     stuck_distance: float = 0.05
+    stuck_reach: float = 0.3
     dt: float = 0.05
 
     def __post_init__(self) -> None:
@@ -209,6 +217,7 @@ class PurePursuit:
         self._ref_progress = 0.0
         self._ref_dist = math.inf
         self._ref_passed = 0
+        self._ref_closest = math.inf
 
     def tables(self) -> dict[str, object]:
         """The plain-float path tables of the last :meth:`reset` (read-only; for the fused
@@ -349,9 +358,27 @@ class PurePursuit:
             self._ref_progress = progress
             self._ref_dist = dist_next
             self._ref_passed = passed
-        elif t - self._ref_time >= prm.stuck_time:
-            self.status = "stuck"
-            return 0.0, 0.0
+            self._ref_closest = dist_next
+        else:
+            if dist_next < self._ref_closest:
+                self._ref_closest = dist_next
+            if t - self._ref_time >= prm.stuck_time:
+                if self._ref_closest > prm.stuck_reach:
+                    self.status = "stuck"
+                    return 0.0, 0.0
+                # hovering at the waypoint: count it as passed and go on
+                self.newly_passed.append(passed)
+                passed += 1
+                self.passed = passed
+                self._turning = False
+                if passed > last:
+                    self.status = "arrived"
+                    return 0.0, 0.0
+                self._ref_time = t
+                self._ref_progress = progress
+                self._ref_dist = math.inf
+                self._ref_passed = passed
+                self._ref_closest = math.inf
 
         # goal point one look-ahead further along, not beyond the next sharp vertex
         limit_idx = next_sharp[passed]

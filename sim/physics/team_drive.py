@@ -258,10 +258,10 @@ def _lane(
         prm.slow_distance, prm.arrival_tolerance, prm.waypoint_tolerance
     )
     turn_in_place, align, turn_gain = prm.turn_in_place_angle, prm.align_angle, prm.turn_gain
-    stuck_time, stuck_distance = prm.stuck_time, prm.stuck_distance
+    stuck_time, stuck_distance, stuck_reach = prm.stuck_time, prm.stuck_distance, prm.stuck_reach
     progress, passed, turning = ctrl.progress, 0, False
     ref_time: float | None = None
-    ref_progress, ref_dist, ref_passed = 0.0, math.inf, 0
+    ref_progress, ref_dist, ref_passed, ref_closest = 0.0, math.inf, 0, math.inf
     # track
     times, true_rec, est_rec, positions = tr.times, tr.true, tr.est, tr.positions
     loc_sum, loc_last, ticks = tr.loc_sum, tr.loc_last, tr.ticks
@@ -432,8 +432,27 @@ def _lane(
                         ref_progress = progress
                         ref_dist = dist_next
                         ref_passed = passed
-                    elif t - ref_time >= stuck_time:
-                        status = "stuck"
+                        ref_closest = dist_next
+                    else:
+                        if dist_next < ref_closest:
+                            ref_closest = dist_next
+                        if t - ref_time >= stuck_time:
+                            if ref_closest > stuck_reach:
+                                status = "stuck"
+                            else:  # hovering at the waypoint: count it as passed, go on
+                                if newly is None:
+                                    newly = [passed]
+                                else:
+                                    newly.append(passed)
+                                passed += 1
+                                turning = False
+                                if passed > last_wp:
+                                    status = "arrived"
+                                ref_time = t
+                                ref_progress = progress
+                                ref_dist = inf
+                                ref_passed = passed
+                                ref_closest = inf
                 if status == "driving":
                     limit_idx = next_sharp[passed]
                     ahead, limit_s = progress + lookahead, arc[limit_idx]

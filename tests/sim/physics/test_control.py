@@ -194,6 +194,56 @@ def test_stuck_against_a_wall() -> None:
     assert report.true_trajectory[-1, 0] < 1.9  # never passed the wall
 
 
+def _hover(ctrl: PurePursuit, poses, until: float) -> list[tuple[float, list[int], str]]:
+    """Feed ``poses`` in turn every 0.05 s until ``until``; what each update passed."""
+    out, t = [], 0.0
+    for pose in itertools.cycle(poses):
+        if t > until or ctrl.status != "driving":
+            break
+        ctrl.update_values(*pose, t=t)
+        out.append((t, list(ctrl.newly_passed), ctrl.status))
+        t += 0.05
+    return out
+
+
+def test_hovering_at_a_sharp_waypoint_counts_it_as_passed() -> None:
+    """The estimate hovers 0.15 m from a right-angle vertex (tolerance 0.1 m): no progress, so
+    after stuck_time the vertex counts as passed (it is within stuck_reach) and the robot goes
+    on to the next one instead of giving up."""
+    prm = PursuitParams(stuck_time=2.0)
+    ctrl = PurePursuit(prm)
+    ctrl.reset(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]))
+    hover = [(0.85, 0.0, 0.0), (0.88, 0.05, 0.3), (0.86, -0.03, -0.2)]  # 0.12-0.15 m away
+    steps = _hover(ctrl, hover, until=6.0)
+    passed = [(t, p) for t, p, _ in steps if p]
+    assert passed[0][1] == [0]  # the start, at once
+    assert passed[1][1] == [1]
+    assert passed[1][0] == pytest.approx(prm.stuck_time, abs=0.06)
+    assert passed[1][0] < steps[-1][0]  # it drove on after the pass
+    # the last vertex is 1 m away: that one is not within reach, so it ends stuck
+    assert steps[-1][2] == "stuck"
+    # (the jitter resets the clock once more: a 0.05 m better distance counts as progress)
+    assert 2 * prm.stuck_time <= steps[-1][0] <= 2 * prm.stuck_time + 0.3
+
+
+def test_hovering_beyond_reach_is_still_stuck() -> None:
+    prm = PursuitParams(stuck_time=1.0, stuck_reach=0.3)
+    ctrl = PurePursuit(prm)
+    ctrl.reset(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]))
+    steps = _hover(ctrl, [(0.6, 0.0, 0.0), (0.62, 0.02, 0.1)], until=3.0)  # 0.38-0.4 m away
+    assert ctrl.status == "stuck"
+    assert ctrl.passed == 1
+    assert steps[-1][0] == pytest.approx(prm.stuck_time, abs=0.06)
+
+
+def test_hovering_at_the_last_waypoint_arrives() -> None:
+    ctrl = PurePursuit(PursuitParams(stuck_time=1.0))
+    ctrl.reset(np.array([[0.0, 0.0], [1.0, 0.0]]))
+    _hover(ctrl, [(0.8, 0.0, 0.0), (0.82, 0.05, 0.0)], until=3.0)  # 0.18-0.2 m short
+    assert ctrl.status == "arrived"
+    assert ctrl.passed == 2
+
+
 def test_timeout() -> None:
     report = _run("kinematic", SQUARE, max_time=3.0)
     assert report.status == "timeout"

@@ -23,6 +23,12 @@ from rmipp.sim.physics.world import World
 MOVES = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1), (0, 0)]
 
 
+#: every vertex sharp (corner_angle tiny), tolerances far below the fixes' 0.2 m noise
+HOVER = PursuitParams(
+    lookahead=0.6, corner_angle=1e-3, waypoint_tolerance=0.02, arrival_tolerance=0.02,
+    stuck_time=3.0, stuck_reach=0.3,
+)
+
 def _paths(rng: np.random.Generator, n: int, max_len: int) -> list[np.ndarray]:
     """Random walks on a 1 m grid (8-neighbour moves, some repeated points)."""
     paths = []
@@ -131,6 +137,9 @@ CASES = {
     "later area, slow control": dict(seed=11, n=3, pre_steps=37, control_rate=5.0),
     "pybullet world, 240 Hz steps": dict(seed=12, n=3, world="pybullet"),
     "fast robots, wheel limit": dict(seed=13, n=3, speed=0.2),
+    # every vertex sharp with a tolerance far below the fixes' noise: robots hover at their
+    # waypoints and pass them by the stuck_reach rule
+    "hovering at waypoints": dict(seed=14, n=4, params=HOVER),
 }
 
 
@@ -143,6 +152,23 @@ def test_fused_drive_matches_per_robot_loop(name: str) -> None:
     assert got["robots"] == ref["robots"]
     assert got["ests"] == ref["ests"]
     assert got["steps"] == ref["steps"]
+
+
+def test_hovering_case_passes_waypoints_by_reach() -> None:
+    # with every vertex sharp, a waypoint passed while the estimate is outside its tolerance
+    # was passed by the stuck_reach rule
+    world, robots, ests, paths = _build(CASES["hovering at waypoints"])
+    by_reach = []
+
+    def on_waypoint(i, wp, tp, ep, t):
+        tol = HOVER.arrival_tolerance if wp == len(paths[i]) - 1 else HOVER.waypoint_tolerance
+        if wp > 0 and math.dist(ep[:2], paths[i][wp]) > tol:
+            by_reach.append((i, wp))
+
+    reps = drive(world, robots, ests, paths, fused=True, params=HOVER, max_time=120.0,
+                 on_waypoint=on_waypoint)
+    assert len(by_reach) >= 5
+    assert {rep.status for rep in reps} == {"arrived"}  # none gave up
 
 
 def test_cases_reach_every_outcome() -> None:
