@@ -9,8 +9,8 @@ the next waypoint it did not pass, the estimate's and the true distance to it ov
 
 - ``livelock``: the estimate came within ``LIVELOCK_REACH`` of the waypoint: the robot hovers
   (creeps, turns in place) at a sharp waypoint, whose tolerance ``waypoint_tolerance`` is below
-  the localisation error, while the position fixes move its estimate
-  (docs/reproduction/physics/README.md);
+  the localisation error, while the position fixes move its estimate; what
+  ``PursuitParams.stuck_reach`` now prevents (docs/reproduction/physics/README.md);
 - ``pinned``: the robot moved less than ``PINNED_MOTION`` and is farther than ``LIVELOCK_REACH``
   from the waypoint: it is held (under physics, against an obstacle);
 - ``other``: neither.

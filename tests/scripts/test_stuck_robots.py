@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import json
 import sys
@@ -11,6 +12,7 @@ import pytest
 
 from rmipp.sim.experiments.runner import jsonable
 from rmipp.sim.mission.scenario import load_scenario, scenario_to_dict
+from rmipp.sim.physics.pursuit import PursuitParams
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -46,7 +48,17 @@ def test_manifest_scenario_reads_back_its_infinities(stuck, tmp_path):
     assert stuck._scenario_of(tmp_path / "manifest.json") == scenario
 
 
-def test_replay_finds_the_livelocked_robot_of_a_known_run(stuck, tmp_path, monkeypatch):
+@pytest.fixture
+def without_reach(monkeypatch):
+    """The mission's controller as it was before ``stuck_reach`` (a reach no robot attains)."""
+    from rmipp.sim.mission import setup
+
+    monkeypatch.setattr(setup, "ControllerParams", functools.partial(PursuitParams,
+                                                                     stuck_reach=1e-9))
+
+
+def test_replay_finds_the_livelock_that_stuck_reach_prevents(stuck, tmp_path, monkeypatch,
+                                                             without_reach):
     """paper_n6_f1 seed 56 (R, kinematic): robot1 hovers at waypoint 3 of area 2 and gives up."""
     monkeypatch.setenv("RMIPP_CACHE", str(tmp_path / "cache"))
     scenario = scenario_to_dict(load_scenario(ROOT / "scenarios" / "paper_n6_f1.toml"))
@@ -56,3 +68,9 @@ def test_replay_finds_the_livelocked_robot_of_a_known_run(stuck, tmp_path, monke
     (row,) = rows
     assert 0.1 <= row["est_distance_min"] <= stuck.LIVELOCK_REACH  # outside the tolerance
     assert row["true_motion"] > 0  # it kept moving
+
+
+def test_with_stuck_reach_the_same_robot_drives_on(stuck, tmp_path, monkeypatch):
+    monkeypatch.setenv("RMIPP_CACHE", str(tmp_path / "cache"))
+    scenario = scenario_to_dict(load_scenario(ROOT / "scenarios" / "paper_n6_f1.toml"))
+    assert stuck.replay(scenario, 56, "wmsr", "kinematic") == []
