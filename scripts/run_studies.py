@@ -5,8 +5,8 @@ the process) is computed once for all studies. Kinematic backend, one worker, re
 
     nice -n 10 .venv/bin/python scripts/run_studies.py --runs 20 [--scenario paper_n4_f1]
 
-Every study is a directory of ``--out`` with ``summary.csv``, ``summary.md`` and ``sweep.png``;
-``scripts/plot_studies.py`` draws the comparison figures from them.
+Every study is a directory of ``--out`` with ``summary.csv``, ``summary.md`` and ``sweep.png``
+(docs/results.md reads them).
 """
 
 from __future__ import annotations
