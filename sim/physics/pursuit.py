@@ -374,11 +374,7 @@ class PurePursuit:
                 if passed > last:
                     self.status = "arrived"
                     return 0.0, 0.0
-                self._ref_time = t
-                self._ref_progress = progress
-                self._ref_dist = math.inf
-                self._ref_passed = passed
-                self._ref_closest = math.inf
+                self._ref_time = None  # the clock restarts at the next update
 
         # goal point one look-ahead further along, not beyond the next sharp vertex
         limit_idx = next_sharp[passed]

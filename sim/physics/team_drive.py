@@ -448,11 +448,7 @@ def _lane(
                                 turning = False
                                 if passed > last_wp:
                                     status = "arrived"
-                                ref_time = t
-                                ref_progress = progress
-                                ref_dist = inf
-                                ref_passed = passed
-                                ref_closest = inf
+                                ref_time = None  # the clock restarts at the next tick
                 if status == "driving":
                     limit_idx = next_sharp[passed]
                     ahead, limit_s = progress + lookahead, arc[limit_idx]
