@@ -238,6 +238,14 @@ class PurePursuit:
         }
 
     # ------------------------------------------------------------------ helpers
+    def _pass_waypoint(self) -> int:
+        """Count the next waypoint as passed (it is reported in ``newly_passed``); the new
+        index of the next waypoint."""
+        self.newly_passed.append(self.passed)
+        self.passed += 1
+        self._turning = False
+        return self.passed
+
     # (plain floats: this runs for every robot at every control tick; ``b if b < a else a``
     # is min(a, b) and ``b if b > a else a`` is max(a, b), without the call overhead)
     def _point_at(self, s: float) -> tuple[float, float]:
@@ -336,10 +344,7 @@ class PurePursuit:
             tol = prm.arrival_tolerance if passed == last else prm.waypoint_tolerance
             if not (dist <= tol or (not sharp[passed] and self._progress >= arc[passed])):
                 break
-            self.newly_passed.append(passed)
-            passed += 1
-            self.passed = passed
-            self._turning = False
+            passed = self._pass_waypoint()
         if passed > last:
             self.status = "arrived"
             return 0.0, 0.0
@@ -367,10 +372,7 @@ class PurePursuit:
                     self.status = "stuck"
                     return 0.0, 0.0
                 # hovering at the waypoint: count it as passed and go on
-                self.newly_passed.append(passed)
-                passed += 1
-                self.passed = passed
-                self._turning = False
+                passed = self._pass_waypoint()
                 if passed > last:
                     self.status = "arrived"
                     return 0.0, 0.0
