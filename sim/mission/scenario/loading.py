@@ -19,6 +19,7 @@ from rmipp.sim.mission.scenario.fields import (
     _parse_fields,
     _suggestion,
 )
+from rmipp.sim.mission.scenario.generated import expand_generator
 from rmipp.sim.mission.scenario.schema import _TABLES, _TOP_KEYS, Scenario
 
 #: A scenario file is a few kilobytes; anything past this is refused unread.
@@ -74,6 +75,7 @@ def parse_scenario(mapping: Mapping[str, Any], source: str = "<string>") -> Scen
             continue
         tables[table] = _parse_fields(cls, raw, table, report)
 
+    expand_generator(tables, report)  # [world] generator: the obstacles drawn from its seed
     derived = _cross_check(tables, report)
     if count:
         raise ScenarioError(problems, source, count)
@@ -163,6 +165,8 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         if table == "faults" and not scenario.faults.any:
             continue  # no fault: written exactly as before the table existed
         out[table] = _dump_fields(getattr(scenario, table))
+    if scenario.world.generator is not None:
+        out["world"].pop("obstacles", None)  # drawn from the generator keys when read back
     return out
 
 

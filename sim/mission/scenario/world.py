@@ -14,8 +14,11 @@ from rmipp.sim.mission.scenario.checks import (
     _INVALID,
     Point,
     Report,
+    _Choice,
     _got,
+    _Int,
     _meta,
+    _Optional,
     _Real,
     _Vector,
 )
@@ -106,7 +109,20 @@ class WorldConfig:
         that physics robots following grid paths do not scrape obstacle corners. A cell is
         blocked when its centre is within this distance of a box.
     obstacles : tuple of Obstacle
-        Boxes (``[[world.obstacles]]``). Default none.
+        Boxes (``[[world.obstacles]]``). Default none. With ``generator`` they are drawn, not
+        given (and not written back by ``scenario_to_dict``).
+    generator : str or None
+        ``"blocks"``, ``"maze"`` or ``"office"``: draw the obstacles from ``generator_seed``
+        instead (:mod:`rmipp.sim.physics.worldgen`, which says what each kind draws), keeping
+        the starts and goals free and every free cell reachable. Default None: ``obstacles``.
+    generator_seed : int or None
+        Seed of the generated layout (>= 0). Default None: 0. Only with ``generator``.
+    density : float or None
+        Target share of blocked cells, in (0, 0.6]. Default None: the kind's default
+        (:data:`rmipp.sim.physics.worldgen.DEFAULT_DENSITY`). Only with ``generator``.
+    feature_size : float or None
+        Metres (> 0): a block's mean side, the maze's pitch, the office's smallest room side.
+        Default None: the kind's default. Only with ``generator``.
     """
 
     size: Point = field(
@@ -116,6 +132,16 @@ class WorldConfig:
     cell_size: float = field(default=1.0, metadata=_meta(_Real(0.0, lo_open=True)))
     clearance: float = field(default=0.5, metadata=_meta(_Real(0.0)))
     obstacles: tuple[Obstacle, ...] = field(default=(), metadata=_meta(_Obstacles()))
+    generator: str | None = field(
+        default=None, metadata=_meta(_Optional(_Choice("blocks", "maze", "office")))
+    )
+    generator_seed: int | None = field(default=None, metadata=_meta(_Optional(_Int(0))))
+    density: float | None = field(
+        default=None, metadata=_meta(_Optional(_Real(0.0, 0.6, lo_open=True)))
+    )
+    feature_size: float | None = field(
+        default=None, metadata=_meta(_Optional(_Real(0.0, lo_open=True)))
+    )
 
     @property
     def grid_size(self) -> tuple[int, int]:
