@@ -9,16 +9,20 @@ import numpy as np
 
 from rmipp.sim.mission.scenario.checks import (
     _Bool,
+    _Choice,
     _Int,
     _meta,
+    _Optional,
     _Range,
     _Real,
+    _Text,
+    _Vector,
 )
 
 
 @dataclass(frozen=True, slots=True)
 class FieldConfig:
-    """The ``[field]`` table: the ground-truth field, a GP sample (paper eq. 3).
+    """The ``[field]`` table: the ground-truth field, a GP sample (paper eq. 3) or a raster.
 
     Attributes
     ----------
@@ -31,6 +35,25 @@ class FieldConfig:
         Standard deviation of the sensor noise (>= 0). Default 0.05.
     features : int
         Number of random Fourier features of the field sample (>= 1). Default 3000.
+    source : str or None
+        ``"gp"`` (or absent, the default): a GP sample with ``signal`` and ``length``.
+        ``"raster"``: the field read from ``file`` (:mod:`rmipp.sim.physics.raster`), cropped,
+        standardised to ``mean`` and ``std``, stretched over the world and interpolated; the
+        robots' errors are scored against the full-field maximum-likelihood fit.
+    file : str or None
+        The raster (``.npy``, ``.npz``, ``.csv``, ``.tif`` with tifffile): an absolute path, or
+        relative to the scenario file's folder, or to the shipped scenarios' folder.
+    array : str or None
+        The array's name in an ``.npz`` holding several.
+    crop : (int, int, int, int) or None
+        ``[row, col, rows, cols]``: the window of the raster to use. Default: all of it.
+    crop_shape : (int, int) or None
+        ``[rows, cols]``: a window of this shape at a corner drawn per seed (from the field
+        stream), so that every seed sees another piece of the raster. Not with ``crop``.
+    mean, std : float or None
+        Mean and standard deviation the window is standardised to. Defaults 0 and 1.
+    interpolation : str or None
+        ``"linear"`` (default) or ``"cubic"`` between the raster's cell centres.
     """
 
     signal: tuple[float, float] = field(
@@ -41,6 +64,28 @@ class FieldConfig:
     )
     noise: float = field(default=0.05, metadata=_meta(_Real(0.0)))
     features: int = field(default=3000, metadata=_meta(_Int(1)))
+    source: str | None = field(default=None, metadata=_meta(_Optional(_Choice("gp", "raster"))))
+    file: str | None = field(default=None, metadata=_meta(_Optional(_Text())))
+    array: str | None = field(default=None, metadata=_meta(_Optional(_Text())))
+    crop: tuple[int, int, int, int] | None = field(
+        default=None,
+        metadata=_meta(_Optional(_Vector(4, _Int(0), "integers >= 0 [row, col, rows, cols]"))),
+    )
+    crop_shape: tuple[int, int] | None = field(
+        default=None, metadata=_meta(_Optional(_Vector(2, _Int(2), "integers >= 2 [rows, cols]")))
+    )
+    mean: float | None = field(default=None, metadata=_meta(_Optional(_Real())))
+    std: float | None = field(
+        default=None, metadata=_meta(_Optional(_Real(0.0, lo_open=True)))
+    )
+    interpolation: str | None = field(
+        default=None, metadata=_meta(_Optional(_Choice("linear", "cubic")))
+    )
+
+    @property
+    def is_raster(self) -> bool:
+        """The field is read from a raster file (``source = "raster"``)."""
+        return self.source == "raster"
 
     def draw(self, rng: np.random.Generator) -> tuple[float, float]:
         """Draw ``(signal, length)`` uniformly from the configured ranges."""
