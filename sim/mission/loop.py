@@ -79,9 +79,9 @@ from rmipp.sim.mission.setup import (
     random_subareas,
     spawn_streams,
 )
+from rmipp.sim.mission.truth import draw_truth, reference_fit, reference_name
 from rmipp.sim.mission.venue import attacker_indices, meeting_cells, placement_rng
 from rmipp.sim.physics.control import drive
-from rmipp.sim.physics.field import GaussianField
 from rmipp.sim.physics.world import World
 
 __all__ = ["STREAMS", "cache_directory", "run_mission"]
@@ -224,10 +224,7 @@ class _Mission:
         sc = self.sc
         with self.timer("setup"):
             field_rng = np.random.default_rng(self.streams["field"])
-            self.true_signal, self.true_length = sc.field.draw(field_rng)
-            self.field = GaussianField(
-                self.true_signal, self.true_length, rng=field_rng, n_features=sc.field.features
-            )
+            self.field, self.true_signal, self.true_length = draw_truth(sc, field_rng)
             # The grid (with its motion graph) and the squared distances between its cell
             # centres belong to the world: built once per process, shared by every run.
             key = world_key(sc, "world")
@@ -240,6 +237,9 @@ class _Mission:
             self.lo = np.array([0.0, 0.0])
             self.hi = np.array(sc.world.size, dtype=float)
             self.free = self.grid.free_indices
+            if sc.field.is_raster:  # no drawn (s_k, l_k): the full-field fit is the reference
+                self.true_signal, self.true_length = reference_fit(sc, self.seed, self.grid,
+                                                                   self.field)
             self.boxes = [o.to_box() for o in sc.world.obstacles]
             self.world = World(self.boxes, size=tuple(sc.world.size), time_step=sc.motion.time_step)
             self.radio = radio_model(sc)
@@ -481,6 +481,8 @@ class _Mission:
             sim_time=float(self.t),
             oracle_signal=self.oracle.signal,
             oracle_length=self.oracle.length,
+            reference_hyperparameters=reference_name(self.sc),
+            field_crop=list(getattr(self.field, "crop", ())) or None,
             timings=dict(self.timer.seconds),
             faults=list(self.faults.log),
             fusion=None if self.fusion is None else self.fusion.finish(self.robots, self.obs,

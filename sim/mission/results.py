@@ -165,6 +165,11 @@ class MissionResult:
 
     ``oracle_signal`` and ``oracle_length`` are the full-field maximum-likelihood fit
     (:mod:`rmipp.sim.mission.oracle`) the ``*_oracle`` errors are measured against.
+    ``reference_hyperparameters`` names what ``true_signal`` and ``true_length`` are:
+    ``"drawn"`` (the GP field's own) or ``"full_field_fit"`` (a raster field's, equal to the
+    oracle fit; :mod:`rmipp.sim.mission.truth`); ``field_crop`` is a raster's window
+    ``[row, col, rows, cols]``. Both are absent from the JSON of a GP field's run (whose
+    record is as before they existed).
     """
 
     scenario: str
@@ -182,6 +187,8 @@ class MissionResult:
     sim_time: float
     oracle_signal: float = math.nan
     oracle_length: float = math.nan
+    reference_hyperparameters: str = "drawn"
+    field_crop: list[int] | None = None
     timings: dict[str, float] = field(default_factory=dict, compare=False)
     #: Fault events of a scenario with a ``[faults]`` table (sim.mission.faults); absent from
     #: the JSON when there were none.
@@ -234,6 +241,9 @@ class MissionResult:
         data = dataclasses.asdict(self)
         if not data["faults"]:
             data.pop("faults")  # records of missions without faults are as before
+        if data["reference_hyperparameters"] == "drawn":  # GP fields: records as before
+            data.pop("reference_hyperparameters")
+            data.pop("field_crop")
         data["summary"] = self.summary
         fusion = data.pop("fusion")
         if fusion is not None:
