@@ -39,6 +39,7 @@ never change the numbers.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable
@@ -66,6 +67,7 @@ from rmipp.sim.mission.meeting import hold_meeting
 from rmipp.sim.mission.metrics import Timer, robot_errors, score_robot
 from rmipp.sim.mission.observer import MissionObserver, NullObserver
 from rmipp.sim.mission.oracle import oracle_fit
+from rmipp.sim.mission.reference_scores import centralised_baseline, robot_reference_errors
 from rmipp.sim.mission.results import MeetingOutcome, MissionResult, RobotOutcome
 from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.mission.setup import (
@@ -455,10 +457,16 @@ class _Mission:
         with self.timer("oracle"):
             self.oracle = oracle_fit(self.sc, self.seed, cells, truth, self.true_signal,
                                      self.true_length)
+        with self.timer("baselines"):  # a fusion run's come from the fusion (the same GP)
+            self.baselines = None if self.fusion is not None else centralised_baseline(
+                self.sc, self.seed, self.robots, self.attacked, self.grid.centres, self.free,
+                truth)
         outcomes = []
         for i, robot in enumerate(self.robots):
             outcome = score_robot(robot, self.posterior(robot), cells, truth,
                                   self.true_signal, self.true_length, self.oracle)
+            outcome = dataclasses.replace(outcome, **robot_reference_errors(
+                robot, cells, self.true_signal, self.true_length))  # sim.mission.reference_scores
             outcomes.append(outcome)
             self.obs.on_robot_metrics(t=self.t, robot=i, metrics=robot_errors(outcome))
         return outcomes
@@ -482,6 +490,7 @@ class _Mission:
             oracle_signal=self.oracle.signal,
             oracle_length=self.oracle.length,
             reference_hyperparameters=reference_name(self.sc),
+            baselines=self.baselines,
             field_crop=list(getattr(self.field, "crop", ())) or None,
             timings=dict(self.timer.seconds),
             faults=list(self.faults.log),

@@ -76,7 +76,14 @@ class RobotOutcome:
         Mean negative log predictive density of the true field under the robot's posterior
         marginals (R&W 2.5; :func:`rmipp.planning.scores.map_scores`).
 
-    The last six default to NaN so that records written before they existed still load.
+    err_mean_reference : float
+        ``mean |mu - mu_ref|`` over the free cells, ``mu_ref`` the GP mean of the robot's own
+        readings under the reference ``(s_k, l_k)`` (:mod:`rmipp.planning.reference_errors`;
+        0 when the robot's hyperparameters are the reference).
+    bias_signal, bias_length : float
+        Signed errors ``s_k - s_ref`` and ``l_k - l_ref``.
+
+    The last nine default to NaN so that records written before they existed still load.
     """
 
     name: str
@@ -101,6 +108,9 @@ class RobotOutcome:
     rel_err_length: float = math.nan
     smse: float = math.nan
     nlpd: float = math.nan
+    err_mean_reference: float = math.nan
+    bias_signal: float = math.nan
+    bias_length: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -189,6 +199,10 @@ class MissionResult:
     oracle_length: float = math.nan
     reference_hyperparameters: str = "drawn"
     field_crop: list[int] | None = None
+    #: Run-level baselines without fusion (``centralised_*`` of
+    #: :mod:`rmipp.sim.mission.reference_scores`), top-level ``baselines`` in the JSON; a
+    #: fusion run's come from :attr:`fusion`.
+    baselines: dict[str, float] | None = None
     timings: dict[str, float] = field(default_factory=dict, compare=False)
     #: Fault events of a scenario with a ``[faults]`` table (sim.mission.faults); absent from
     #: the JSON when there were none.
@@ -245,6 +259,9 @@ class MissionResult:
             data.pop("reference_hyperparameters")
             data.pop("field_crop")
         data["summary"] = self.summary
+        baselines = data.pop("baselines")
+        if baselines is not None:
+            data["baselines"] = baselines
         fusion = data.pop("fusion")
         if fusion is not None:
             for robot, extra in zip(data["robots"], fusion["per_robot"], strict=True):
@@ -272,6 +289,8 @@ class MissionResult:
                          for r in data["robots"]]
             values["fusion"] = {"per_robot": per_robot, "baselines": data.get("baselines", {}),
                                 "record": data["fusion"]}
+        if "fusion" not in data and "baselines" in data:
+            values["baselines"] = dict(data["baselines"])
         values["meetings"] = [MeetingOutcome(**m) for m in data["meetings"]]
         return cls(**values)
 

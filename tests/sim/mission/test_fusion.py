@@ -115,7 +115,9 @@ def test_record_has_bytes_per_link_and_round_trips(attacked, tmp_path):
 def test_default_record_has_no_fusion_fields():
     sc = _quick(**{"planning.areas": 1})
     data = run_mission(sc, seed=2).to_dict()
-    assert "baselines" not in data
+    # every run has the centralised baseline (sim.mission.reference_scores), no other
+    assert set(data["baselines"]) == {"centralised_mae", "centralised_rmse",
+                                      "centralised_smse", "centralised_nlpd"}
     assert "fusion" not in data
     assert not set(FUSED) & set(data["robots"][0])
 
