@@ -8,7 +8,8 @@ faster than PyBullet; the paper's numbers do not depend on the physics); pass
 ``--backend physics`` for the full simulation.
 
 Writes to ``--out``: ``tables.md`` (both tables, ours with 95 % CIs next to the paper's values
-and the ratio), ``table1.csv``, ``table2.csv``, ``table1.png``, ``table2.png`` and ``fig6.png``
+and the ratio, and every reading of the paper's errors), ``table1.csv``, ``table2.csv``,
+``readings.csv``, ``table1.png``, ``table2.png`` and ``fig6.png``
 (one run of paper_n4_f1: actual field, initial knowledge, maps learned with R and NR), plus one
 experiment directory per configuration.
 """
@@ -28,6 +29,7 @@ from rmipp.sim.commands.montecarlo import (
     experiment_options,
 )
 from rmipp.sim.experiments.intervals import interval_note
+from rmipp.sim.experiments.readings import markdown_readings, readings_csv, table_readings
 from rmipp.sim.experiments.runner import prepare_offline, run_experiment
 from rmipp.sim.experiments.tables import (
     EXTRA_METRICS,
@@ -136,6 +138,17 @@ def tables_markdown(lines: list[dict], runs: int, backend: str) -> str:
             "and the map's RMSE, SMSE and NLPD against the true field (docs/experiments.md).",
             "",
             markdown_table_one(table_one(lines, None, metrics=tuple(EXTRA_METRICS))),
+            "## Table I c: every reading of the paper's errors, next to its values",
+            "",
+            "The paper's err(y) read as the error against the true field, against the GP mean "
+            "of the robot's own readings under the reference hyperparameters (err_mean_"
+            "reference), as an RMSE, and the centralised honest GP's RMSE; err(s_k) and "
+            "err(l_k) as absolute errors, signed errors (compared by the absolute value of "
+            "their mean) and against the full-field fit. Each next to the paper's value of "
+            "the error it reads; NR/R compares the size of the effect (sim/experiments/"
+            "readings.py).",
+            "",
+            markdown_readings(table_readings(lines, paper)),
         ]
     )
 
@@ -179,6 +192,7 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_text(out / "tables.md", text)
     write_csv(out / "table1.csv", table_one_csv(one))
     write_csv(out / "table2.csv", table_two_csv(two))
+    write_csv(out / "readings.csv", readings_csv(table_readings(lines, paper)))
     print(text)
     if not args.no_figures:
         # matplotlib and rerun load only when used (each about a second: see cli)

@@ -88,6 +88,9 @@ ROBOT_METRICS: tuple[str, ...] = (
     "rel_err_length",
     "smse",
     "nlpd",
+    "err_mean_reference",
+    "bias_signal",
+    "bias_length",
 )
 
 #: The metrics beside the paper's (Table I b): record attribute -> label.
@@ -304,8 +307,8 @@ def table_one(
         nr = _by_seed(ok, config, "linear")
         ref = _paper(paper, config).get("table1", {})
         for metric in metrics:
-            a = {s: v[metric] for s, v in r.items()}
-            b = {s: v[metric] for s, v in nr.items()}
+            a = {s: v.get(metric, math.nan) for s, v in r.items()}
+            b = {s: v.get(metric, math.nan) for s, v in nr.items()}
             rows.append(
                 TableOneRow(
                     configuration=config,

@@ -10,6 +10,7 @@ import pytest
 
 from rmipp.sim.commands import cli as rmipp_cli
 from rmipp.sim.commands.sweep import grid_points, parse_param, parse_value, point_directory
+from rmipp.sim.experiments.readings import READINGS
 from rmipp.sim.experiments.tables import parse_markdown_tables, read_csv
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -42,8 +43,11 @@ def check_png(path: Path) -> None:
 def check_reproduction(out: Path, configurations: list[str]) -> None:
     text = (out / "tables.md").read_text()
     tables = parse_markdown_tables(text)
-    assert len(tables) == 3
-    one, two, extra = tables
+    assert len(tables) == 4
+    one, two, extra, readings = tables
+    assert readings[0][-2:] == ["NR/R ours", "NR/R paper"]
+    assert [row[1] for row in readings[1:11]] == [label for label, _ in READINGS.values()]
+    assert len(read_csv(out / "readings.csv")) == len(READINGS) * len(configurations)
     assert [row[1] for row in extra[1:8]] == [
         "err(s_k) vs full-field fit", "err(l_k) vs full-field fit", "err(s_k) / s_k",
         "err(l_k) / l_k", "RMSE(y)", "SMSE(y)", "NLPD(y)",
