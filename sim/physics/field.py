@@ -33,7 +33,9 @@ exact in covariance everywhere, cost ``O(k D)`` per evaluation of ``k`` points a
 smooth function of position.
 
 The sensor (:class:`Sensor`) adds Gaussian noise to the value at the true position; the attack
-model of the paper (section III-A, ``m^a = m + epsilon``) is :class:`FalseDataInjection`.
+model of the paper (section III-A, ``m^a = m + epsilon``) is :class:`FalseDataInjection`, and
+:class:`SmoothBiasInjection` is a stealthier one beside it: a bias that varies smoothly over the
+plane, a GP sample itself, shared by colluding attackers.
 """
 
 from __future__ import annotations
@@ -47,7 +49,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from rmipp.sim.physics.geometry import as_points
 
-__all__ = ["DEFAULT_FEATURES", "FalseDataInjection", "GaussianField", "Sensor", "resolve_rng"]
+__all__ = [
+    "DEFAULT_FEATURES",
+    "FalseDataInjection",
+    "GaussianField",
+    "Sensor",
+    "SmoothBiasInjection",
+    "resolve_rng",
+]
 
 log = logging.getLogger(__name__)
 
@@ -276,7 +285,80 @@ class FalseDataInjection:
         self.high = hi
         self._rng = resolve_rng(seed, rng)
 
-    def corrupt(self, values: ArrayLike) -> NDArray[np.float64]:
-        """Return ``values + epsilon`` with ``epsilon ~ U(low, high)`` drawn per element."""
+    def corrupt(self, values: ArrayLike, positions: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Return ``values + epsilon`` with ``epsilon ~ U(low, high)`` drawn per element
+        (``positions``, where the readings were taken, do not matter to this attack)."""
         v = np.asarray(values, dtype=float)
         return v + self._rng.uniform(self.low, self.high, v.shape)
+
+
+class SmoothBiasInjection:
+    """A smooth, GP-shaped bias shared by colluding attackers (beyond the paper's U(a, b)).
+
+    Each reading at position ``x`` is replaced by ``m^a = m + c + g(x)``: ``c ~ U(low, high)``
+    is drawn once, and ``g`` is one sample of a zero-mean SE Gaussian process with signal scale
+    ``signal`` and length scale ``length`` (a :class:`GaussianField`). One instance serves every
+    attacker of a run, so the colluders report the same smooth distortion wherever they go:
+    unlike independent offsets it does not show as extra noise between nearby readings, and
+    readings of different attackers agree with each other.
+
+    Parameters
+    ----------
+    low, high : float
+        Bounds of the constant part ``c`` (``low == high``: fixed; ``0``: no constant part).
+    signal, length : float
+        Signal scale and length scale (m) of the smooth part ``g``, both > 0.
+    rng : numpy.random.Generator or None
+        The attack's stream (``c`` is drawn first, then ``g``).
+    seed : int or None
+        Alternative to ``rng``.
+    n_features : int
+        Random Fourier features of ``g`` (:class:`GaussianField`).
+    """
+
+    def __init__(
+        self,
+        low: float,
+        high: float,
+        signal: float,
+        length: float,
+        rng: np.random.Generator | None = None,
+        *,
+        seed: int | None = None,
+        n_features: int = DEFAULT_FEATURES,
+    ) -> None:
+        lo, hi = float(low), float(high)
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ValueError(f"attack bounds must be finite, got low={low!r}, high={high!r}")
+        if lo > hi:
+            raise ValueError(f"attack bounds need low <= high, got low={low!r} > high={high!r}")
+        gen = resolve_rng(seed, rng)
+        self.low, self.high = lo, hi
+        self.offset = lo if lo == hi else float(gen.uniform(lo, hi))
+        self.bias = GaussianField(signal, length, rng=gen, n_features=n_features)
+
+    def __repr__(self) -> str:
+        return (f"SmoothBiasInjection(offset={self.offset!r}, signal={self.bias.signal!r}, "
+                f"length={self.bias.length!r})")
+
+    def offsets(self, positions: ArrayLike) -> NDArray[np.float64]:
+        """The bias ``c + g(x)`` at ``positions`` (k, 2)."""
+        return self.offset + self.bias.value(positions)
+
+    def corrupt(self, values: ArrayLike, positions: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Return ``values + c + g(positions)``; the positions are the true ones where the
+        readings were taken (the attacker knows where it is).
+
+        Raises
+        ------
+        ValueError
+            Without ``positions``, or when they do not match ``values``.
+        """
+        v = np.asarray(values, dtype=float)
+        if positions is None:
+            raise ValueError("a smooth bias needs the positions of the readings, got None")
+        pts = as_points(positions, "positions")
+        if v.shape != (len(pts),):
+            raise ValueError(f"values {v.shape} and positions {pts.shape} do not match; "
+                             "expected (k,) and (k, 2)")
+        return v + self.offsets(pts)
