@@ -20,6 +20,7 @@ from rmipp.sim.mission.scenario.fields import (
     _suggestion,
 )
 from rmipp.sim.mission.scenario.generated import expand_generator
+from rmipp.sim.mission.scenario.injection import check_injection
 from rmipp.sim.mission.scenario.raster import check_raster
 from rmipp.sim.mission.scenario.schema import _TABLES, _TOP_KEYS, Scenario
 
@@ -78,6 +79,7 @@ def parse_scenario(mapping: Mapping[str, Any], source: str = "<string>") -> Scen
 
     expand_generator(tables, report)  # [world] generator: the obstacles drawn from its seed
     check_raster(tables, source, report)  # [field] source = "raster": the file and its window
+    check_injection(tables, report)  # [attack] shape = "smooth": its keys
     derived = _cross_check(tables, report)
     if count:
         raise ScenarioError(problems, source, count)

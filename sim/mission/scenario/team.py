@@ -81,6 +81,14 @@ class AttackConfig:
     beyond_tolerance : bool
         Allow more attackers than consensus.F (default false): W-MSR still trims F values, so
         its guarantee no longer holds; for experiments that show where it ends.
+    shape : str or None
+        ``"uniform"`` (or absent, the default): the paper's independent offsets U(a, b) per
+        reading. ``"smooth"``: the attackers collude on one bias ``c + g(x)`` at the reading's
+        position, ``c ~ U(a, b)`` drawn once per run and ``g`` an SE GP sample
+        (:class:`rmipp.sim.physics.field.SmoothBiasInjection`).
+    smooth_signal, smooth_length : float or None
+        Signal scale and length scale (m) of ``g`` (> 0). Defaults 0.5 and 2.0. Only with
+        ``shape = "smooth"``.
     """
 
     robots: tuple[int, ...] = field(default=(0,), metadata=_meta(_Indices()))
@@ -100,3 +108,12 @@ class AttackConfig:
     )
     count: int | None = field(default=None, metadata=_meta(_Optional(_Int(0))))
     beyond_tolerance: bool = field(default=False, metadata=_meta(_Bool()))
+    shape: str | None = field(
+        default=None, metadata=_meta(_Optional(_Choice("uniform", "smooth")))
+    )
+    smooth_signal: float | None = field(
+        default=None, metadata=_meta(_Optional(_Real(0.0, lo_open=True)))
+    )
+    smooth_length: float | None = field(
+        default=None, metadata=_meta(_Optional(_Real(0.0, lo_open=True)))
+    )
