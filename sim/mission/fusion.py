@@ -379,8 +379,8 @@ class _OffsetRecorder:
     def __init__(self, corrupt: Any, store: dict[int, list[NDArray]], robot: int) -> None:
         self.corrupt, self.store, self.robot = corrupt, store, robot
 
-    def __call__(self, values: Any) -> NDArray[np.float64]:
-        out = self.corrupt(values)
+    def __call__(self, values: Any, positions: Any = None) -> NDArray[np.float64]:
+        out = self.corrupt(values, positions)
         self.store.setdefault(self.robot, []).append(out - np.asarray(values, dtype=float))
         return out
 

@@ -405,7 +405,7 @@ class _Mission:
                 times = np.array([t for _, _, t in readings[i]])
                 values = self.sensors[i].measure(true_xy)
                 if i in self.injections:
-                    values = self.injections[i].corrupt(values)
+                    values = self.injections[i].corrupt(values, true_xy)
                 robot.positions.append(est_xy)
                 robot.values.append(values)
                 robot.own_readings += len(values)

@@ -22,12 +22,13 @@ from numpy.typing import NDArray
 from rmipp.planning.gp import Hyperparameters
 from rmipp.planning.grid import Grid
 from rmipp.planning.meetings import AreaMeeting, MeetingPlan, select_meetings
+from rmipp.sim.mission.attacks import attack_injections
 from rmipp.sim.mission.cache import cache_directory, entries, offline, world_key
 from rmipp.sim.mission.plan_cache import cached_plan, link_arrays, plan_key
 from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.physics.comms import CommunicationMap, RadioModel
 from rmipp.sim.physics.control import ControllerParams
-from rmipp.sim.physics.field import FalseDataInjection, GaussianField, Sensor
+from rmipp.sim.physics.field import FalseDataInjection, GaussianField, Sensor, SmoothBiasInjection
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.robot import DriveParams, OdometryNoise, make_robot
 from rmipp.sim.physics.world import World
@@ -261,7 +262,7 @@ class Team:
 
     robots: list[RobotState]
     sensors: list[Sensor]
-    injections: dict[int, FalseDataInjection]
+    injections: dict[int, FalseDataInjection | SmoothBiasInjection]
     drivers: list
     estimators: list[PoseEstimator]
     controller: ControllerParams
@@ -305,10 +306,8 @@ def build_team(
         [np.random.default_rng(seqs[k]) for seqs in robot_seqs] for k in range(4)
     )
     sensors = [Sensor(truth, sc.field.noise, r) for r in sensor_rngs]
-    lo_eps, hi_eps = sc.attack.injection
-    injections = {
-        i: FalseDataInjection(lo_eps, hi_eps, attack_rngs[i]) for i in range(n) if attacked[i]
-    }
+    # paper III-A (or the colluders' smooth bias, [attack] shape; sim.mission.attacks)
+    injections = attack_injections(sc, attacked, attack_rngs, int(streams["robots"].entropy))
     starts = np.asarray(sc.team.start_positions, dtype=float)
     poses = np.column_stack([starts, np.zeros(n)])
     mo = sc.motion
