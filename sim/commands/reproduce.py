@@ -99,6 +99,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--figure-seed", type=int, default=0, help="seed of the Fig. 6 run (default 0)"
     )
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument(
+        "--worlds", type=int, default=0, metavar="K",
+        help="run every configuration in K generated worlds (world.generator) instead of its "
+             "own; tables over worlds in worlds.md (default 0: the configurations' worlds)",
+    )
+    parser.add_argument(
+        "--generator", choices=("blocks", "maze", "office"), default="blocks",
+        help="kind of generated world for --worlds (default blocks, as the paper's)",
+    )
+    parser.add_argument(
+        "--world-seeds", type=int, default=0, metavar="FIRST",
+        help="generator_seed of the first world (default 0): worlds FIRST .. FIRST + K - 1",
+    )
     add_record_argument(parser)
 
 
@@ -158,9 +171,60 @@ def _prepare(path: Path, backend: str) -> Scenario:
     return with_overrides(scenario, {"motion.backend": backend})
 
 
+def generated_worlds(scenario: Scenario, worlds: int, generator: str, first: int = 0
+                     ) -> list[Scenario]:
+    """``scenario`` in ``worlds`` generated worlds, named ``<name>+w<k>``.
+
+    The obstacles are drawn by ``generator`` with ``generator_seed = first .. first + K - 1``
+    at the share of blocked cells of the configuration's own world (the paper scenarios':
+    0.19), so that the worlds are as crowded as the one they replace; everything else is the
+    configuration's.
+    """
+    from rmipp.sim.experiments.worlds import world_name
+    from rmipp.sim.physics.worldgen import MAX_DENSITY
+
+    density = min(MAX_DENSITY, max(0.01, round(float(scenario.blocked().mean()), 3)))
+    return [
+        with_overrides(scenario, {
+            "name": world_name(scenario.name, k), "world.obstacles": [],
+            "world.generator": generator, "world.generator_seed": k, "world.density": density,
+        })
+        for k in range(first, first + worlds)
+    ]
+
+
+def worlds_markdown(lines: list[dict], runs: int, worlds: int, generator: str,
+                    backend: str) -> str:
+    """Tables I and II over generated worlds (:mod:`rmipp.sim.experiments.worlds`)."""
+    from rmipp.sim.experiments.worlds import BOOTSTRAP_RESAMPLES, markdown_worlds, world_rows
+
+    return "\n".join([
+        "# Tables I and II over generated worlds",
+        "",
+        f"{worlds} '{generator}' worlds per configuration, {runs} seeds per world and rule, "
+        f"backend {backend}; every world has its own obstacles, radio, communication map and "
+        "meeting plan. Mean over worlds of the per-world means; two-level 95 % interval from a "
+        f"two-stage cluster bootstrap ({BOOTSTRAP_RESAMPLES} resamples: worlds, then seeds "
+        "within them); between-world sd of the per-world means. 'verdict holds in': worlds "
+        "where R beats NR (NR - R > 0) or sb* beats sb^r (higher P_r, fewer rounds) on "
+        "average over the world's seeds; 'significantly': where the world's paired 95 % t "
+        "interval is on that side of zero.",
+        "",
+        *([interval_note(runs), ""] if interval_note(runs) else []),
+        markdown_worlds(world_rows(lines, load_paper_values())),
+    ])
+
+
 def run(args: argparse.Namespace) -> int:
     directory = args.scenarios if args.scenarios is not None else default_scenarios()
     scenarios = [_prepare(p, args.backend) for p in paper_scenarios(directory)]
+    if args.worlds < 0 or args.world_seeds < 0:
+        raise ValueError(f"--worlds {args.worlds} --world-seeds {args.world_seeds}: expected "
+                         "numbers >= 0")
+    if args.worlds:
+        scenarios = [w for sc in scenarios
+                     for w in generated_worlds(sc, args.worlds, args.generator,
+                                               args.world_seeds)]
     options = experiment_options(args)  # checks --rules before any run starts
     check_record(args.record)
     out: Path = args.out
@@ -186,6 +250,8 @@ def run(args: argparse.Namespace) -> int:
                 "%s: %d runs failed (see %s)", scenario.name, result.failed, result.results_path
             )
 
+    if args.worlds:
+        return _finish_worlds(args, out, lines)
     paper = load_paper_values()
     one, two = table_one(lines, paper), table_two(lines, paper)
     text = tables_markdown(lines, args.runs, args.backend)
@@ -215,4 +281,20 @@ def run(args: argparse.Namespace) -> int:
         record_experiment(args.record, lines, name="reproduce")
         print(f"recording: {args.record}  (view: rmipp view {args.record})")
     print(f"tables and figures in {out}")
+    return 0
+
+
+def _finish_worlds(args: argparse.Namespace, out: Path, lines: list[dict]) -> int:
+    """``--worlds``: worlds.md and worlds.csv (no per-world tables or figures)."""
+    from rmipp.sim.experiments.worlds import world_rows, worlds_csv
+
+    text = worlds_markdown(lines, args.runs, args.worlds, args.generator, args.backend)
+    atomic_write_text(out / "worlds.md", text)
+    write_csv(out / "worlds.csv", worlds_csv(world_rows(lines, load_paper_values())))
+    print(text)
+    if args.record is not None and lines:
+        from rmipp.sim.experiments.recording import record_experiment
+
+        record_experiment(args.record, lines, name="reproduce")
+    print(f"tables over worlds in {out}")
     return 0

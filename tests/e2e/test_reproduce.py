@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -209,3 +210,41 @@ def test_fig6_initial_map_matches_an_independent_computation(tmp_path, monkeypat
     start = np.abs(data.initial - data.true_field).mean()
     assert np.abs(data.resilient - data.true_field).mean() < start
     check_png(plot_fig6(data, tmp_path / "fig6.png"))
+
+
+def test_reproduce_over_generated_worlds(cli, tmp_path, capsys):
+    """``--worlds 2 --runs 3``: two small configurations, each in two generated worlds."""
+    from rmipp.sim.experiments.worlds import split_world
+    from rmipp.sim.mission.scenario import load_scenario
+
+    scenarios = tmp_path / "scenarios"
+    scenarios.mkdir()
+    (scenarios / "paper_n4_f1.toml").write_text(small_copy("paper_n4_f1", 4))
+    (scenarios / "paper_n5_f1.toml").write_text(small_copy("paper_n5_f1", 5))
+    out = tmp_path / "out"
+    args = ["reproduce", "--runs", "3", "--worlds", "2", "--scenarios", str(scenarios),
+            "--out", str(out), "--workers", "1", "--no-progress"]
+    assert cli(args) == 0
+    assert "Tables I and II over generated worlds" in capsys.readouterr().out
+    dirs = sorted(p.name for p in out.iterdir() if p.is_dir())
+    assert dirs == ["paper_n4_f1+w0", "paper_n4_f1+w1", "paper_n5_f1+w0", "paper_n5_f1+w1"]
+    # every world its own obstacles
+    worlds = [load_scenario(scenarios / "paper_n4_f1.toml")]
+    obstacles = set()
+    for d in dirs[:2]:
+        lines = [json.loads(x) for x in (out / d / "results.jsonl").read_text().splitlines()]
+        assert {split_world(x["scenario"]) for x in lines} == {split_world(d)}
+        assert len(lines) == 6
+        manifest = json.loads((out / d / "manifest.json").read_text())
+        world = manifest["scenario"]["world"]
+        assert world["generator"] == "blocks"
+        obstacles.add(world["generator_seed"])
+    assert obstacles == {0, 1}
+    assert worlds[0].world.obstacles  # the configuration's own world is not used
+    rows = read_csv(out / "worlds.csv")
+    assert {r["configuration"] for r in rows} == {"paper_n4_f1", "paper_n5_f1"}
+    err = [r for r in rows if r["metric"] == "err_field" and r["quantity"] == "NR - R"]
+    assert all(r["worlds"] == 2 and r["seeds"] == 6 for r in err)
+    assert all(0 <= r["verdict_holds"] <= 2 for r in err)
+    (table,) = parse_markdown_tables((out / "worlds.md").read_text())
+    assert table[0][3] == "mean over worlds [two-level 95 %]"
