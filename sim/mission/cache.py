@@ -9,6 +9,7 @@ its maps on disk.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from collections.abc import Callable
@@ -71,7 +72,13 @@ def clear() -> None:
 
 
 def world_key(scenario: Scenario, *tables: str, extra: tuple[Any, ...] = ()) -> str:
-    """Cache key of offline results: the named scenario tables and the scenario seed."""
+    """Cache key of offline results: the named scenario tables and the scenario seed.
+
+    A generated world (``[world] generator``) is written back by its generator keys only, but
+    its obstacles also depend on explicit starts and goals: its key holds the drawn obstacles.
+    """
     data = scenario_to_dict(scenario)
+    if scenario.world.generator is not None:
+        data["world"]["obstacles"] = [dataclasses.asdict(o) for o in scenario.world.obstacles]
     parts = [data[t] for t in tables] + [scenario.seed, *extra]
     return json.dumps(parts, sort_keys=True, default=str)

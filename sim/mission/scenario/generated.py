@@ -4,13 +4,15 @@ The layout comes from :func:`rmipp.sim.physics.worldgen.generate_world` and repl
 ``[[world.obstacles]]`` before the checks across keys run, so that the starts and goals are
 resolved, and the grid, the radio (ray-cast against the obstacles), the communication map and
 the meeting plan are built, exactly as for hand-placed obstacles. The cells that must stay free
-are those of the explicit starts and goals, or, for ``"left"`` and ``"right"``, the n cells the
-spread rule of :mod:`.consistency` picks in the empty edge column, so the rule finds at least
-n free cells there once the obstacles stand.
+are those of the explicit starts and goals, or, for ``"left"`` and ``"right"``, the whole edge
+column, so that the spread rule of :mod:`.consistency` finds its n free cells there and the
+layout does not depend on the team's size: world ``k`` of the five paper configurations is one
+and the same world.
 
 A generated world is written back (:func:`~.loading.scenario_to_dict`) by its generator keys,
-not its obstacles: they follow from the keys, and the in-process caches of the world's offline
-results (:func:`rmipp.sim.mission.cache.world_key`) are keyed by them.
+not its obstacles, which follow from them and from explicit starts and goals; the in-process
+caches of the world's offline results key it by its drawn obstacles
+(:func:`rmipp.sim.mission.cache.world_key`).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from rmipp.sim.mission.scenario.checks import Report
-from rmipp.sim.mission.scenario.consistency import _spread, _whole_cells
+from rmipp.sim.mission.scenario.consistency import _whole_cells
 from rmipp.sim.mission.scenario.world import Obstacle
 
 __all__ = ["GENERATOR_KEYS", "expand_generator"]
@@ -33,11 +35,10 @@ def _kept_cells(world: dict[str, Any], team: dict[str, Any]) -> np.ndarray:
     cell = world["cell_size"]
     nx, ny = round(world["size"][0] / cell), round(world["size"][1] / cell)
     keep = np.zeros((ny, nx), bool)
-    n = team.get("n")
     for key, column in (("starts", 0), ("goals", nx - 1)):
         spec = team.get(key)
-        if isinstance(spec, str) and n is not None:
-            keep[_spread(np.arange(ny), min(n, ny)), column] = True
+        if isinstance(spec, str):
+            keep[:, column] = True
         elif isinstance(spec, tuple):
             for x, y in spec:
                 i, j = int(x // cell), int(y // cell)

@@ -34,8 +34,8 @@ def _generated(kind: str = "blocks", seed: int = 0, **extra) -> dict:
 def test_the_obstacles_are_the_generators_and_the_team_can_reach_everything(kind):
     sc = parse_scenario(_generated(kind, 4))
     keep = np.zeros((12, 16), bool)
-    keep[[1, 4, 7, 10], 0] = True  # "left" spreads 4 robots over the 12 rows of column 0
-    keep[[1, 4, 7, 10], 15] = True
+    keep[:, 0] = True  # "left" and "right": the edge columns stay free
+    keep[:, 15] = True
     layout = generate_world(kind, size=(16.0, 12.0), cell_size=1.0, clearance=0.5, seed=4,
                             keep_free=keep)
     boxes = tuple(o.to_box() for o in sc.world.obstacles)
@@ -117,3 +117,23 @@ def test_a_mission_runs_on_a_generated_maze(tmp_path, monkeypatch):
     assert all(r.stuck == 0 for r in result.robots)
     again = run_mission(sc, seed=2)
     assert again.numbers() == result.numbers()
+
+
+def test_world_k_is_the_same_for_every_team_size():
+    a = parse_scenario(_generated("blocks", 3))
+    b = parse_scenario({**_generated("blocks", 3), "team": {"n": 6}})
+    assert a.world.obstacles == b.world.obstacles
+
+
+def test_the_cache_key_holds_the_drawn_obstacles():
+    # explicit goals are kept free, so they change the layout the same generator keys draw:
+    # the offline results of the two must not share a key
+    base = _generated("maze", 1, density=0.3)
+    goals = [[15.5, 1.5], [15.5, 4.5], [15.5, 7.5], [15.5, 10.5]]
+    other = {**base, "team": {"n": 4, "goals": [[15.5, 2.5], [15.5, 5.5], [15.5, 8.5],
+                                                [15.5, 11.5]]}}
+    a = parse_scenario({**base, "team": {"n": 4, "goals": goals}})
+    b = parse_scenario(other)
+    assert scenario_to_dict(a)["world"] == scenario_to_dict(b)["world"]
+    assert a.world.obstacles != b.world.obstacles
+    assert world_key(a, "world") != world_key(b, "world")
