@@ -26,13 +26,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
-from rmipp.sim.experiments.tables import (
-    TableOneRow,
-    _fmt,
-    _paper,
-    markdown_table,
-    table_one,
-)
+from rmipp.sim.experiments.table_files import _fmt, markdown_table
+from rmipp.sim.experiments.tables import TableOneRow, _paper, table_one
 
 __all__ = ["READINGS", "SIGNED", "markdown_readings", "readings_csv", "table_readings"]
 

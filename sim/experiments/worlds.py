@@ -30,13 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from rmipp.sim.experiments.tables import (
-    _fmt,
-    _paper,
-    markdown_table,
-    mean_ci,
-    per_run_metrics,
-)
+from rmipp.sim.experiments.table_files import _fmt, markdown_table
+from rmipp.sim.experiments.tables import _paper, mean_ci, per_run_metrics
 
 __all__ = [
     "BOOTSTRAP_RESAMPLES",
