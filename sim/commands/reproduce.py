@@ -211,6 +211,9 @@ def worlds_markdown(lines: list[dict], runs: int, worlds: int, generator: str,
         "interval is on that side of zero.",
         "",
         *([interval_note(runs), ""] if interval_note(runs) else []),
+        *([f"Note: {worlds} world(s): a bootstrap over fewer than 10 worlds understates the "
+           "between-world uncertainty; the two-level intervals are not informative.", ""]
+          if worlds < 10 else []),
         markdown_worlds(world_rows(lines, load_paper_values())),
     ])
 
