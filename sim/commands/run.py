@@ -50,10 +50,12 @@ def _fmt(x: float | None) -> str:
 
 def format_summary(result) -> str:
     """A readable table: one line per robot, then the team averages and the meetings."""
+    drawn = result.reference_hyperparameters == "drawn"
+    reference = "true field" if drawn else "reference (raster: full-field fit)"
     lines = [
         f"scenario {result.scenario}  seed {result.seed}  rule {result.rule}  "
         f"backend {result.backend}  n={result.n} F={result.F}",
-        f"true field: s_k = {result.true_signal:.4f}, l_k = {result.true_length:.4f}",
+        f"{reference}: s_k = {result.true_signal:.4f}, l_k = {result.true_length:.4f}",
         "",
         f"{'robot':<9}{'role':<10}{'s_k':>9}{'l_k':>9}{'err(s_k)':>10}{'err(l_k)':>10}"
         f"{'err(y)':>9}{'rmse':>9}{'path m':>9}{'track m':>9}{'loc m':>8}",
