@@ -42,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-progress", action="store_true", help="no progress bar or stage lines on stderr"
     )
+    from rmipp.sim.commands.validate import add_work_limit
+
+    add_work_limit(parser)
 
 
 def _fmt(x: float | None) -> str:
@@ -93,6 +96,9 @@ def run(args: argparse.Namespace) -> int:
 
     # before the heavy imports: bad files fail fast
     scenario = load_scenario(shipped.resolve(args.scenario))
+    from rmipp.sim.commands.validate import refuse_work
+
+    refuse_work(scenario, args.max_hours)  # only with --max-hours or RMIPP_WORK_LIMIT_HOURS
     from rmipp.sim.commands.outputs import (
         check_directory,
         check_writable,

@@ -1,18 +1,9 @@
 """The ``[radio]`` and ``[survey]`` tables: the radio model and the pre-mission survey."""
 
-from __future__ import annotations
-
-from dataclasses import dataclass, field
-
-from rmipp.sim.mission.scenario.checks import (
-    _Bool,
-    _Int,
-    _meta,
-    _Real,
-)
+from rmipp.sim.mission.scenario.values import boolean, integer, real, table
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class RadioConfig:
     """The ``[radio]`` table: the multi-wall log-distance model (COST 231).
 
@@ -41,16 +32,16 @@ class RadioConfig:
         Receiver sensitivity, dBm (at most tx_power - path_loss_d0). Default -70.
     """
 
-    tx_power: float = field(default=0.0, metadata=_meta(_Real()))
-    path_loss_d0: float = field(default=40.0, metadata=_meta(_Real()))
-    d0: float = field(default=1.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    exponent: float = field(default=3.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    wall_loss: float = field(default=6.0, metadata=_meta(_Real(0.0)))
-    shadowing_std: float = field(default=4.0, metadata=_meta(_Real(0.0)))
-    sensitivity: float = field(default=-70.0, metadata=_meta(_Real()))
+    tx_power: real() = 0.0
+    path_loss_d0: real() = 40.0
+    d0: real(0.0, lo_open=True) = 1.0
+    exponent: real(0.0, lo_open=True) = 3.0
+    wall_loss: real(0.0) = 6.0
+    shadowing_std: real(0.0) = 4.0
+    sensitivity: real() = -70.0
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class SurveyConfig:
     """The ``[survey]`` table: the pre-mission survey that trains the communication GPs.
 
@@ -64,6 +55,6 @@ class SurveyConfig:
         Reuse a survey computed earlier for the same world and radio. Default true.
     """
 
-    pilot_samples: int = field(default=40, metadata=_meta(_Int(1)))
-    pings: int = field(default=8, metadata=_meta(_Int(1)))
-    cache: bool = field(default=True, metadata=_meta(_Bool()))
+    pilot_samples: integer(1) = 40
+    pings: integer(1) = 8
+    cache: boolean = True

@@ -20,8 +20,6 @@ for the interpreter and libraries, plus ``8 (team.n + 4)`` bytes per cell pair (
 and 541 MB; the model gives 230 MB and 573 MB).
 """
 
-from __future__ import annotations
-
 import math
 import os
 from typing import Any
@@ -29,8 +27,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rmipp.sim.mission.scenario.checks import Report, _num
 from rmipp.sim.mission.scenario.planning import LOCAL_ABOVE_CELLS
+from rmipp.sim.mission.scenario.values import number
 
 #: Memory (bytes) a mission may be predicted to need before it is refused; the environment
 #: variable ``RMIPP_MEMORY_LIMIT_GB`` changes it.
@@ -113,76 +111,81 @@ def _gib(x: float) -> str:
     return f"{x / _GIB:.3g} GiB" if x >= _GIB / 10 else f"{x / 1024**2:.3g} MiB"
 
 
-def check_resources(
-    cells: int, robots: int | None, features: int | None, cell_size: float, report: Report
-) -> bool:
-    """Refuse a scenario whose predicted memory exceeds :func:`memory_limit`.
-
-    Returns False when it was refused (the grid is then too large to build for the other
-    checks either).
-    """
+def check_memory(sc: Any, out: Any) -> bool:
+    """Refuse a scenario whose predicted memory (:func:`estimate_memory`) exceeds
+    :func:`memory_limit`, naming the key to change. Returns False when it was refused (the
+    grid is then too large to build for the other checks either), also when the problem is not
+    reported because a key it reads is invalid."""
+    cells = sc.world.grid_size[0] * sc.world.grid_size[1]
+    n, features, gains = sc.team.n, sc.field.features, sc.planning.gain_approximation
+    reads = ("world.size", "world.cell_size", "team.n", "field.features")
     limit = memory_limit()
-    est = estimate_memory(cells, robots or 2, features or 1)
-    if est["total"] <= limit:
+    est = estimate_memory(cells, n, features)  # "auto" gains
+    if est["total"] > limit:
+        key, message = _memory_problem(cells, n, features, sc.world.cell_size, est, limit)
+        out.add(key, message, *reads)
+        return False
+    if gains != "exact" or cells <= LOCAL_ABOVE_CELLS:
         return True
-    local = cells > LOCAL_ABOVE_CELLS  # "auto" gains: no N x N matrix (estimate_memory)
-    if est["matrices"] >= est["field"] and local:
-        most = max(1, int((limit - BASELINE_BYTES - LOCAL_BLOCK_BYTES - est["field"])
-                          // LOCAL_BYTES_PER_CELL))
-        report(
-            "world.cell_size",
-            f"{cells} cells ({_gib(est['total'])} predicted: with the local gains the grid, "
-            f"its motion graph and the pilot survey take about "
-            f"{_gib(LOCAL_BYTES_PER_CELL)} a cell, {_gib(est['matrices'])}) exceed the memory "
-            f"limit {_gib(limit)}; expected at most about {most} cells (raise "
-            f"world.cell_size above {_num(cell_size)} m, shrink world.size, or set "
-            f"RMIPP_MEMORY_LIMIT_GB)",
-        )
-    elif est["matrices"] >= est["field"]:
-        side = (limit - BASELINE_BYTES - est["field"]) / (8 * ((robots or 2) + SHARED_MATRICES))
-        max_cells = int(max(side, 1.0) ** 0.5)
-        report(
-            "world.cell_size",
-            f"{cells} cells ({_gib(est['total'])} predicted: {(robots or 2) + SHARED_MATRICES} "
-            f"dense {cells} x {cells} matrices take {_gib(est['matrices'])}) exceed the memory "
-            f"limit {_gib(limit)}; expected at most about {max_cells} cells (raise "
-            f"world.cell_size above {_num(cell_size)} m, shrink world.size, or set "
-            f"RMIPP_MEMORY_LIMIT_GB)",
-        )
-    else:
-        per_feature = 8 * (4 + 2 * min(cells, FIELD_CHUNK))
-        most = max(1, int((limit - BASELINE_BYTES - est["matrices"]) // per_feature))
-        report(
-            "field.features",
-            f"{features} features need {_gib(est['field'])} to evaluate the field "
-            f"({_gib(est['total'])} in all), above the memory limit {_gib(limit)}; expected "
-            f"at most about {most} (a few thousand are plenty)",
-        )
+    exact = estimate_memory(cells, n, features, gains="exact")
+    if exact["total"] <= limit:
+        return True
+    out.add("planning.gain_approximation", f"'exact' keeps {n + SHARED_MATRICES} dense {cells} "
+            f"x {cells} matrices ({exact['matrices'] / _GIB:.3g} GiB) above the memory limit "
+            f"{limit / _GIB:.3g} GiB; expected 'local' or 'auto' for {cells} cells", *reads)
     return False
 
 
-def check_limits(tables: dict[str, dict[str, Any]], report: Report) -> None:
+def _memory_problem(
+    cells: int, robots: int, features: int, cell_size: float, est: dict[str, int], limit: int
+) -> tuple[str, str]:
+    """The key and the line of a refusal on memory: the grid or the field's features."""
+    advice = (f"raise world.cell_size above {number(cell_size)} m, shrink world.size, or set "
+              f"RMIPP_MEMORY_LIMIT_GB")
+    if est["matrices"] >= est["field"] and cells > LOCAL_ABOVE_CELLS:  # local gains
+        most = max(1, int((limit - BASELINE_BYTES - LOCAL_BLOCK_BYTES - est["field"])
+                          // LOCAL_BYTES_PER_CELL))
+        return "world.cell_size", (
+            f"{cells} cells ({_gib(est['total'])} predicted: with the local gains the grid, "
+            f"its motion graph and the pilot survey take about {_gib(LOCAL_BYTES_PER_CELL)} a "
+            f"cell, {_gib(est['matrices'])}) exceed the memory limit {_gib(limit)}; expected "
+            f"at most about {most} cells ({advice})")
+    if est["matrices"] >= est["field"]:
+        side = (limit - BASELINE_BYTES - est["field"]) / (8 * (robots + SHARED_MATRICES))
+        most = int(max(side, 1.0) ** 0.5)
+        return "world.cell_size", (
+            f"{cells} cells ({_gib(est['total'])} predicted: {robots + SHARED_MATRICES} dense "
+            f"{cells} x {cells} matrices take {_gib(est['matrices'])}) exceed the memory limit "
+            f"{_gib(limit)}; expected at most about {most} cells ({advice})")
+    per_feature = 8 * (4 + 2 * min(cells, FIELD_CHUNK))
+    most = max(1, int((limit - BASELINE_BYTES - est["matrices"]) // per_feature))
+    return "field.features", (
+        f"{features} features need {_gib(est['field'])} to evaluate the field "
+        f"({_gib(est['total'])} in all), above the memory limit {_gib(limit)}; expected at "
+        f"most about {most} (a few thousand are plenty)")
+
+
+def check_limits(sc: Any, out: Any) -> None:
     """Controller and planner limits fed by scenario keys."""
-    team, planning = tables["team"], tables["planning"]
-    speed = team.get("speed")
-    if speed is not None and speed < MIN_CONTROLLER_SPEED:
-        report(
+    speed, n = sc.team.speed, sc.team.n
+    if speed < MIN_CONTROLLER_SPEED:
+        out.add(
             "team.speed",
-            f"{_num(speed)} m/s is below the controller's minimum speed "
-            f"{_num(MIN_CONTROLLER_SPEED)} m/s (it slows to that near corners); expected "
-            f"team.speed >= {_num(MIN_CONTROLLER_SPEED)}",
+            f"{number(speed)} m/s is below the controller's minimum speed "
+            f"{number(MIN_CONTROLLER_SPEED)} m/s (it slows to that near corners); expected "
+            f"team.speed >= {number(MIN_CONTROLLER_SPEED)}",
         )
-    n = team.get("n")
-    if planning.get("probability_method") == "exact" and n is not None and n > MAX_EXACT_TEAM:
-        report(
+    if sc.planning.probability_method == "exact" and n > MAX_EXACT_TEAM:
+        out.add(
             "planning.probability_method",
             f"'exact' builds a decision diagram over all n(n-1) links, out of reach for "
             f"team.n = {n} > {MAX_EXACT_TEAM}; expected 'auto' or 'monte_carlo'",
+            "team.n",
         )
 
 
 def check_reachable(
-    grid: Any, blocked: NDArray[np.bool_], starts: NDArray[np.intp], report: Report
+    grid: Any, blocked: NDArray[np.bool_], starts: NDArray[np.intp], out: Any
 ) -> None:
     """Every free cell must be reachable from the starts (an enclosed pocket is named)."""
     reach = grid.reachable(starts)
@@ -190,12 +193,13 @@ def check_reachable(
     if pocket.size == 0:
         return
     x, y = grid.centres[int(pocket[0])]
-    report(
+    out.add(
         "world.obstacles",
         f"{pocket.size} free cell(s) cannot be reached from the starts (the first at "
-        f"[{_num(float(x))}, {_num(float(y))}]): the planner would send a robot where no path "
+        f"[{number(float(x))}, {number(float(y))}]): the planner would send a robot where no path "
         f"leads; expected every free cell reachable (open a gap, or cover the enclosed cells "
         f"with an obstacle)",
+        "world", "team.starts", "team.goals",
     )
 
 
@@ -209,12 +213,25 @@ def _meeting_cells(grid: Any, m: int, f: int, n: int) -> list[NDArray[np.intp]]:
     return out
 
 
-def _nearest(points: NDArray[np.float64], targets: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Distance from every point to the nearest target (a k-d tree: no k x l matrix)."""
-    from scipy.spatial import cKDTree  # imported here: validation starts fast
+#: Point-target pairs up to which :func:`nearest` compares them all (a few MB at a time);
+#: beyond, a k-d tree (scipy.spatial takes longer to import than the small cases to compute).
+BRUTE_FORCE_PAIRS = 2**22
 
-    dist, _ = cKDTree(targets).query(points)
-    return np.asarray(dist, dtype=float)
+
+def nearest(points: NDArray[np.float64], targets: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Distance from every point ``(k, 2)`` to the nearest target ``(l, 2)``."""
+    if len(points) == 0:
+        return np.zeros(0)
+    if len(points) * len(targets) > BRUTE_FORCE_PAIRS:
+        from scipy.spatial import cKDTree
+
+        dist, _ = cKDTree(targets).query(points)
+        return np.asarray(dist, dtype=float)
+    step = max(1, BRUTE_FORCE_PAIRS // (16 * max(len(targets), 1)))
+    return np.concatenate([
+        np.sqrt(((points[i:i + step, None, :] - targets[None, :, :]) ** 2).sum(-1)).min(1)
+        for i in range(0, len(points), step)
+    ])
 
 
 def area_distances(
@@ -236,21 +253,17 @@ def area_distances(
         if area == 0 and ends is None:
             d = np.linalg.norm(starts - goals, axis=1)
         elif area == 0:
-            d = _nearest(starts, ends)
+            d = nearest(starts, ends)
         elif ends is None:
-            d = _nearest(goals, meet[area - 1])
+            d = nearest(goals, meet[area - 1])
         else:
-            d = np.full(n, float(_nearest(meet[area - 1], ends).min()))
+            d = np.full(n, float(nearest(meet[area - 1], ends).min()))
         out.append(d)
     return out
 
 
 def check_area_time(
-    grid: Any,
-    starts: NDArray[np.float64],
-    goals: NDArray[np.float64],
-    tables: dict[str, dict[str, Any]],
-    report: Report,
+    sc: Any, grid: Any, starts: NDArray[np.float64], goals: NDArray[np.float64], out: Any
 ) -> None:
     """Refuse a per-area time limit or travel budget that the robots cannot meet.
 
@@ -260,35 +273,36 @@ def check_area_time(
     planner refuse the area (paper eq. 10, :func:`rmipp.planning.paths.plan_team`). Both are
     checked against :func:`area_distances`, a lower bound: what is refused cannot work.
     """
-    planning, motion, team = tables["planning"], tables["motion"], tables["team"]
-    if not all(k in planning for k in ("areas", "subareas")):
+    planning, motion, speed = sc.planning, sc.motion, sc.team.speed
+    reads = ("world", "team.n", "team.starts", "team.goals", "planning.areas",
+             "planning.subareas")
+    if not out.can(*reads):
         return
     try:
-        dists = area_distances(grid, starts, goals, planning["areas"], planning["subareas"])
+        dists = area_distances(grid, starts, goals, planning.areas, planning.subareas)
     except ValueError:
         return  # the subareas do not fit: reported by the subarea check
-    speed, limit = team.get("speed"), motion.get("max_area_time")
-    tolerance = motion.get("arrival_tolerance", 0.0)
-    budget = planning.get("budget", np.inf)
     for area, d in enumerate(dists):
         k = int(np.argmax(d))
-        need = max(float(d[k]) - tolerance, 0.0)
-        if speed and speed >= MIN_CONTROLLER_SPEED and limit is not None and need / speed > limit:
-            report(
+        need = max(float(d[k]) - motion.arrival_tolerance, 0.0)
+        limit = motion.max_area_time
+        if speed >= MIN_CONTROLLER_SPEED and need / speed > limit:
+            out.add(
                 "motion.max_area_time",
-                f"{_num(limit)} s per area is too short: robot {k} must drive at least "
+                f"{number(limit)} s per area is too short: robot {k} must drive at least "
                 f"{need:.3g} m in area {area}, {need / speed:.3g} s at team.speed = "
-                f"{_num(speed)} m/s; expected at least {math.ceil(need / speed)} s (or a "
-                f"higher team.speed)",
+                f"{number(speed)} m/s; expected at least {math.ceil(need / speed)} s (or a "
+                f"higher team.speed)", *reads, "team.speed", "motion.arrival_tolerance",
             )
             return
         total = float(d.sum())
-        if np.isfinite(budget) and total > budget:
-            report(
+        if np.isfinite(planning.budget) and total > planning.budget:
+            out.add(
                 "planning.budget",
-                f"{_num(budget)} m per area is below {total:.3g} m, what the {len(d)} robots "
-                f"must drive at least in area {area} (straight lines to the meeting "
+                f"{number(planning.budget)} m per area is below {total:.3g} m, what the {len(d)} "
+                f"robots must drive at least in area {area} (straight lines to the meeting "
                 f"subareas); expected at least {math.ceil(total)} m, or 0 for no budget",
+                *reads,
             )
             return
 
@@ -305,3 +319,12 @@ def minimum_area_time(scenario: Any) -> float:
     tol = scenario.motion.arrival_tolerance
     need = max((max(float(d.max()) - tol, 0.0) for d in dists), default=0.0)
     return need / scenario.team.speed
+
+
+def scenario_memory(scenario: Any) -> int:
+    """Predicted peak memory of a mission of ``scenario``, bytes (:func:`estimate_memory` with
+    its gain approximation)."""
+    nx, ny = scenario.world.grid_size
+    cells = nx * ny
+    gains = "local" if scenario.planning.local_gains(cells) else "exact"
+    return estimate_memory(cells, scenario.team.n, scenario.field.features, gains=gains)["total"]

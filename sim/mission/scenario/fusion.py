@@ -1,17 +1,9 @@
 """The ``[fusion]`` table: whether and how the robots fuse their maps (beyond the paper)."""
 
-from __future__ import annotations
-
-from dataclasses import dataclass, field
-
-from rmipp.sim.mission.scenario.checks import (
-    _Choice,
-    _meta,
-    _Real,
-)
+from rmipp.sim.mission.scenario.values import choice, real, table
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class FusionConfig:
     """The ``[fusion]`` table: map fusion at the meetings (``docs/fusion.md``).
 
@@ -39,9 +31,7 @@ class FusionConfig:
         the last meeting).
     """
 
-    method: str = field(default="none", metadata=_meta(_Choice("none", "naive", "resilient")))
-    threshold: float = field(default=5.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    noise_factor: float = field(default=2.0, metadata=_meta(_Real(1.0)))
-    attack: str = field(
-        default="readings", metadata=_meta(_Choice("readings", "subthreshold", "sleeper"))
-    )
+    method: choice("none", "naive", "resilient") = "none"
+    threshold: real(0.0, lo_open=True) = 5.0
+    noise_factor: real(1.0) = 2.0
+    attack: choice("readings", "subthreshold", "sleeper") = "readings"

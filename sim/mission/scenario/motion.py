@@ -1,19 +1,10 @@
 """The ``[motion]`` and ``[localization]`` tables: robots, controller, motion noise and pose
 estimation."""
 
-from __future__ import annotations
-
-from dataclasses import dataclass, field
-
-from rmipp.sim.mission.scenario.checks import (
-    _Choice,
-    _meta,
-    _Real,
-    _Vector,
-)
+from rmipp.sim.mission.scenario.values import choice, real, table, vector
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class MotionConfig:
     """The ``[motion]`` table: robots, controller and motion noise.
 
@@ -43,21 +34,19 @@ class MotionConfig:
         Simulated seconds allowed per area before the robots time out (> 0). Default 600.
     """
 
-    backend: str = field(default="physics", metadata=_meta(_Choice("physics", "kinematic")))
-    noise_scale: float = field(default=1.0, metadata=_meta(_Real(0.0)))
-    odometry_alpha: tuple[float, float, float, float] = field(
-        default=(0.02, 0.005, 0.02, 0.005), metadata=_meta(_Vector(4, _Real(0.0), "numbers >= 0"))
-    )
-    wheel_slip: float = field(default=0.0, metadata=_meta(_Real(0.0, 1.0, hi_open=True)))
-    lookahead: float = field(default=0.6, metadata=_meta(_Real(0.0, lo_open=True)))
-    max_turn_rate: float = field(default=1.5, metadata=_meta(_Real(0.0, lo_open=True)))
-    arrival_tolerance: float = field(default=0.25, metadata=_meta(_Real(0.0, lo_open=True)))
-    control_rate: float = field(default=20.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    time_step: float = field(default=1.0 / 240.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    max_area_time: float = field(default=600.0, metadata=_meta(_Real(0.0, lo_open=True)))
+    backend: choice("physics", "kinematic") = "physics"
+    noise_scale: real(0.0) = 1.0
+    odometry_alpha: vector(4, real(0.0), "numbers >= 0") = (0.02, 0.005, 0.02, 0.005)
+    wheel_slip: real(0.0, 1.0, hi_open=True) = 0.0
+    lookahead: real(0.0, lo_open=True) = 0.6
+    max_turn_rate: real(0.0, lo_open=True) = 1.5
+    arrival_tolerance: real(0.0, lo_open=True) = 0.25
+    control_rate: real(0.0, lo_open=True) = 20.0
+    time_step: real(0.0, lo_open=True) = 1.0 / 240.0
+    max_area_time: real(0.0, lo_open=True) = 600.0
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class LocalizationConfig:
     """The ``[localization]`` table: the robots' pose estimate.
 
@@ -71,6 +60,6 @@ class LocalizationConfig:
         Standard deviation of a position fix, metres (> 0). Default 0.2.
     """
 
-    kind: str = field(default="ekf", metadata=_meta(_Choice("ekf", "ukf", "odometry")))
-    fix_rate: float = field(default=1.0, metadata=_meta(_Real(0.0)))
-    fix_std: float = field(default=0.2, metadata=_meta(_Real(0.0, lo_open=True)))
+    kind: choice("ekf", "ukf", "odometry") = "ekf"
+    fix_rate: real(0.0) = 1.0
+    fix_std: real(0.0, lo_open=True) = 0.2

@@ -1,25 +1,16 @@
 """The ``[planning]`` and ``[consensus]`` tables: Algorithm 1's areas and meetings, and the
 information exchange at a meeting."""
 
-from __future__ import annotations
-
 import math
-from dataclasses import dataclass, field
 
-from rmipp.sim.mission.scenario.checks import (
-    _Budget,
-    _Choice,
-    _Int,
-    _meta,
-    _Real,
-)
+from rmipp.sim.mission.scenario.values import choice, integer, real, table, travel_budget
 
 #: ``gain_approximation = "auto"`` uses the exact gains up to this many grid cells (the
 #: shipped worlds have 144 and 625; at 4,096 cells the exact prior of a robot takes 128 MiB).
 LOCAL_ABOVE_CELLS = 4096
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class PlanningConfig:
     """The ``[planning]`` table (paper, section IV and Algorithm 1).
 
@@ -67,24 +58,18 @@ class PlanningConfig:
         gain error about 2e-3 nats against the exact gains in the tests).
     """
 
-    areas: int = field(default=3, metadata=_meta(_Int(1)))
-    subareas: int = field(default=10, metadata=_meta(_Int(1)))
-    alpha: float = field(default=2.0, metadata=_meta(_Real(1.0)))
-    budget: float = field(default=math.inf, metadata=_meta(_Budget()))
-    meeting_samples: int = field(default=10, metadata=_meta(_Int(1)))
-    probability_method: str = field(
-        default="auto", metadata=_meta(_Choice("auto", "exact", "monte_carlo"))
-    )
-    probability_samples: int = field(default=20000, metadata=_meta(_Int(1)))
-    meeting: str = field(default="planned", metadata=_meta(_Choice("planned", "random")))
-    placement: str = field(default="best", metadata=_meta(_Choice("best", "random")))
-    meeting_search: str = field(
-        default="adaptive", metadata=_meta(_Choice("exhaustive", "adaptive"))
-    )
-    gain_approximation: str = field(
-        default="auto", metadata=_meta(_Choice("auto", "exact", "local"))
-    )
-    gain_radius: float = field(default=4.0, metadata=_meta(_Real(0.0, lo_open=True)))
+    areas: integer(1) = 3
+    subareas: integer(1) = 10
+    alpha: real(1.0) = 2.0
+    budget: travel_budget = math.inf
+    meeting_samples: integer(1) = 10
+    probability_method: choice("auto", "exact", "monte_carlo") = "auto"
+    probability_samples: integer(1) = 20000
+    meeting: choice("planned", "random") = "planned"
+    placement: choice("best", "random") = "best"
+    meeting_search: choice("exhaustive", "adaptive") = "adaptive"
+    gain_approximation: choice("auto", "exact", "local") = "auto"
+    gain_radius: real(0.0, lo_open=True) = 4.0
 
     def local_gains(self, cells: int) -> bool:
         """Whether a world of ``cells`` grid cells plans with the local gains."""
@@ -93,7 +78,7 @@ class PlanningConfig:
         return self.gain_approximation == "local"
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class ConsensusConfig:
     """The ``[consensus]`` table: the information exchange at a meeting.
 
@@ -117,9 +102,9 @@ class ConsensusConfig:
         Spread below which consensus counts as converged (> 0). Default 1e-4.
     """
 
-    rule: str = field(default="wmsr", metadata=_meta(_Choice("wmsr", "linear")))
-    F: int = field(default=1, metadata=_meta(_Int(0)))
-    max_rounds: int = field(default=30, metadata=_meta(_Int(1)))
-    iterations: int = field(default=50, metadata=_meta(_Int(1)))
-    window: int = field(default=0, metadata=_meta(_Int(0)))
-    tolerance: float = field(default=1e-4, metadata=_meta(_Real(0.0, lo_open=True)))
+    rule: choice("wmsr", "linear") = "wmsr"
+    F: integer(0) = 1
+    max_rounds: integer(1) = 30
+    iterations: integer(1) = 50
+    window: integer(0) = 0
+    tolerance: real(0.0, lo_open=True) = 1e-4

@@ -1,17 +1,9 @@
 """The ``[recording]`` table: what the rerun recording holds."""
 
-from __future__ import annotations
-
-from dataclasses import dataclass, field
-
-from rmipp.sim.mission.scenario.checks import (
-    _Bool,
-    _meta,
-    _Real,
-)
+from rmipp.sim.mission.scenario.values import boolean, real, table
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class RecordingConfig:
     """The ``[recording]`` table: what the rerun recording holds.
 
@@ -27,7 +19,7 @@ class RecordingConfig:
         Spacing of the logged map images, metres (> 0). Default 0.5.
     """
 
-    enabled: bool = field(default=True, metadata=_meta(_Bool()))
-    pose_rate: float = field(default=5.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    maps_every_area: bool = field(default=True, metadata=_meta(_Bool()))
-    map_resolution: float = field(default=0.5, metadata=_meta(_Real(0.0, lo_open=True)))
+    enabled: boolean = True
+    pose_rate: real(0.0, lo_open=True) = 5.0
+    maps_every_area: boolean = True
+    map_resolution: real(0.0, lo_open=True) = 0.5

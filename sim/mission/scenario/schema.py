@@ -1,20 +1,16 @@
-"""The complete :class:`Scenario`: the top-level keys and one dataclass per table."""
-
-from __future__ import annotations
+"""The complete :class:`Scenario`: the top-level keys, one table per group, the checks across
+them as a model validator."""
 
 import dataclasses
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import ValidationInfo, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError, ValidationError
 
-from rmipp.sim.mission.scenario.checks import (
-    _Int,
-    _Name,
-    _Text,
-)
 from rmipp.sim.mission.scenario.comms import RadioConfig, SurveyConfig
+from rmipp.sim.mission.scenario.consistency import Findings, check_settings, check_world
 from rmipp.sim.mission.scenario.faults import FaultsConfig
 from rmipp.sim.mission.scenario.fusion import FusionConfig
 from rmipp.sim.mission.scenario.motion import LocalizationConfig, MotionConfig
@@ -22,35 +18,34 @@ from rmipp.sim.mission.scenario.planning import ConsensusConfig, PlanningConfig
 from rmipp.sim.mission.scenario.recording import RecordingConfig
 from rmipp.sim.mission.scenario.sensing import FieldConfig, KnowledgeConfig
 from rmipp.sim.mission.scenario.team import AttackConfig, TeamConfig
+from rmipp.sim.mission.scenario.values import (
+    derived,
+    free_text,
+    integer,
+    scenario_name,
+    table,
+)
 from rmipp.sim.mission.scenario.world import (
     WorldConfig,
-    _blocked,
-    _cell_centres,
-    _grid,
+    blocked_cells,
+    cell_centres,
+    make_grid,
 )
 
-#: The top-level tables, in file order, with their dataclasses.
-_TABLES: dict[str, type] = {
-    "world": WorldConfig,
-    "team": TeamConfig,
-    "attack": AttackConfig,
-    "field": FieldConfig,
-    "knowledge": KnowledgeConfig,
-    "planning": PlanningConfig,
-    "consensus": ConsensusConfig,
-    "motion": MotionConfig,
-    "localization": LocalizationConfig,
-    "radio": RadioConfig,
-    "survey": SurveyConfig,
-    "recording": RecordingConfig,
-    "faults": FaultsConfig,
-    "fusion": FusionConfig,
-}
+#: The error type of a problem found across keys (its message is complete, like
+#: :data:`~rmipp.sim.mission.scenario.values.PROBLEM`).
+CROSS = "scenario_cross"
 
-_TOP_KEYS: dict[str, Any] = {"name": _Name(), "description": _Text(), "seed": _Int(0)}
+#: The context key that asks :class:`Scenario` for the checks across keys; its value is the
+#: collection of dotted keys that are invalid in the file (see :class:`Findings`).
+CHECK = "check_across_keys"
 
 
-@dataclass(frozen=True, slots=True)
+def _table(cls: type) -> Any:
+    return dataclasses.field(default_factory=cls)
+
+
+@table
 class Scenario:
     """A complete, validated scenario.
 
@@ -64,29 +59,56 @@ class Scenario:
         Base seed (>= 0) of every random stream of the mission. Default 0.
     world, team, attack, field, knowledge, planning, consensus, motion, localization, radio,
     survey, recording, faults, fusion
-        One dataclass per table (see each).
+        One table per group (see each).
     source : str
         The file the scenario came from (not compared, not written back).
+
+    Notes
+    -----
+    Constructing a Scenario in Python validates every key's type and range; the checks across
+    keys (:mod:`.consistency`) and the resolved start and goal positions come with
+    :func:`~rmipp.sim.mission.scenario.parse_scenario` and its callers, which ask for them.
     """
 
-    name: str = "scenario"
-    description: str = ""
-    seed: int = 0
-    world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
-    team: TeamConfig = dataclasses.field(default_factory=TeamConfig)
-    attack: AttackConfig = dataclasses.field(default_factory=AttackConfig)
-    field: FieldConfig = dataclasses.field(default_factory=FieldConfig)
-    knowledge: KnowledgeConfig = dataclasses.field(default_factory=KnowledgeConfig)
-    planning: PlanningConfig = dataclasses.field(default_factory=PlanningConfig)
-    consensus: ConsensusConfig = dataclasses.field(default_factory=ConsensusConfig)
-    motion: MotionConfig = dataclasses.field(default_factory=MotionConfig)
-    localization: LocalizationConfig = dataclasses.field(default_factory=LocalizationConfig)
-    radio: RadioConfig = dataclasses.field(default_factory=RadioConfig)
-    survey: SurveyConfig = dataclasses.field(default_factory=SurveyConfig)
-    recording: RecordingConfig = dataclasses.field(default_factory=RecordingConfig)
-    faults: FaultsConfig = dataclasses.field(default_factory=FaultsConfig)
-    fusion: FusionConfig = dataclasses.field(default_factory=FusionConfig)
-    source: str = dataclasses.field(default="<string>", compare=False)
+    name: scenario_name = "scenario"
+    description: free_text = ""
+    seed: integer(0) = 0
+    world: WorldConfig = _table(WorldConfig)
+    team: TeamConfig = _table(TeamConfig)
+    attack: AttackConfig = _table(AttackConfig)
+    field: FieldConfig = _table(FieldConfig)
+    knowledge: KnowledgeConfig = _table(KnowledgeConfig)
+    planning: PlanningConfig = _table(PlanningConfig)
+    consensus: ConsensusConfig = _table(ConsensusConfig)
+    motion: MotionConfig = _table(MotionConfig)
+    localization: LocalizationConfig = _table(LocalizationConfig)
+    radio: RadioConfig = _table(RadioConfig)
+    survey: SurveyConfig = _table(SurveyConfig)
+    recording: RecordingConfig = _table(RecordingConfig)
+    faults: FaultsConfig = _table(FaultsConfig)
+    fusion: FusionConfig = _table(FusionConfig)
+    source: str = derived("<string>", compare=False)
+
+    @model_validator(mode="after")
+    def _consistent(self, info: ValidationInfo) -> "Scenario":
+        """The checks across keys (on request, see :data:`CHECK`); then the resolved
+        positions."""
+        context = info.context or {}
+        if CHECK not in context:
+            return self
+        found = Findings(invalid=context[CHECK])
+        check_settings(self, found)
+        resolved = check_world(self, found)
+        if found.problems:
+            raise ValidationError.from_exception_data("Scenario", [
+                InitErrorDetails(type=PydanticCustomError(CROSS, "{message}", {"message": m}),
+                                 loc=(key,), input=None)
+                for key, m in found.problems])
+        if resolved is not None:
+            team = dataclasses.replace(self.team, start_positions=resolved[0],
+                                       goal_positions=resolved[1])
+            object.__setattr__(self, "team", team)  # frozen: set once, while validating
+        return self
 
     @property
     def attackers(self) -> tuple[int, ...]:
@@ -102,12 +124,20 @@ class Scenario:
     def cell_centres(self) -> NDArray[np.float64]:
         """``(ny, nx, 2)`` array of cell centres; cell (row j, column i) spans
         ``[i c, (i+1) c] x [j c, (j+1) c]``."""
-        return _cell_centres(self.world)
+        return cell_centres(self.world)
 
     def blocked(self) -> NDArray[np.bool_]:
         """``(ny, nx)`` occupancy: True where a cell centre is within clearance of a box."""
-        return _blocked(self.world)
+        return blocked_cells(self.world)
 
     def grid(self) -> Any:
         """The :class:`planning.grid.Grid` of the world, obstacles rasterised with clearance."""
-        return _grid(self.world)
+        return make_grid(self.world)
+
+
+#: The tables of the file, in file order, with their classes.
+TABLES: dict[str, type] = {
+    f.name: f.default_factory for f in dataclasses.fields(Scenario)  # type: ignore[misc]
+    if f.default_factory is not dataclasses.MISSING
+}
+

@@ -1,22 +1,12 @@
 """The ``[field]`` and ``[knowledge]`` tables: the unknown field and the robots' prior
 knowledge of it."""
 
-from __future__ import annotations
-
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from rmipp.sim.mission.scenario.checks import (
-    _Bool,
-    _Int,
-    _meta,
-    _Range,
-    _Real,
-)
+from rmipp.sim.mission.scenario.values import boolean, integer, real, span, table
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class FieldConfig:
     """The ``[field]`` table: the ground-truth field, a GP sample (paper eq. 3).
 
@@ -33,14 +23,10 @@ class FieldConfig:
         Number of random Fourier features of the field sample (>= 1). Default 3000.
     """
 
-    signal: tuple[float, float] = field(
-        default=(0.5, 1.5), metadata=_meta(_Range(_Real(0.0, lo_open=True)))
-    )
-    length: tuple[float, float] = field(
-        default=(2.0, 5.0), metadata=_meta(_Range(_Real(0.0, lo_open=True)))
-    )
-    noise: float = field(default=0.05, metadata=_meta(_Real(0.0)))
-    features: int = field(default=3000, metadata=_meta(_Int(1)))
+    signal: span(real(0.0, lo_open=True)) = (0.5, 1.5)
+    length: span(real(0.0, lo_open=True)) = (2.0, 5.0)
+    noise: real(0.0) = 0.05
+    features: integer(1) = 3000
 
     def draw(self, rng: np.random.Generator) -> tuple[float, float]:
         """Draw ``(signal, length)`` uniformly from the configured ranges."""
@@ -52,7 +38,7 @@ def _draw(interval: tuple[float, float], rng: np.random.Generator) -> float:
     return lo if lo == hi else float(rng.uniform(lo, hi))
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class KnowledgeConfig:
     """The ``[knowledge]`` table: what the robots know before they move.
 
@@ -73,9 +59,9 @@ class KnowledgeConfig:
         Also fit the noise level (otherwise it stays at prior_noise). Default false.
     """
 
-    pilot_measurements: int = field(default=15, metadata=_meta(_Int(0)))
-    prior_signal: float = field(default=1.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    prior_length: float = field(default=3.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    prior_noise: float = field(default=0.1, metadata=_meta(_Real(0.0, lo_open=True)))
-    fit_restarts: int = field(default=2, metadata=_meta(_Int(0)))
-    fit_noise: bool = field(default=False, metadata=_meta(_Bool()))
+    pilot_measurements: integer(0) = 15
+    prior_signal: real(0.0, lo_open=True) = 1.0
+    prior_length: real(0.0, lo_open=True) = 3.0
+    prior_noise: real(0.0, lo_open=True) = 0.1
+    fit_restarts: integer(0) = 2
+    fit_noise: boolean = False

@@ -1,26 +1,23 @@
 """The ``[team]`` and ``[attack]`` tables: the robots and the compromised ones."""
 
-from __future__ import annotations
-
-from dataclasses import dataclass, field
-
 from rmipp.resilience.robustness import MAX_NODES
-from rmipp.sim.mission.scenario.checks import (
+from rmipp.sim.mission.scenario.values import (
     Point,
-    _Bool,
-    _Choice,
-    _Indices,
-    _Int,
-    _meta,
-    _Optional,
-    _Positions,
-    _Range,
-    _Real,
-    _Vector,
+    boolean,
+    choice,
+    derived,
+    indices,
+    integer,
+    optional,
+    positions,
+    real,
+    span,
+    table,
+    vector,
 )
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class TeamConfig:
     """The ``[team]`` table.
 
@@ -37,18 +34,18 @@ class TeamConfig:
     speed : float
         Maximum linear speed, m/s (> 0). Default 0.5.
     start_positions, goal_positions : tuple of (float, float)
-        The n resolved positions (filled by the loader; not part of the file).
+        The n resolved positions (filled by the loader; not keys of the file).
     """
 
-    n: int = field(default=4, metadata=_meta(_Int(2, MAX_NODES)))
-    starts: str | tuple[Point, ...] = field(default="left", metadata=_meta(_Positions("left")))
-    goals: str | tuple[Point, ...] = field(default="right", metadata=_meta(_Positions("right")))
-    speed: float = field(default=0.5, metadata=_meta(_Real(0.0, lo_open=True)))
-    start_positions: tuple[Point, ...] = field(default=())
-    goal_positions: tuple[Point, ...] = field(default=())
+    n: integer(2, MAX_NODES) = 4
+    starts: positions("left") = "left"
+    goals: positions("right") = "right"
+    speed: real(0.0, lo_open=True) = 0.5
+    start_positions: tuple[Point, ...] = derived(())
+    goal_positions: tuple[Point, ...] = derived(())
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class AttackConfig:
     """The ``[attack]`` table: the compromised robots (paper, section III-A).
 
@@ -83,20 +80,11 @@ class AttackConfig:
         its guarantee no longer holds; for experiments that show where it ends.
     """
 
-    robots: tuple[int, ...] = field(default=(0,), metadata=_meta(_Indices()))
-    injection: tuple[float, float] = field(default=(2.0, 4.0), metadata=_meta(_Range(_Real())))
-    behaviour: str = field(
-        default="paper", metadata=_meta(_Choice("paper", "stubborn", "byzantine"))
-    )
-    stubborn_value: tuple[float, float] | None = field(
-        default=None,
-        metadata=_meta(
-            _Optional(_Vector(2, _Real(0.0, lo_open=True), "numbers > 0 [signal, length]"))
-        ),
-    )
-    byzantine_factors: tuple[float, float] = field(
-        default=(0.25, 4.0),
-        metadata=_meta(_Vector(2, _Real(0.0, lo_open=True), "factors > 0 [low, high]")),
-    )
-    count: int | None = field(default=None, metadata=_meta(_Optional(_Int(0))))
-    beyond_tolerance: bool = field(default=False, metadata=_meta(_Bool()))
+    robots: indices = (0,)
+    injection: span(real()) = (2.0, 4.0)
+    behaviour: choice("paper", "stubborn", "byzantine") = "paper"
+    stubborn_value: optional(vector(2, real(0.0, lo_open=True), "numbers > 0 [signal, length]")) = (
+        None)
+    byzantine_factors: vector(2, real(0.0, lo_open=True), "factors > 0 [low, high]") = (0.25, 4.0)
+    count: optional(integer(0)) = None
+    beyond_tolerance: boolean = False

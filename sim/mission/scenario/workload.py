@@ -1,10 +1,13 @@
 """Predicted computing time of a mission, from the scenario alone, before any work.
 
-:func:`~rmipp.sim.mission.scenario.load_scenario` refuses a scenario whose predicted work
-exceeds :func:`work_limit` (2 hours; ``RMIPP_WORK_LIMIT_HOURS`` changes it), naming the keys
-that feed the largest part and the predicted figures; ``rmipp validate`` prints the estimates
-of an accepted one. Three parts dominate a mission's wall time and each has a model here, in
-seconds, that costs O(1) to evaluate (nothing of size N^2 is allocated):
+A cost, not a validity rule: :func:`~rmipp.sim.mission.scenario.load_scenario` accepts a
+scenario however long it would take (it refuses only what cannot fit in memory,
+:mod:`.feasibility`); ``rmipp validate`` prints the predicted time and memory of every accepted
+file, and ``rmipp validate`` and ``rmipp run`` refuse a scenario predicted above a limit only
+when one is asked for (``--max-hours``, or the environment variable
+``RMIPP_WORK_LIMIT_HOURS``), naming the keys that feed the largest part. Three parts dominate a
+mission's wall time and each has a model here, in seconds, that costs O(1) to evaluate (nothing
+of size N^2 is allocated):
 
 - the communication map (paper III-B, eq. 7;
   :meth:`rmipp.sim.physics.comms.CommunicationMap.build`): the shared hyperparameter fit (a
@@ -58,18 +61,12 @@ is modelled by its measured CPU seconds per placement (:data:`ADAPTIVE_PLACEMENT
 394.6 s CPU for plans of 200, 100 and 100 placements).
 """
 
-from __future__ import annotations
-
 import math
 import os
 from dataclasses import dataclass
 from typing import Any
 
-from rmipp.sim.mission.scenario.checks import Report
-from rmipp.sim.mission.scenario.planning import LOCAL_ABOVE_CELLS
-
 __all__ = [
-    "DEFAULT_WORK_LIMIT",
     "WorkEstimate",
     "check_cost",
     "check_work",
@@ -79,10 +76,6 @@ __all__ = [
     "meeting_plan_seconds",
     "work_limit",
 ]
-
-#: Predicted seconds of work above which a scenario is refused; ``RMIPP_WORK_LIMIT_HOURS``
-#: changes it.
-DEFAULT_WORK_LIMIT = 2 * 3600.0
 
 # communication map: C0 + A N^2 + B N^3 (+ the batched pilot Cholesky at B / 2 per flop)
 COMM_SECONDS = 0.66
@@ -131,18 +124,22 @@ ADAPTIVE_CALIBRATION_SAMPLES = 4000
 _HOUR = 3600.0
 
 
-def work_limit() -> float:
-    """The work limit in seconds: ``RMIPP_WORK_LIMIT_HOURS`` if set (a number > 0), else
-    :data:`DEFAULT_WORK_LIMIT`."""
-    raw = os.environ.get("RMIPP_WORK_LIMIT_HOURS")
-    if raw is None or not raw.strip():
-        return DEFAULT_WORK_LIMIT
+def work_limit(max_hours: float | None = None) -> float | None:
+    """The work limit in seconds that the user asked for: ``max_hours`` (``--max-hours``) if
+    given, else ``RMIPP_WORK_LIMIT_HOURS`` if set; None (no limit) otherwise. Each must be a
+    number > 0."""
+    raw: object = max_hours
+    where = "--max-hours"
+    if raw is None:
+        raw, where = os.environ.get("RMIPP_WORK_LIMIT_HOURS"), "RMIPP_WORK_LIMIT_HOURS"
+        if raw is None or not str(raw).strip():
+            return None
     try:
-        value = float(raw)
+        value = float(raw)  # type: ignore[arg-type]
     except ValueError:
         value = math.nan
     if not value > 0 or value == math.inf:
-        raise ValueError(f"RMIPP_WORK_LIMIT_HOURS must be a number > 0, got {raw!r}")
+        raise ValueError(f"{where} must be a number > 0, got {raw!r}")
     return value * _HOUR
 
 
@@ -239,45 +236,17 @@ def _duration(seconds: float) -> str:
     return f"{seconds:.2g} s"
 
 
-def _estimate(cells: int, tables: dict[str, dict[str, Any]]) -> WorkEstimate:
-    team, planning, survey = tables["team"], tables["planning"], tables["survey"]
-    n = team.get("n", 4)
-    areas = planning.get("areas", 3)
-    return WorkEstimate(
-        comm_map=comm_map_seconds(cells, survey.get("pilot_samples", 40)),
-        meeting_plan=meeting_plan_seconds(
-            n, areas, planning.get("subareas", 10), planning.get("meeting_samples", 10),
-            planning.get("probability_samples", 20000),
-            planning.get("probability_method", "auto"),
-            planning.get("meeting_search", "adaptive"),
-        ),
-        information=information_seconds(cells, n, areas, _local_gains(cells, planning)),
-    )
-
-
-def _local_gains(cells: int, planning: dict[str, Any]) -> bool:
-    """Whether the mission uses the local information gains (planning.gain_approximation)."""
-    mode = planning.get("gain_approximation", "auto")
-    return mode == "local" or (mode == "auto" and cells > LOCAL_ABOVE_CELLS)
-
-
 def estimate_work(scenario: Any) -> WorkEstimate:
-    """The :class:`WorkEstimate` of a loaded :class:`~rmipp.sim.mission.scenario.Scenario`."""
+    """The :class:`WorkEstimate` of a :class:`~rmipp.sim.mission.scenario.Scenario`."""
     nx, ny = scenario.world.grid_size
-    tables = {
-        "team": {"n": scenario.team.n},
-        "planning": {
-            "areas": scenario.planning.areas,
-            "subareas": scenario.planning.subareas,
-            "meeting_samples": scenario.planning.meeting_samples,
-            "probability_samples": scenario.planning.probability_samples,
-            "probability_method": scenario.planning.probability_method,
-            "meeting_search": scenario.planning.meeting_search,
-            "gain_approximation": scenario.planning.gain_approximation,
-        },
-        "survey": {"pilot_samples": scenario.survey.pilot_samples},
-    }
-    return _estimate(nx * ny, tables)
+    cells, n, pl = nx * ny, scenario.team.n, scenario.planning
+    return WorkEstimate(
+        comm_map=comm_map_seconds(cells, scenario.survey.pilot_samples),
+        meeting_plan=meeting_plan_seconds(
+            n, pl.areas, pl.subareas, pl.meeting_samples, pl.probability_samples,
+            pl.probability_method, pl.meeting_search),
+        information=information_seconds(cells, n, pl.areas, pl.local_gains(cells)),
+    )
 
 
 _ADVICE = {
@@ -297,28 +266,23 @@ _ADVICE = {
 }
 
 
-def check_work(cells: int, tables: dict[str, dict[str, Any]], report: Report) -> bool:
-    """Refuse a scenario whose predicted work exceeds :func:`work_limit`, naming the keys of
-    its largest part (``cells`` bounds the free cells). Returns False when it was refused (the
-    checks that build the grid are then skipped, so that the answer stays quick)."""
-    limit = work_limit()
-    est = _estimate(cells, tables)
-    if est.total <= limit:
-        return True
+def check_work(scenario: Any, max_hours: float | None = None) -> str | None:
+    """The problem line (``"<key>: ..."``) of a scenario predicted above the work limit the
+    user asked for (:func:`work_limit`), naming the keys of its largest part; None when it is
+    within the limit or no limit was asked for."""
+    limit = work_limit(max_hours)
+    est = estimate_work(scenario)
+    if limit is None or est.total <= limit:
+        return None
     part = max(est.parts(), key=lambda k: est.parts()[k])
     key, advice = _ADVICE[part]
-    search = tables["planning"].get("meeting_search", "adaptive")
-    if part == "meeting plan" and search == "adaptive":
+    pl = scenario.planning
+    if part == "meeting plan" and pl.meeting_search == "adaptive":
         advice = advice.replace(', or set planning.meeting_search = "adaptive"', "")
-    if part == "meeting plan" and tables["planning"].get("probability_method") != "monte_carlo":
-        n = tables["team"].get("n", 4)
-        if uses_diagram(n, tables["planning"].get("probability_method", "auto")):
-            key = "planning.probability_method"
-            advice = ("set planning.probability_method = \"monte_carlo\", or lower "
-                      "planning.meeting_samples or planning.subareas")
-    report(
-        key,
-        f"the mission would take about {_duration(est.total)} of computing ({est.describe()}), "
-        f"above the work limit {_duration(limit)}; {advice} (or set RMIPP_WORK_LIMIT_HOURS)",
-    )
-    return False
+    if part == "meeting plan" and uses_diagram(scenario.team.n, pl.probability_method):
+        key = "planning.probability_method"
+        advice = ("set planning.probability_method = \"monte_carlo\", or lower "
+                  "planning.meeting_samples or planning.subareas")
+    return (f"{key}: the mission would take about {_duration(est.total)} of computing "
+            f"({est.describe()}), above the work limit {_duration(limit)}; {advice} (or raise "
+            f"--max-hours / RMIPP_WORK_LIMIT_HOURS)")

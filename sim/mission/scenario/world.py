@@ -1,31 +1,15 @@
 """The ``[world]`` table and its ``[[world.obstacles]]``, with the occupancy grid they define."""
 
-from __future__ import annotations
-
-import dataclasses
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from rmipp.sim.mission.scenario.checks import (
-    _INVALID,
-    Point,
-    Report,
-    _got,
-    _meta,
-    _Real,
-    _Vector,
-)
-from rmipp.sim.mission.scenario.fields import (
-    _dump_fields,
-    _parse_fields,
-)
+from rmipp.sim.mission.scenario.values import entries, real, table, vector
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class Obstacle:
     """A box obstacle standing on the ground (one ``[[world.obstacles]]`` entry).
 
@@ -41,15 +25,10 @@ class Obstacle:
         Rotation of the footprint about the vertical axis, radians. Default 0.0.
     """
 
-    centre: Point = field(
-        default=(0.0, 0.0), metadata=_meta(_Vector(2, _Real(), "coordinates [x, y] in metres"))
-    )
-    half_extents: Point = field(
-        default=(0.5, 0.5),
-        metadata=_meta(_Vector(2, _Real(0.0, lo_open=True), "half extents > 0 in metres")),
-    )
-    height: float = field(default=1.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    yaw: float = field(default=0.0, metadata=_meta(_Real()))
+    centre: vector(2, real(), "coordinates [x, y] in metres")
+    half_extents: vector(2, real(0.0, lo_open=True), "half extents > 0 in metres")
+    height: real(0.0, lo_open=True) = 1.0
+    yaw: real() = 0.0
 
     def to_box(self) -> Any:
         """The :class:`sim.world.Box` with this footprint."""
@@ -58,38 +37,7 @@ class Obstacle:
         return Box(self.centre, self.half_extents, self.height, self.yaw)
 
 
-_REQUIRED_OBSTACLE_KEYS = ("centre", "half_extents")
-
-
-class _Obstacles:
-    """An array of obstacle tables."""
-
-    def parse(self, value: Any, key: str, report: Report) -> Any:
-        if not isinstance(value, list | tuple):
-            report(key, f"expected an array of tables ([[world.obstacles]]), {_got(value)}")
-            return _INVALID
-        out = []
-        for i, raw in enumerate(value):
-            where = f"{key}[{i}]"
-            if not isinstance(raw, Mapping):
-                report(where, f"expected a table with centre and half_extents, {_got(raw)}")
-                out.append(_INVALID)
-                continue
-            missing = [k for k in _REQUIRED_OBSTACLE_KEYS if k not in raw]
-            for k in missing:
-                report(f"{where}.{k}", "missing: every obstacle needs centre and half_extents")
-            values = _parse_fields(Obstacle, raw, where, report)
-            if missing or len(values) != len(dataclasses.fields(Obstacle)):
-                out.append(_INVALID)
-            else:
-                out.append(Obstacle(**values))
-        return _INVALID if any(o is _INVALID for o in out) else tuple(out)
-
-    def dump(self, value: Any) -> Any:
-        return [_dump_fields(o) for o in value]
-
-
-@dataclass(frozen=True, slots=True)
+@table
 class WorldConfig:
     """The ``[world]`` table: the rectangle ``[0, width] x [0, height]`` and its obstacles.
 
@@ -109,13 +57,10 @@ class WorldConfig:
         Boxes (``[[world.obstacles]]``). Default none.
     """
 
-    size: Point = field(
-        default=(25.0, 25.0),
-        metadata=_meta(_Vector(2, _Real(0.0, lo_open=True), "lengths > 0 in metres")),
-    )
-    cell_size: float = field(default=1.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    clearance: float = field(default=0.5, metadata=_meta(_Real(0.0)))
-    obstacles: tuple[Obstacle, ...] = field(default=(), metadata=_meta(_Obstacles()))
+    size: vector(2, real(0.0, lo_open=True), "lengths > 0 in metres") = (25.0, 25.0)
+    cell_size: real(0.0, lo_open=True) = 1.0
+    clearance: real(0.0) = 0.5
+    obstacles: entries(Obstacle, "obstacle", "world.obstacles") = ()
 
     @property
     def grid_size(self) -> tuple[int, int]:
@@ -131,7 +76,9 @@ class WorldConfig:
         return [o.to_box() for o in self.obstacles]
 
 
-def _cell_centres(world: WorldConfig) -> NDArray[np.float64]:
+def cell_centres(world: WorldConfig) -> NDArray[np.float64]:
+    """``(ny, nx, 2)`` cell centres; cell (row j, column i) spans
+    ``[i c, (i+1) c] x [j c, (j+1) c]``."""
     nx, ny = world.grid_size
     c = world.cell_size
     xs = (np.arange(nx) + 0.5) * c
@@ -140,7 +87,7 @@ def _cell_centres(world: WorldConfig) -> NDArray[np.float64]:
     return np.stack([gx, gy], axis=-1)
 
 
-def _points_blocked(
+def points_blocked(
     points: NDArray[np.float64], obstacles: Iterable[Obstacle], clearance: float
 ) -> NDArray[np.bool_]:
     """Points (..., 2) inside, or within ``clearance`` of, an obstacle footprint."""
@@ -151,13 +98,15 @@ def _points_blocked(
     return obstacle_mask(flat, boxes, clearance).reshape(np.shape(points)[:-1])
 
 
-def _blocked(world: WorldConfig) -> NDArray[np.bool_]:
-    return _points_blocked(_cell_centres(world), world.obstacles, world.clearance)
+def blocked_cells(world: WorldConfig) -> NDArray[np.bool_]:
+    """``(ny, nx)`` occupancy: True where a cell centre is within clearance of a box."""
+    return points_blocked(cell_centres(world), world.obstacles, world.clearance)
 
 
-def _grid(world: WorldConfig, blocked: NDArray[np.bool_] | None = None) -> Any:
+def make_grid(world: WorldConfig, blocked: NDArray[np.bool_] | None = None) -> Any:
+    """The :class:`planning.grid.Grid` of the world (``blocked``: its occupancy, if known)."""
     from rmipp.planning.grid import Grid
 
     nx, ny = world.grid_size
-    mask = _blocked(world) if blocked is None else blocked
+    mask = blocked_cells(world) if blocked is None else blocked
     return Grid(nx, ny, world.cell_size, (0.0, 0.0), mask)

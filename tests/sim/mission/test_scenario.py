@@ -485,22 +485,29 @@ def test_with_overrides_suggests_keys():
 
 
 def _numeric_fields():
-    from rmipp.sim.mission.scenario.checks import _Int, _Real
-    from rmipp.sim.mission.scenario.fields import _checked_fields
-    from rmipp.sim.mission.scenario.schema import _TABLES
+    """(dotted key, (lower bound, open)) of every number key with a lower bound, read from the
+    schema's annotated types."""
+    import typing
 
-    for table, cls in _TABLES.items():
-        for f in _checked_fields(cls):
-            check = f.metadata["check"]
-            if isinstance(check, _Real | _Int) and check.lo is not None:
-                yield f"{table}.{f.name}", check
+    from annotated_types import Ge, Gt
+
+    from rmipp.sim.mission.scenario.schema import TABLES
+    from rmipp.sim.mission.scenario.values import file_keys
+
+    for table, cls in TABLES.items():
+        hints = typing.get_type_hints(cls, include_extras=True)
+        for key in file_keys(cls):
+            if getattr(hints[key], "__origin__", None) not in (int, float):
+                continue
+            for m in hints[key].__metadata__:
+                if isinstance(m, Ge | Gt):
+                    yield f"{table}.{key}", (m.gt, True) if isinstance(m, Gt) else (m.ge, False)
 
 
-@pytest.mark.parametrize(("key", "check"), list(_numeric_fields()), ids=lambda v: str(v))
-def test_every_lower_bound_is_enforced(key, check):
-    below = check.lo - 1
-    open_low = getattr(check, "lo_open", False)
-    for bad in [below, check.lo] if open_low else [below]:
+@pytest.mark.parametrize(("key", "bound"), list(_numeric_fields()), ids=lambda v: str(v))
+def test_every_lower_bound_is_enforced(key, bound):
+    lo, open_low = bound
+    for bad in [lo - 1, lo] if open_low else [lo - 1]:
         with pytest.raises(ScenarioError, match=re.escape(key)):
             with_overrides(BASE, {key: bad})
     with pytest.raises(ScenarioError, match=re.escape(key) + ": expected .* got boolean"):

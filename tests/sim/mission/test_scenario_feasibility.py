@@ -182,3 +182,19 @@ def test_experiments_refuse_an_unreachable_pocket_before_any_run(tmp_path, capsy
     err = capsys.readouterr().err
     assert "world.obstacles: 16 free cell(s) cannot be reached from the starts" in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(("k", "m"), [(1, 1), (7, 300), (3000, 2000), (2100, 2100)])
+def test_nearest_distances_match_a_k_d_tree(k, m, monkeypatch):
+    """Oracle: scipy's k-d tree, on both sides of the brute-force threshold."""
+    from scipy.spatial import cKDTree
+
+    from rmipp.sim.mission.scenario import feasibility
+
+    rng = np.random.default_rng(k + m)
+    points, targets = rng.uniform(0, 50, (k, 2)), rng.uniform(0, 50, (m, 2))
+    expected = cKDTree(targets).query(points)[0]
+    np.testing.assert_allclose(feasibility.nearest(points, targets), expected, rtol=1e-12)
+    monkeypatch.setattr(feasibility, "BRUTE_FORCE_PAIRS", 10**9)  # all pairs, in chunks
+    np.testing.assert_allclose(feasibility.nearest(points, targets), expected, rtol=1e-12)
+    assert feasibility.nearest(points[:0], targets).shape == (0,)

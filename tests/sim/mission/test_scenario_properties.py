@@ -5,19 +5,18 @@
    any other exception.
 2. Over a bounded strategy of small valid scenarios (obstacles, team sizes, attackers, areas,
    faults, per-area times, meeting-plan volumes up to 10^7 sampled graphs a placement), a
-   mission with the kinematic backend completes; under a work limit of :data:`WORK_LIMIT_HOURS`
-   the scenarios validation accepts spend at most :data:`WORK_FACTOR` times the limit (plus
-   :data:`WORK_SLACK` seconds) in the parts the work model predicts.
+   mission with the kinematic backend completes; the scenarios predicted within
+   :data:`WORK_LIMIT_HOURS` (:func:`~rmipp.sim.mission.scenario.workload.check_work`) spend
+   at most :data:`WORK_FACTOR` times the limit (plus :data:`WORK_SLACK` seconds) in the parts
+   the work model predicts.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import tempfile
 import tomllib
 from pathlib import Path
-from unittest import mock
 
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
@@ -25,8 +24,9 @@ from hypothesis import strategies as st
 
 from rmipp.sim.mission.loop import run_mission
 from rmipp.sim.mission.scenario import ScenarioError, load_scenario, parse_scenario
-from rmipp.sim.mission.scenario.fields import _checked_fields
-from rmipp.sim.mission.scenario.schema import _TABLES, _TOP_KEYS
+from rmipp.sim.mission.scenario.schema import TABLES, Scenario
+from rmipp.sim.mission.scenario.values import file_keys
+from rmipp.sim.mission.scenario.workload import check_work
 
 #: The work limit the valid-run properties validate under (7.2 s), and what the accepted runs
 #: may spend in the predicted parts (comm map, meeting plan, planning) against it.
@@ -34,7 +34,8 @@ WORK_LIMIT_HOURS = 0.002
 WORK_FACTOR = 5.0
 WORK_SLACK = 5.0
 
-KEYS = {table: [f.name for f in _checked_fields(cls)] for table, cls in _TABLES.items()}
+KEYS = {table: file_keys(cls) for table, cls in TABLES.items()}
+TOP_KEYS = [k for k in file_keys(Scenario) if k not in TABLES]
 
 scalars = st.one_of(
     st.integers(min_value=-(2**63), max_value=2**63 - 1),
@@ -58,7 +59,7 @@ values = st.recursive(
 def documents(draw):
     """A mapping shaped like a scenario: known tables and keys, some unknown, any values."""
     doc = {}
-    for key in draw(st.lists(st.sampled_from([*_TOP_KEYS, "other"]), max_size=3, unique=True)):
+    for key in draw(st.lists(st.sampled_from([*TOP_KEYS, "other"]), max_size=3, unique=True)):
         doc[key] = draw(values)
     tables = draw(st.lists(st.sampled_from([*KEYS, "weather"]), max_size=5, unique=True))
     for table in tables:
@@ -155,12 +156,12 @@ def small_scenarios(draw):
 
 
 def _runs_to_the_end(doc):
-    with mock.patch.dict(os.environ, {"RMIPP_WORK_LIMIT_HOURS": str(WORK_LIMIT_HOURS)}):
-        try:
-            scenario = parse_scenario(doc)
-        except ScenarioError:
-            assume(False)
-            return
+    try:
+        scenario = parse_scenario(doc)
+    except ScenarioError:
+        assume(False)
+        return
+    assume(check_work(scenario, max_hours=WORK_LIMIT_HOURS) is None)
     result = run_mission(scenario)
     assert len(result.robots) == scenario.team.n
     assert len(result.meetings) == scenario.planning.areas
@@ -171,14 +172,14 @@ def _runs_to_the_end(doc):
 
 def test_the_strategy_meets_the_work_limit():
     """The volumes the strategy draws reach the work check: the largest is refused."""
-    with mock.patch.dict(os.environ, {"RMIPP_WORK_LIMIT_HOURS": str(WORK_LIMIT_HOURS)}):
-        with pytest.raises(ScenarioError, match="above the work limit"):
-            parse_scenario({"team": {"n": 4}, "planning": {
-                "areas": 2, "subareas": 3, "meeting_samples": 2,
-                "probability_method": "monte_carlo", "probability_samples": 10**7}})
-        parse_scenario({"team": {"n": 4}, "planning": {
-            "areas": 2, "subareas": 3, "meeting_samples": 2,
-            "probability_method": "monte_carlo", "probability_samples": 200}})
+    planning = {"areas": 2, "subareas": 3, "meeting_samples": 2,
+                "probability_method": "monte_carlo"}
+    big = parse_scenario({"team": {"n": 4},
+                          "planning": {**planning, "probability_samples": 10**7}})
+    assert "above the work limit" in check_work(big, max_hours=WORK_LIMIT_HOURS)
+    small = parse_scenario({"team": {"n": 4},
+                            "planning": {**planning, "probability_samples": 200}})
+    assert check_work(small, max_hours=WORK_LIMIT_HOURS) is None
 
 
 @settings(max_examples=3, deadline=None, suppress_health_check=list(HealthCheck))

@@ -30,83 +30,96 @@ def _problems(mapping):
 
 
 # --------------------------------------------------------------------------- refusals
+SLOW_PLAN = {"team": {"n": 10}, "consensus": {"F": 1},
+             "planning": {"probability_method": "monte_carlo", "probability_samples": 10_000_000}}
+
+
+def test_a_long_mission_is_valid_and_refused_only_under_a_limit():
+    sc = parse_scenario(SLOW_PLAN)  # hours of work: valid all the same
+    assert wl.estimate_work(sc).total > 2 * 3600
+    assert wl.check_work(sc) is None  # no limit asked for
+    assert wl.check_work(sc, max_hours=1e4) is None
+
+
 def test_a_meeting_plan_beyond_the_work_limit_names_the_samples_and_the_figures():
-    problems = _problems({
-        "team": {"n": 10}, "consensus": {"F": 1},
-        "planning": {"probability_method": "monte_carlo", "probability_samples": 10_000_000}})
-    assert len(problems) == 1
-    line = problems[0]
+    line = wl.check_work(parse_scenario(SLOW_PLAN), max_hours=2)
     assert line.startswith("planning.probability_samples: the mission would take about ")
     assert "above the work limit 2 h" in line
     for part in ("meeting plan", "comm map", "information gains"):
         assert part in line
     assert "meeting_search" not in line  # the default search is already the adaptive one
-    assert "RMIPP_WORK_LIMIT_HOURS" in line
+    assert "--max-hours" in line
     predicted = wl.meeting_plan_seconds(10, 3, 10, 10, 10_000_000, "monte_carlo", "adaptive")
     assert f"{predicted / 3600:.3g} h" in line
 
 
-def test_exact_diagrams_beyond_the_limit_name_the_probability_method(monkeypatch):
-    monkeypatch.setenv("RMIPP_WORK_LIMIT_HOURS", "0.1")  # 360 s; n = 6 exact: 200 x 12 s
-    problems = _problems({"team": {"n": 6}, "planning": {"probability_method": "exact"}})
-    assert len(problems) == 1
-    assert problems[0].startswith("planning.probability_method: the mission would take about")
-    assert "above the work limit 6 min" in problems[0]
+def test_exact_diagrams_beyond_the_limit_name_the_probability_method():
+    sc = parse_scenario({"team": {"n": 6}, "planning": {"probability_method": "exact"}})
+    line = wl.check_work(sc, max_hours=0.1)  # 360 s; n = 6 exact: 200 x 12 s
+    assert line.startswith("planning.probability_method: the mission would take about")
+    assert "above the work limit 6 min" in line
 
 
-def test_a_large_grid_beyond_the_work_limit_names_the_cell_size(monkeypatch):
-    monkeypatch.setenv("RMIPP_WORK_LIMIT_HOURS", "0.05")
+def test_a_large_grid_beyond_the_work_limit_names_the_cell_size():
     # 10,000 cells with the exact gains: within 8 GiB, but 12 information-gain calls of O(N^3)
-    problems = _problems({"world": {"size": [100.0, 100.0]},
-                          "planning": {"gain_approximation": "exact"}})
-    assert len(problems) == 1
-    assert problems[0].startswith("world.cell_size: the mission would take about")
-    assert "raise world.cell_size" in problems[0]
+    sc = parse_scenario({"world": {"size": [100.0, 100.0]},
+                         "planning": {"gain_approximation": "exact"}})
+    line = wl.check_work(sc, max_hours=0.05)
+    assert line.startswith("world.cell_size: the mission would take about")
+    assert "raise world.cell_size" in line
 
 
-def test_the_work_limit_follows_the_environment(monkeypatch):
-    parse_scenario({})  # the defaults are well within 2 h
-    assert wl.work_limit() == 7200.0
+def test_the_work_limit_follows_the_flag_then_the_environment(monkeypatch):
+    sc = parse_scenario({})
+    assert wl.work_limit() is None
+    assert wl.work_limit(2) == 7200.0
     monkeypatch.setenv("RMIPP_WORK_LIMIT_HOURS", "1e-6")
-    assert "above the work limit" in _problems({})[0]
+    assert "above the work limit" in wl.check_work(sc)
+    assert wl.check_work(sc, max_hours=10) is None  # the flag wins
     monkeypatch.setenv("RMIPP_WORK_LIMIT_HOURS", "soon")
     with pytest.raises(ValueError, match="RMIPP_WORK_LIMIT_HOURS must be a number > 0"):
         wl.work_limit()
+    with pytest.raises(ValueError, match="--max-hours must be a number > 0"):
+        wl.work_limit(-1.0)
 
 
-def test_the_models_grow_as_their_algorithms():
-    assert wl.information_seconds(8000, 4, 3) / wl.information_seconds(4000, 4, 3) > 6.0
-    assert wl.information_seconds(1000, 8, 3) == pytest.approx(
-        2 * wl.information_seconds(1000, 4, 3))
-    big = wl.comm_map_seconds(1000, 40) - wl.COMM_SECONDS  # dense: N^2 and N^3 terms
-    assert big / (wl.comm_map_seconds(500, 40) - wl.COMM_SECONDS) > 4.0
-    assert wl.check_cost(12) / wl.check_cost(10) == pytest.approx(
-        (wl.CHECK_SECONDS + wl.CHECK_PER_SUBSET * 144 * 4096)
-        / (wl.CHECK_SECONDS + wl.CHECK_PER_SUBSET * 100 * 1024))
-    # one area: no meeting, no plan
-    assert wl.meeting_plan_seconds(4, 1, 10, 10, 4000, "monte_carlo") == 0.0
-    # the plan is linear in its placements
-    assert wl.meeting_plan_seconds(7, 3, 10, 10, 4000, "monte_carlo") == pytest.approx(
-        2 * wl.meeting_plan_seconds(7, 3, 10, 5, 4000, "monte_carlo"))
-
-
-def test_run_refuses_work_before_any_work(tmp_path, capsys):
+def test_run_refuses_work_before_any_work_when_asked(tmp_path, capsys):
     path = tmp_path / "slow.toml"
     path.write_text('name = "slow"\n[team]\nn = 10\n[planning]\nprobability_method = '
                     '"monte_carlo"\nprobability_samples = 10000000\n')
     out = tmp_path / "never.rrd"
     started = time.perf_counter()
-    assert cli.main(["run", str(path), "--out", str(out)]) == 2
+    assert cli.main(["run", str(path), "--out", str(out), "--max-hours", "2"]) == 2
     assert time.perf_counter() - started < 30.0  # imports only; the plan would take hours
-    assert "above the work limit" in capsys.readouterr().err
+    assert "above the work limit 2 h" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_validate_reports_a_long_file_and_refuses_it_only_under_a_limit(tmp_path, capsys,
+                                                                        monkeypatch):
+    path = tmp_path / "slow.toml"
+    path.write_text('name = "slow"\n[team]\nn = 10\n[planning]\nprobability_method = '
+                    '"monte_carlo"\nprobability_samples = 10000000\n')
+    assert cli.main(["validate", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "predicted work: " in out
+    assert " h, " in out  # hours of meeting plan, reported
+    assert cli.main(["validate", str(path), "--max-hours", "2"]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: planning.probability_samples: the mission would take about" in err
+    monkeypatch.setenv("RMIPP_WORK_LIMIT_HOURS", "2")
+    assert cli.main(["validate", str(path)]) == 2
+    assert cli.main(["validate", str(path), "--max-hours", "1e6"]) == 0
+    capsys.readouterr()
+    assert cli.main(["validate", str(path), "--max-hours", "0"]) == 2
+    assert "--max-hours must be a number > 0" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("name", shipped.names())
 def test_every_shipped_scenario_is_within_the_work_limit(name):
     scenario = load_scenario(shipped.path(name))
     est = wl.estimate_work(scenario)
-    assert 0 < est.total < wl.work_limit()
+    assert 0 < est.total < 3600.0
     assert all(np.isfinite(v) and v >= 0 for v in est.parts().values())
 
 
@@ -116,6 +129,8 @@ def test_validate_prints_the_estimates(capsys):
     assert "predicted work: comm map " in out
     assert "meeting plan " in out
     assert "information gains " in out
+    assert "predicted memory: " in out
+    assert " MiB" in out
 
 
 # --------------------------------------------------------------------------- time per area
@@ -310,4 +325,4 @@ def test_a_twenty_robot_team_is_accepted():
         "team": {"n": 20}, "consensus": {"F": 4}, "attack": {"robots": [0, 5, 10, 15]},
         "planning": {"subareas": 5}})  # refused before: the exhaustive formula gave days
     plan = wl.estimate_work(sc).meeting_plan
-    assert 60.0 < plan < wl.work_limit()
+    assert 60.0 < plan < 2 * 3600.0
