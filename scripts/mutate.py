@@ -52,9 +52,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: Repository folder -> import package (pyproject ``[tool.setuptools.package-dir]``).
-PACKAGE_DIRS = {"resilience": "rmipp.resilience", "planning": "rmipp.planning", "sim": "rmipp.sim",
-                "scenarios": "rmipp.scenarios", "rmipp": "rmipp"}
+#: Repository folder -> import package, read from pyproject's ``[tool.setuptools.package-dir]``.
+PACKAGE_DIRS = {
+    folder: package for package, folder in tomllib.loads(
+        (ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]["package-dir"]
+    .items()
+}
 
 _BINOP_SWAPS: dict[type, type] = {
     ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult,

@@ -10,6 +10,7 @@ a second copy of a module.
 from __future__ import annotations
 
 import ast
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -24,10 +25,16 @@ LAYERS: dict[str, int] = {
     "rmipp.sim.mission": 3,
     "rmipp.sim.experiments": 4,
     "rmipp.sim.commands": 5,
+    "rmipp.__main__": 6,  # ``python -m rmipp``: the command line's entry point, above it
 }
 #: Importable from every layer: they import nothing of the project's.
 NEUTRAL = ("rmipp.sim.threads", "rmipp.sim.files", "rmipp.sim.progress", "rmipp.scenarios")
-FOLDERS = {"resilience": "rmipp.resilience", "planning": "rmipp.planning", "sim": "rmipp.sim"}
+#: Repository folder -> import package, as pyproject's ``[tool.setuptools.package-dir]`` maps them.
+FOLDERS = {
+    folder: package for package, folder in tomllib.loads(
+        (ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]["package-dir"]
+    .items()
+}
 OLD_NAMES = ("sim", "planning", "resilience")
 
 
@@ -94,7 +101,12 @@ def test_every_source_module_is_checked():
     assert {"rmipp.resilience.robustness", "rmipp.planning.gp", "rmipp.sim.physics.world",
             "rmipp.sim.commands.cli"} <= names
     unlayered = sorted(n for n in names if layer_of(n) is None and n not in NEUTRAL)
-    assert unlayered == ["rmipp.sim"], unlayered
+    assert unlayered == ["rmipp", "rmipp.sim"], unlayered
+
+
+def test_the_folders_are_pyprojects():
+    assert {"resilience", "planning", "sim", "scenarios"} <= FOLDERS.keys()
+    assert FOLDERS["sim"] == "rmipp.sim"
 
 
 @pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(ROOT)))

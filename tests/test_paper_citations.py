@@ -16,6 +16,7 @@ nothing, so citing them is refused too (the simulations are Section IV).
 from __future__ import annotations
 
 import re
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -25,10 +26,12 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER_CANDIDATES = [
     base / "shared" / "seed" / "000_0aa1ac0918b06d0a.txt" for base in (ROOT.parent, ROOT.parents[1])
 ]
-FOLDERS = ("resilience", "planning", "sim")
+#: The source folders: those of pyproject's ``[tool.setuptools.package-dir]``.
+FOLDERS = tuple(tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+                ["tool"]["setuptools"]["package-dir"].values())
 
-#: Wrong citations in modules another branch is rewriting right now (sim/mission/scenario.py,
-#: loop.py, recording.py); listed so that the rest is checked. Remove an entry when it is fixed.
+#: Wrong citations that are known and awaiting a fix, as (file, citation); listed so that the
+#: rest is checked. Remove an entry when it is fixed.
 KNOWN_WRONG: set[tuple[str, str]] = set()
 
 #: Text within this many characters before a citation that names another source.

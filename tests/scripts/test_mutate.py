@@ -83,3 +83,6 @@ def test_module_names_and_test_files_follow_the_layout(mutate):
     )
     with pytest.raises(ValueError, match="expected a module under"):
         mutate.module_name(ROOT / "tests" / "conftest.py")
+    # the folders are pyproject's package-dir, not a copy of it
+    assert mutate.module_name(ROOT / "scenarios" / "__init__.py") == "rmipp.scenarios"
+    assert set(mutate.PACKAGE_DIRS.values()) >= {"rmipp", "rmipp.sim", "rmipp.scenarios"}
