@@ -18,14 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rmipp.sim.mission.scenario import feasibility
-from rmipp.sim.mission.scenario.values import Point, number
-from rmipp.sim.mission.scenario.world import (
-    WorldConfig,
+from rmipp.sim.mission.scenario.occupancy import (
     blocked_cells,
     cell_centres,
     make_grid,
     points_blocked,
 )
+from rmipp.sim.mission.scenario.values import Point, number
+from rmipp.sim.mission.scenario.world import WorldConfig
 
 
 def overlaps(key: str, other: str) -> bool:

@@ -2,15 +2,12 @@
 them as a model validator."""
 
 import dataclasses
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-from numpy.typing import NDArray
 from pydantic import ValidationInfo, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError, ValidationError
 
 from rmipp.sim.mission.scenario.comms import RadioConfig, SurveyConfig
-from rmipp.sim.mission.scenario.consistency import Findings, check_settings, check_world
 from rmipp.sim.mission.scenario.faults import FaultsConfig
 from rmipp.sim.mission.scenario.fusion import FusionConfig
 from rmipp.sim.mission.scenario.motion import LocalizationConfig, MotionConfig
@@ -25,12 +22,11 @@ from rmipp.sim.mission.scenario.values import (
     scenario_name,
     table,
 )
-from rmipp.sim.mission.scenario.world import (
-    WorldConfig,
-    blocked_cells,
-    cell_centres,
-    make_grid,
-)
+from rmipp.sim.mission.scenario.world import WorldConfig
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
 
 #: The error type of a problem found across keys (its message is complete, like
 #: :data:`~rmipp.sim.mission.scenario.values.PROBLEM`).
@@ -96,6 +92,8 @@ class Scenario:
         context = info.context or {}
         if CHECK not in context:
             return self
+        from rmipp.sim.mission.scenario.consistency import Findings, check_settings, check_world
+
         found = Findings(invalid=context[CHECK])
         check_settings(self, found)
         resolved = check_world(self, found)
@@ -121,17 +119,23 @@ class Scenario:
         f = self.consensus.F
         return (f + 1, f + 1)
 
-    def cell_centres(self) -> NDArray[np.float64]:
+    def cell_centres(self) -> "NDArray[np.float64]":
         """``(ny, nx, 2)`` array of cell centres; cell (row j, column i) spans
         ``[i c, (i+1) c] x [j c, (j+1) c]``."""
+        from rmipp.sim.mission.scenario.occupancy import cell_centres
+
         return cell_centres(self.world)
 
-    def blocked(self) -> NDArray[np.bool_]:
+    def blocked(self) -> "NDArray[np.bool_]":
         """``(ny, nx)`` occupancy: True where a cell centre is within clearance of a box."""
+        from rmipp.sim.mission.scenario.occupancy import blocked_cells
+
         return blocked_cells(self.world)
 
     def grid(self) -> Any:
         """The :class:`planning.grid.Grid` of the world, obstacles rasterised with clearance."""
+        from rmipp.sim.mission.scenario.occupancy import make_grid
+
         return make_grid(self.world)
 
 

@@ -1,9 +1,12 @@
 """The ``[field]`` and ``[knowledge]`` tables: the unknown field and the robots' prior
 knowledge of it."""
 
-import numpy as np
+from typing import TYPE_CHECKING
 
 from rmipp.sim.mission.scenario.values import boolean, integer, real, span, table
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 @table
@@ -28,12 +31,12 @@ class FieldConfig:
     noise: real(0.0) = 0.05
     features: integer(1) = 3000
 
-    def draw(self, rng: np.random.Generator) -> tuple[float, float]:
+    def draw(self, rng: "np.random.Generator") -> tuple[float, float]:
         """Draw ``(signal, length)`` uniformly from the configured ranges."""
         return (_draw(self.signal, rng), _draw(self.length, rng))
 
 
-def _draw(interval: tuple[float, float], rng: np.random.Generator) -> float:
+def _draw(interval: tuple[float, float], rng: "np.random.Generator") -> float:
     lo, hi = interval
     return lo if lo == hi else float(rng.uniform(lo, hi))
 

@@ -1,6 +1,5 @@
 """The ``[team]`` and ``[attack]`` tables: the robots and the compromised ones."""
 
-from rmipp.resilience.robustness import MAX_NODES
 from rmipp.sim.mission.scenario.values import (
     Point,
     boolean,
@@ -15,6 +14,10 @@ from rmipp.sim.mission.scenario.values import (
     table,
     vector,
 )
+
+#: The largest team (:data:`rmipp.resilience.robustness.MAX_NODES`, mirrored so that the schema
+#: imports without numpy; a test keeps the two equal).
+MAX_NODES = 20
 
 
 @table

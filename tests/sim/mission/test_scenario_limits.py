@@ -130,3 +130,19 @@ def test_numpy_integers_are_integers_in_overrides():
     assert (s.team.n, s.seed, s.motion.noise_scale) == (5, 3, 0.5)
     assert type(s.team.n) is int
     assert type(s.motion.noise_scale) is float
+
+
+def test_the_team_limit_mirrors_the_robustness_checks():
+    from rmipp.resilience import robustness
+    from rmipp.sim.mission.scenario import team
+
+    assert team.MAX_NODES == robustness.MAX_NODES
+
+
+def test_the_schema_imports_without_numpy():
+    import subprocess
+    import sys
+
+    probe = "import sys, rmipp.sim.mission.scenario; print('numpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
