@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +16,8 @@ from rmipp.sim.mission.scenario import workload as wl
 
 #: The models are held to this factor against measured times on small cases (shared machine).
 FACTOR = 5.0
+#: The stages of every shipped scenario, measured by benchmarks/measure_work.py.
+MEASURED = Path(__file__).resolve().parents[3] / "benchmarks" / "data" / "work_stages.json"
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -273,28 +277,65 @@ def test_the_on_demand_threshold_mirrors_the_communication_map():
     assert wl.ON_DEMAND_ABOVE_CELLS == DENSE_MAX_CELLS
 
 
-def test_big_worlds_are_modelled_linear_in_the_cells():
-    # past the dense thresholds the comm map (on demand) and the information gains (local)
-    # keep no N x N matrix: 4x the cells cost about 4x, not 16x or 64x
-    for f in (lambda n: wl.comm_map_seconds(n, 40),
-              lambda n: wl.information_seconds(n, 7, 3, local=True)):
-        ratio = f(10_000) / f(2_500)
-        assert 3.0 < ratio < 4.5, ratio
-    assert wl.information_seconds(10_000, 7, 3, local=True) < 0.01 * wl.information_seconds(
-        10_000, 7, 3)
-    # the measured figures of the module notes, within a factor 2
-    assert 0.8 < wl.comm_map_seconds(2_500, 40) / 1.6 < 2.0
-    assert 0.5 < wl.comm_map_seconds(10_000, 40) / 7.7 < 2.0
-    assert 0.5 < wl.information_seconds(10_000, 1, 1, local=True) / 0.68 < 2.0
+def test_big_worlds_are_modelled_without_dense_matrices():
+    # past the dense thresholds the comm map (on demand) keeps no N x N matrix: no N^3 term,
+    # but it draws N^2 random keys for the pilot targets; the local gains are linear in N
+    ratio = wl.comm_map_seconds(40_000, 40) / wl.comm_map_seconds(10_000, 40)
+    assert 4.0 < ratio < 16.0, ratio
+    assert wl.comm_map_seconds(1024, 40) > wl.comm_map_seconds(1025, 40)  # the N^3 term ends
+    local = wl.information_seconds(10_000, 7, 3, local=True)
+    assert local / wl.information_seconds(2_500, 7, 3, local=True) == pytest.approx(4.0)
+    assert local < 0.01 * wl.information_seconds(10_000, 7, 3)
+    # every obstacle makes each pilot ray dearer
+    assert wl.comm_map_seconds(625, 40, 6) - wl.comm_map_seconds(625, 40, 0) == pytest.approx(
+        6 * 625 * 40 * wl.COMM_PER_RAY_OBSTACLE)
 
 
 def test_the_shipped_big_worlds_are_predicted_with_their_approximations():
     est = wl.estimate_work(load_scenario(shipped.resolve("world_100m")))
-    assert est.information < 60.0  # local gains: 20 s predicted, 19 s measured
-    assert est.comm_map < 30.0  # on demand: 7.7 s predicted and measured
+    assert est.information < 60.0  # local gains
+    assert est.comm_map < 30.0  # on demand
     exhaustive = wl.meeting_plan_seconds(7, 4, 6, 5, 4000, "monte_carlo", "exhaustive")
     adaptive = wl.meeting_plan_seconds(7, 4, 6, 5, 4000, "monte_carlo", "adaptive")
-    assert adaptive == pytest.approx(exhaustive / wl.ADAPTIVE_SPEEDUP)
+    assert adaptive == pytest.approx(90 * wl.ADAPTIVE_PLACEMENT_SECONDS[7])
+    assert adaptive < exhaustive
+
+
+def _measured() -> dict:
+    return json.loads(MEASURED.read_text())
+
+
+def test_every_shipped_scenario_has_measured_stages():
+    data = _measured()
+    assert set(data["stages"]) == set(shipped.names())
+    for run in data["runs"]:  # where and when: the claim names its commit, date and load
+        assert run["date"]
+        assert run["commit"]
+        assert len(run["load_average_before"]) == 3
+    for stages in data["stages"].values():
+        assert {"comm_map", "meeting_plan", "information"} <= stages.keys()
+        assert all(stages[k]["cpu"] > 0 for k in ("comm_map", "meeting_plan", "information"))
+
+
+@pytest.mark.parametrize("name", shipped.names())
+def test_the_estimates_are_within_3x_of_the_measured_stages(name):
+    """Oracle: the CPU seconds of the three stages of one mission of every shipped scenario
+    (benchmarks/measure_work.py, committed with date, commit and load)."""
+    measured = _measured()["stages"][name]
+    est = wl.estimate_work(load_scenario(shipped.path(name)))
+    for stage, model in (("comm_map", est.comm_map), ("meeting_plan", est.meeting_plan),
+                         ("information", est.information)):
+        cpu = measured[stage]["cpu"]
+        assert cpu / 3 <= model <= 3 * cpu, (stage, model, cpu)
+
+
+@pytest.mark.parametrize("cells", ["10000", "40000"])
+def test_the_big_comm_maps_are_within_3x_of_the_measured(cells):
+    """The on-demand map of big open worlds (the quickstart at 100 x 100 and 200 x 200 m; on
+    main the model gave 29 s for 40,000 cells where the map took 165 s)."""
+    entry = _measured()["comm_map_alone"][cells]
+    model = wl.comm_map_seconds(int(cells), 40, 1)
+    assert entry["comm_map"]["cpu"] / 3 <= model <= 3 * entry["comm_map"]["cpu"]
 
 
 def test_the_certificate_threshold_mirrors_the_robustness_checks():
@@ -303,21 +344,19 @@ def test_the_certificate_threshold_mirrors_the_robustness_checks():
     assert wl.CERTIFICATE_MIN_NODES == robustness.CERTIFICATE_MIN_NODES
 
 
-def test_large_teams_use_the_measured_adaptive_cost():
+def test_the_adaptive_plan_uses_the_measured_cost_a_placement():
     # the calibration points themselves, per placement: (m - 1) f K placements
     for n, seconds in wl.ADAPTIVE_PLACEMENT_SECONDS.items():
         assert wl.meeting_plan_seconds(n, 3, 5, 10, 4000, "monte_carlo", "adaptive") == (
             pytest.approx(100 * seconds))
-    sizes = range(wl.CERTIFICATE_MIN_NODES, 25)
+    sizes = range(5, 25)
     per = [wl.adaptive_placement_seconds(n, 4000) for n in sizes]
-    assert (np.diff(per) > 0).all()  # grows with the team, beyond the points too
-    assert wl.adaptive_placement_seconds(20, 8000) == pytest.approx(2 * per[20 - 12])
-    # a 16-robot plan is minutes, not the 47 h of the exhaustive formula over its speed-up
+    assert (np.diff(per) > 0).all()  # from 5 robots on, grows with the team, beyond the points
+    assert wl.adaptive_placement_seconds(20, 8000) == pytest.approx(2 * per[20 - 5])
+    assert wl.adaptive_placement_seconds(2, 4000) == pytest.approx(wl.ADAPTIVE_PLACEMENT_SECONDS[4])
+    # a 16-robot plan is minutes, not the 47 h of the exhaustive formula
     assert wl.meeting_plan_seconds(16, 3, 5, 10, 4000, "monte_carlo", "adaptive") < 3600
     assert wl.meeting_plan_seconds(16, 3, 5, 10, 4000, "monte_carlo", "exhaustive") > 24 * 3600
-    # below the certificates the adaptive search stays at the exhaustive figure over the speed-up
-    assert wl.meeting_plan_seconds(8, 3, 10, 10, 4000, "monte_carlo", "adaptive") == (
-        pytest.approx(wl.meeting_plan_seconds(8, 3, 10, 10, 4000, "monte_carlo") / 3.5))
 
 
 def test_a_twenty_robot_team_is_accepted():
