@@ -3,7 +3,8 @@
 Run: ``python benchmarks/calibrate_work.py [--large]``. One BLAS thread, as ``rmipp`` runs.
 Parts: the communication map over open square grids, the information gains (one call and its
 kernel), one robustness check per team size, and the offline meeting plan of shipped scenarios.
-The constants of :mod:`rmipp.sim.mission.scenario.workload` come from these measurements.
+The constants of :mod:`rmipp.sim.mission.scenario.workload` are fitted to the stages of every
+shipped scenario that ``benchmarks/measure_work.py`` measures; this script checks single parts.
 """
 
 from __future__ import annotations

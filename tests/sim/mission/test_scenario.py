@@ -260,6 +260,13 @@ def test_budget_zero_and_inf_mean_unlimited(raw, expected):
     assert parse_scenario(scenario_to_dict(s)) == s
 
 
+def test_scenarios_hash_and_compare_by_value():
+    a, b = parse_scenario({}), parse_scenario({"name": "scenario"}, source="elsewhere.toml")
+    assert a == b  # the source is not compared
+    assert hash(a) == hash(b)
+    assert len({a, b, with_overrides(a, {"seed": 1})}) == 2
+
+
 def test_scenario_is_frozen():
     s = parse_scenario({})
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -395,6 +402,9 @@ def test_missing_file_is_file_not_found(tmp_path):
             r"knowledge\.pilot_measurements: 1000 measurements .* only 625",
         ),
         ({"field": {"noise": math.nan}}, r"field\.noise: expected a number >= 0, got nan"),
+        ({"survey": {"cache": 1}}, r"survey\.cache: expected true or false, got integer 1"),
+        ({"team": {"start_positions": [[0.5, 0.5]]}}, r"team\.start_positions: unknown key"),
+        ({"source": "elsewhere"}, r"source: unknown key"),
         ({"planning": {"probability_method": "mc"}}, r"planning\.probability_method"),
         (
             {"world": {"obstacles": [{"centre": [12.5, 12.5], "half_extents": [20, 20]}]}},
