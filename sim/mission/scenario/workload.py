@@ -37,8 +37,9 @@ every estimate to a factor of 3 of them. The constants below were fitted to thos
 depends on the world's links, which the scenario alone does not tell (on the paper's world a
 4-robot plan costs 33 times a 5-robot one: (2, 2)-robustness on 4 nodes needs nearly every
 link, so the race of the subareas and the rounds take long): its tables are measured per team
-size, on the shipped worlds, and hold only roughly elsewhere (the exhaustive search's formula,
-from the first version, is an upper bound). Team sizes 12 to 20 come from ``benchmarks/
+size, on the shipped worlds, and hold only roughly elsewhere (the open quickstart's plan takes
+a tenth of what the paper's world gives for 4 robots); the exhaustive search's formula keeps the
+volumes of the first version, not measured again. Team sizes 12 to 20 come from ``benchmarks/
 bench_scale.py::test_meeting_plan_large_team`` (docs/scaling.md, "Team size").
 """
 
@@ -67,9 +68,10 @@ COMM_PER_CUBE = 3.0e-10
 #: Above this many free cells the communication map is evaluated on demand (mirrors
 #: ``rmipp.sim.physics.comms.DENSE_MAX_CELLS``; a test keeps the two equal): no ``N^3`` term.
 ON_DEMAND_ABOVE_CELLS = 1024
-# robustness check of one graph: a + b n^2 2^n seconds
-CHECK_SECONDS = 2.0e-6
-CHECK_PER_SUBSET = 3.4e-9
+# robustness check of one graph, r = s = 2: a + b n^2 2^n seconds (2026-12-21, CPU: 0.31, 1.0,
+# 6.2 and 93 us at n = 4, 6, 9 and 12; the slow test_the_check_model_against_the_clock)
+CHECK_SECONDS = 4.0e-7
+CHECK_PER_SUBSET = 1.6e-10
 #: Runs of the expected-rounds simulation per placement of the exhaustive search
 #: (resilience.rounds.expected_rounds).
 ROUND_RUNS = 10_000

@@ -187,9 +187,10 @@ def test_a_refused_budget_would_have_failed_the_planner():
 
 # --------------------------------------------------------------------------- against the clock
 def _clock(call) -> float:
-    started = time.perf_counter()
+    """CPU seconds of ``call`` (the model's unit; a shared machine's load inflates wall time)."""
+    started = time.process_time()
     call()
-    return time.perf_counter() - started
+    return time.process_time() - started
 
 
 def _within(measured: float, model: float, below: float = FACTOR) -> None:
@@ -242,10 +243,11 @@ def test_the_check_model_against_the_clock(n):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "below"), [("quickstart", 10.0), ("paper_n4_f1", FACTOR)])
+@pytest.mark.parametrize(("name", "below"), [("quickstart", 20.0), ("paper_n4_f1", FACTOR)])
 def test_the_meeting_plan_model_against_the_clock(name, below):
-    """Within the factor on the paper's world; in the open quickstart most runs need one round
-    where the model assumes TYPICAL_ROUNDS, so the plan may take ten times less there."""
+    """Within the factor on the paper's world, where the 4-robot cost a placement was
+    measured; in the open quickstart most placements settle at once, so the plan may take
+    twenty times less there."""
     from rmipp.sim.mission import setup
     from rmipp.sim.mission.scenario import with_overrides
     from rmipp.sim.physics.world import World
@@ -354,9 +356,10 @@ def test_the_adaptive_plan_uses_the_measured_cost_a_placement():
     assert (np.diff(per) > 0).all()  # from 5 robots on, grows with the team, beyond the points
     assert wl.adaptive_placement_seconds(20, 8000) == pytest.approx(2 * per[20 - 5])
     assert wl.adaptive_placement_seconds(2, 4000) == pytest.approx(wl.ADAPTIVE_PLACEMENT_SECONDS[4])
-    # a 16-robot plan is minutes, not the 47 h of the exhaustive formula
-    assert wl.meeting_plan_seconds(16, 3, 5, 10, 4000, "monte_carlo", "adaptive") < 3600
-    assert wl.meeting_plan_seconds(16, 3, 5, 10, 4000, "monte_carlo", "exhaustive") > 24 * 3600
+    # a 16-robot plan is minutes, not the hours of the exhaustive formula
+    adaptive = wl.meeting_plan_seconds(16, 3, 5, 10, 4000, "monte_carlo", "adaptive")
+    assert adaptive < 3600
+    assert wl.meeting_plan_seconds(16, 3, 5, 10, 4000, "monte_carlo", "exhaustive") > 10 * adaptive
 
 
 def test_a_twenty_robot_team_is_accepted():
