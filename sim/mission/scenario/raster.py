@@ -7,12 +7,8 @@ few in memory) and refuse a missing or unreadable file, a crop outside it, a win
 for the interpolation, and raster keys without ``source = "raster"``.
 """
 
-from __future__ import annotations
-
 from pathlib import Path
 from typing import Any
-
-from rmipp.sim.mission.scenario.checks import Report
 
 __all__ = ["RASTER_KEYS", "check_raster", "raster_path"]
 
@@ -38,44 +34,47 @@ def raster_path(file: str, source: str) -> Path:
     return next((c for c in candidates if c.is_file()), given)
 
 
-def check_raster(tables: dict[str, dict[str, Any]], source: str, report: Report) -> None:
-    """Report every problem of a raster ``[field]`` (a no-op check of the keys otherwise)."""
+def check_raster(sc: Any, out: Any) -> None:
+    """Report every problem of a raster ``[field]`` (``out``: the validator's
+    :class:`~.consistency.Findings`); without ``source = "raster"``, any raster key set."""
+    fc = sc.field
+    if not fc.is_raster:
+        for key in RASTER_KEYS:
+            if getattr(fc, key) is not None:
+                out.add(f"field.{key}", "set only with field.source = 'raster'", "field.source")
+        return
+    if fc.file is None:
+        out.add("field.file", "missing: a raster field needs a file (.npy, .npz, .csv, .tif)",
+                "field.source")
+        return
+    if fc.crop is not None and fc.crop_shape is not None:
+        out.add("field.crop_shape", "give field.crop (one window) or field.crop_shape (a "
+                "window drawn per seed), not both", "field.crop")
+        return
+    if not out.can("field"):
+        return
     from rmipp.sim.physics.raster import crop_window, load_raster
 
-    field = tables["field"]
-    if field.get("source") != "raster":
-        for key in RASTER_KEYS:
-            if field.get(key) is not None:
-                report(f"field.{key}", "set only with field.source = 'raster'")
-        return
-    file = field.get("file")
-    if file is None:
-        report("field.file", "missing: a raster field needs a file (.npy, .npz, .csv, .tif)")
-        return
-    if field.get("crop") is not None and field.get("crop_shape") is not None:
-        report("field.crop_shape", "give field.crop (one window) or field.crop_shape (a "
-                                   "window drawn per seed), not both")
-        return
     try:
-        values = load_raster(raster_path(file, source), field.get("array"))
+        values = load_raster(raster_path(fc.file, sc.source), fc.array)
     except ValueError as exc:
-        report("field.file", str(exc))
+        out.add("field.file", str(exc), "field.array")
         return
-    least = 4 if field.get("interpolation") == "cubic" else 2
+    least = 4 if fc.interpolation == "cubic" else 2
     shape = values.shape
-    if field.get("crop") is not None:
+    if fc.crop is not None:
         try:
-            rows, cols = crop_window(shape, field["crop"])
+            rows, cols = crop_window(shape, fc.crop)
         except ValueError as exc:
-            report("field.crop", str(exc))
+            out.add("field.crop", str(exc), "field.file")
             return
         window = (rows.stop - rows.start, cols.stop - cols.start)
     else:
-        window = tuple(field.get("crop_shape") or shape)
+        window = tuple(fc.crop_shape or shape)
         if window[0] > shape[0] or window[1] > shape[1]:
-            report("field.crop_shape", f"a {window[0]} x {window[1]} window does not fit the "
-                                       f"{shape[0]} x {shape[1]} raster")
+            out.add("field.crop_shape", f"a {window[0]} x {window[1]} window does not fit the "
+                    f"{shape[0]} x {shape[1]} raster", "field.file")
             return
     if min(window) < least:
-        report("field.interpolation", f"'cubic' needs a window of at least 4 x 4 cells, got "
-                                      f"{window[0]} x {window[1]}")
+        out.add("field.interpolation", f"'cubic' needs a window of at least 4 x 4 cells, got "
+                f"{window[0]} x {window[1]}", "field.crop", "field.crop_shape")

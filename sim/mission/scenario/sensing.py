@@ -1,26 +1,25 @@
 """The ``[field]`` and ``[knowledge]`` tables: the unknown field and the robots' prior
 knowledge of it."""
 
-from __future__ import annotations
+from typing import TYPE_CHECKING
 
-from dataclasses import dataclass, field
-
-import numpy as np
-
-from rmipp.sim.mission.scenario.checks import (
-    _Bool,
-    _Choice,
-    _Int,
-    _meta,
-    _Optional,
-    _Range,
-    _Real,
-    _Text,
-    _Vector,
+from rmipp.sim.mission.scenario.values import (
+    boolean,
+    choice,
+    free_text,
+    integer,
+    optional,
+    real,
+    span,
+    table,
+    vector,
 )
 
+if TYPE_CHECKING:
+    import numpy as np
 
-@dataclass(frozen=True, slots=True)
+
+@table
 class FieldConfig:
     """The ``[field]`` table: the ground-truth field, a GP sample (paper eq. 3) or a raster.
 
@@ -56,48 +55,35 @@ class FieldConfig:
         ``"linear"`` (default) or ``"cubic"`` between the raster's cell centres.
     """
 
-    signal: tuple[float, float] = field(
-        default=(0.5, 1.5), metadata=_meta(_Range(_Real(0.0, lo_open=True)))
-    )
-    length: tuple[float, float] = field(
-        default=(2.0, 5.0), metadata=_meta(_Range(_Real(0.0, lo_open=True)))
-    )
-    noise: float = field(default=0.05, metadata=_meta(_Real(0.0)))
-    features: int = field(default=3000, metadata=_meta(_Int(1)))
-    source: str | None = field(default=None, metadata=_meta(_Optional(_Choice("gp", "raster"))))
-    file: str | None = field(default=None, metadata=_meta(_Optional(_Text())))
-    array: str | None = field(default=None, metadata=_meta(_Optional(_Text())))
-    crop: tuple[int, int, int, int] | None = field(
-        default=None,
-        metadata=_meta(_Optional(_Vector(4, _Int(0), "integers >= 0 [row, col, rows, cols]"))),
-    )
-    crop_shape: tuple[int, int] | None = field(
-        default=None, metadata=_meta(_Optional(_Vector(2, _Int(2), "integers >= 2 [rows, cols]")))
-    )
-    mean: float | None = field(default=None, metadata=_meta(_Optional(_Real())))
-    std: float | None = field(
-        default=None, metadata=_meta(_Optional(_Real(0.0, lo_open=True)))
-    )
-    interpolation: str | None = field(
-        default=None, metadata=_meta(_Optional(_Choice("linear", "cubic")))
-    )
+    signal: span(real(0.0, lo_open=True)) = (0.5, 1.5)
+    length: span(real(0.0, lo_open=True)) = (2.0, 5.0)
+    noise: real(0.0) = 0.05
+    features: integer(1) = 3000
+    source: optional(choice("gp", "raster")) = None
+    file: optional(free_text) = None
+    array: optional(free_text) = None
+    crop: optional(vector(4, integer(0), "integers >= 0 [row, col, rows, cols]")) = None
+    crop_shape: optional(vector(2, integer(2), "integers >= 2 [rows, cols]")) = None
+    mean: optional(real()) = None
+    std: optional(real(0.0, lo_open=True)) = None
+    interpolation: optional(choice("linear", "cubic")) = None
 
     @property
     def is_raster(self) -> bool:
         """The field is read from a raster file (``source = "raster"``)."""
         return self.source == "raster"
 
-    def draw(self, rng: np.random.Generator) -> tuple[float, float]:
+    def draw(self, rng: "np.random.Generator") -> tuple[float, float]:
         """Draw ``(signal, length)`` uniformly from the configured ranges."""
         return (_draw(self.signal, rng), _draw(self.length, rng))
 
 
-def _draw(interval: tuple[float, float], rng: np.random.Generator) -> float:
+def _draw(interval: tuple[float, float], rng: "np.random.Generator") -> float:
     lo, hi = interval
     return lo if lo == hi else float(rng.uniform(lo, hi))
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class KnowledgeConfig:
     """The ``[knowledge]`` table: what the robots know before they move.
 
@@ -118,9 +104,9 @@ class KnowledgeConfig:
         Also fit the noise level (otherwise it stays at prior_noise). Default false.
     """
 
-    pilot_measurements: int = field(default=15, metadata=_meta(_Int(0)))
-    prior_signal: float = field(default=1.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    prior_length: float = field(default=3.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    prior_noise: float = field(default=0.1, metadata=_meta(_Real(0.0, lo_open=True)))
-    fit_restarts: int = field(default=2, metadata=_meta(_Int(0)))
-    fit_noise: bool = field(default=False, metadata=_meta(_Bool()))
+    pilot_measurements: integer(0) = 15
+    prior_signal: real(0.0, lo_open=True) = 1.0
+    prior_length: real(0.0, lo_open=True) = 3.0
+    prior_noise: real(0.0, lo_open=True) = 0.1
+    fit_restarts: integer(0) = 2
+    fit_noise: boolean = False
