@@ -30,7 +30,7 @@ from rmipp.sim.physics.pursuit import (
     polyline_distance,
 )
 from rmipp.sim.physics.robot import KinematicRobot, PhysicsRobot
-from rmipp.sim.physics.team_drive import Track, drive_fused, fused_applies
+from rmipp.sim.physics.team_drive import TeamDrive
 
 __all__ = [
     "PROJECTION_WINDOW",
@@ -104,7 +104,6 @@ def drive(
     on_tick: Callable[[float, NDArray[np.float64], NDArray[np.float64]], None] | None = None,
     tick_every: float | None = None,
     record_every: float | None = None,
-    fused: bool = True,
 ) -> list[DriveReport]:
     """Drive every robot along its path until all arrived or got stuck, or ``max_time``.
 
@@ -121,11 +120,13 @@ def drive(
     Returns one :class:`DriveReport` per robot (status "arrived", "stuck" or "timeout";
     ``time`` is the drive's duration for that robot).
 
-    With ``fused`` (the default) a kinematic team runs in the fused driver of
-    :mod:`rmipp.sim.physics.team_drive` when it applies (:func:`fused_applies`): the same
-    numbers bit for bit, several times faster; the robot and estimator objects then receive
-    their states when the drive ends rather than at every tick (callbacks get the poses as
-    arguments). ``fused=False`` always runs the per-robot reference loop.
+    The loop is :class:`~rmipp.sim.physics.team_drive.TeamDrive` on the compiled kernel of
+    :mod:`rmipp.sim.physics.kernel` for either backend (n = 1 included). The robot and
+    estimator objects receive their states when the drive ends (also on an exception); the
+    callbacks get the poses as arguments and run when the kernel returns to Python, in tick
+    order (for a kinematic team at least every 2048 ticks and at every position fix; for
+    the physics backend after every tick). An exception in a callback ends the drive with the
+    robots where the kernel had brought them.
     """
     n = len(robots)
     if len(estimators) != n or len(paths) != n:
@@ -153,36 +154,19 @@ def drive(
     record_n = 1 if record_every is None else max(1, round(record_every / period))
     prm = params or PursuitParams()
     prm = PursuitParams(**{**prm.__dict__, "dt": period})
-    controllers = []
-    polys = []
-    for path in paths:
-        ctrl = PurePursuit(prm)
-        ctrl.reset(path)
-        controllers.append(ctrl)
-        polys.append(ctrl.path)
-    tracks = [Track() for _ in range(n)]
-    max_ticks = math.floor(max_time / period + 1e-9)
-    run = drive_fused if fused and fused_applies(world, robots, estimators) else _drive_per_robot
-    run(
-        world,
-        robots,
-        estimators,
-        controllers,
-        tracks,
-        substeps=substeps,
-        max_ticks=max_ticks,
-        tick_n=tick_n,
-        record_n=record_n,
-        on_waypoint=on_waypoint,
-        on_tick=on_tick,
+    polys = [np.asarray(path, dtype=float) for path in paths]
+    team = TeamDrive(
+        world, robots, estimators, polys, prm, substeps=substeps,
+        max_ticks=math.floor(max_time / period + 1e-9), tick_n=tick_n, record_n=record_n,
+        publish=on_tick is not None,
     )
+    team.run(on_waypoint, on_tick)
+    tracks = team.tracks
 
     reports = []
     for tr, poly in zip(tracks, polys, strict=True):
         ticks = max(tr.ticks, 1)
-        xy = np.array(tr.positions, dtype=float).reshape(-1, 2)
-        true_traj = np.array(tr.true, dtype=float).reshape(-1, 3)
-        est_traj = np.array(tr.est, dtype=float).reshape(-1, 3)
+        xy, true_traj, est_traj = tr.positions, tr.true, tr.est
         xte = np.concatenate(
             [np.zeros(0)]
             + [polyline_distance(xy[k : k + 4096], poly) for k in range(0, len(xy), 4096)]
@@ -201,87 +185,8 @@ def drive(
                 localization_error_final=tr.loc_last,
                 distance=distance,
                 waypoints_passed=tuple(tr.passed),
-                final_pose=true_traj[-1].copy() if tr.true else np.full(3, np.nan),
-                final_est_pose=est_traj[-1].copy() if tr.est else np.full(3, np.nan),
+                final_pose=true_traj[-1].copy() if len(true_traj) else np.full(3, np.nan),
+                final_est_pose=est_traj[-1].copy() if len(est_traj) else np.full(3, np.nan),
             )
         )
     return reports
-
-
-def _drive_per_robot(
-    world: Stepper,
-    robots: Sequence[Robot],
-    estimators: Sequence[PoseEstimator],
-    controllers: Sequence[PurePursuit],
-    tracks: Sequence[Track],
-    *,
-    substeps: int,
-    max_ticks: int,
-    tick_n: int,
-    record_n: int,
-    on_waypoint: Callable[[int, int, NDArray[np.float64], NDArray[np.float64], float], None]
-    | None,
-    on_tick: Callable[[float, NDArray[np.float64], NDArray[np.float64]], None] | None,
-) -> None:
-    """The tick loop of :func:`drive`, one robot after the other through their methods (any
-    backend; the reference the fused driver is checked against). Fills ``tracks``."""
-    n = len(robots)
-    t0 = world.time
-    hypot = math.hypot
-    driving = list(range(n))  # robots still driving, in index order
-    team = list(zip(robots, estimators, controllers, tracks, strict=True))
-    tick = 0
-    while True:
-        t_world = world.time
-        t = t_world - t0
-        record = tick % record_n == 0
-        timeout = tick >= max_ticks
-        finished = []
-        for i in driving:
-            robot, est, ctrl, tr = team[i]
-            true = robot.pose_values()
-            est.predict_values(*robot.read_odometry_values())
-            if est.fix_rate > 0.0:
-                est.maybe_fix(true, t_world)
-            pose = est.pose_values()
-            # statistics at every control tick (cross-track error computed at the end)
-            tx, ty = true[0], true[1]
-            tr.positions += (tx, ty)
-            tr.loc_last = hypot(tx - pose[0], ty - pose[1])
-            tr.loc_sum += tr.loc_last
-            tr.ticks += 1
-            if timeout:
-                tr.status, tr.end_time = "timeout", t
-                robot.command(0.0, 0.0)
-            else:
-                v, omega = ctrl.update_values(pose[0], pose[1], pose[2], t)
-                for wp in ctrl.newly_passed:
-                    tr.passed.append(wp)
-                    if on_waypoint is not None:
-                        on_waypoint(i, wp, np.array(true), np.array(pose), t)
-                if ctrl.status != "driving":
-                    tr.status, tr.end_time = ctrl.status, t
-                    robot.command(0.0, 0.0)
-                else:
-                    robot.command(v, omega)
-            if tr.status != "driving":
-                finished.append(i)
-                record_this = True
-            else:
-                record_this = record
-            if record_this:
-                tr.times.append(t)
-                tr.true += true
-                tr.est += pose
-        if on_tick is not None and tick % tick_n == 0:
-            on_tick(
-                t,
-                np.array([r.pose_values() for r in robots], dtype=float).reshape(n, 3),
-                np.array([e.pose_values() for e in estimators], dtype=float).reshape(n, 3),
-            )
-        if finished:
-            driving = [i for i in driving if i not in finished]
-        if not driving:
-            break
-        world.step(substeps)
-        tick += 1

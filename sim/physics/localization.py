@@ -17,13 +17,14 @@ import scipy.linalg
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 from numpy.typing import ArrayLike, NDArray
 
-from rmipp.sim.physics.robot import OdometryIncrement, OdometryNoise, wrap_angle
+from rmipp.sim.physics import kernel
+from rmipp.sim.physics.geometry import wrap_angle
+from rmipp.sim.physics.odometry import OdometryIncrement, OdometryNoise
 
 __all__ = ["PoseEstimator", "motion_jacobians", "position_update"]
 
 _H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 _I3 = np.eye(3)
-_TWO_PI = 2.0 * math.pi
 
 
 def motion_jacobians(
@@ -238,11 +239,18 @@ class PoseEstimator:
         self,
         mean: tuple[float, float, float],
         cov: tuple[float, float, float, float, float, float],
+        next_fix: int | None = None,
+        fixes: int | None = None,
     ) -> None:
-        """Set the state returned by :meth:`filter_values` (no validation: a driver's own)."""
+        """Set the state returned by :meth:`filter_values` and, given, the index of the next
+        fix and the count of fixes used (no validation: the team driver's own)."""
         if self.kind == "ukf":
             raise ValueError("set_filter_values is for kind 'ekf' or 'odometry', not 'ukf'")
         self._mean, self._cov = mean, cov
+        if next_fix is not None:
+            self._next_fix = int(next_fix)
+        if fixes is not None:
+            self._fixes = int(fixes)
 
     @property
     def fixes_used(self) -> int:
@@ -264,10 +272,10 @@ class PoseEstimator:
 
         The EKF prediction is filterpy's ``ExtendedKalmanFilter.predict`` (``x = g(x, u)``,
         ``P = F P F^T + Q`` with ``F = G`` and ``Q = V M V^T``, Thrun et al. 2005, Table 7.2)
-        written out on plain floats, using the sparsity of G and V (this runs for every robot
-        at every control tick; numpy's 3 x 3 products cost more in call overhead than in
-        arithmetic). The result equals the matrix expression to rounding (the summation order
-        differs); the filterpy object receives mean and covariance before each fix update.
+        written out on plain floats with the sparsity of G and V
+        (:func:`rmipp.sim.physics.kernel.ekf_predict`, the team driver's code). The result
+        equals the matrix expression to rounding (the summation order differs); the filterpy
+        object receives mean and covariance before each fix update.
         """
         f = self._filter
         if self.kind == "ukf":
@@ -278,40 +286,10 @@ class PoseEstimator:
             f.predict(inc=increment)
             f.x[2] = wrap_angle(f.x[2])
             return
-        x, y, th = self._mean
-        heading = th + rot1
-        c, s = math.cos(heading), math.sin(heading)
-        m11, m12, m13, m22, m23, m33 = self.odometry_noise.covariance_values(
-            rot1, trans, rot2, d_left, d_right
-        )
-        # G = [[1, 0, ga], [0, 1, gb], [0, 0, 1]], V = [[ga, c, 0], [gb, s, 0], [1, 0, 1]]
-        ga, gb = -trans * s, trans * c
-        p11, p12, p13, p22, p23, p33 = self._cov
-        # G P G^T
-        q13 = p13 + ga * p33
-        q23 = p23 + gb * p33
-        n11 = p11 + ga * p13 + ga * q13
-        n12 = p12 + ga * p23 + gb * q13
-        n22 = p22 + gb * p23 + gb * q23
-        # + V M V^T, with the columns M V^T = [w1 w2 w3]
-        w1a, w1b = m11 * ga + m12 * c, m12 * ga + m22 * c
-        w2a, w2b = m11 * gb + m12 * s, m12 * gb + m22 * s
-        w3a, w3b, w3c = m11 + m13, m12 + m23, m13 + m33
-        self._cov = (
-            n11 + (ga * w1a + c * w1b),
-            n12 + (ga * w2a + c * w2b),
-            q13 + (ga * w3a + c * w3b),
-            n22 + (gb * w2a + s * w2b),
-            q23 + (gb * w3a + s * w3b),
-            p33 + (w3a + w3c),
-        )
-        # g(x, u) (OdometryIncrement.apply), then the heading wrap of every step
-        th = (heading + rot2 + math.pi) % _TWO_PI - math.pi
-        self._mean = (
-            x + trans * c,
-            y + trans * s,
-            (th + math.pi) % _TWO_PI - math.pi,
-        )
+        m = self.odometry_noise.covariance_values(rot1, trans, rot2, d_left, d_right)
+        inc = (float(rot1), float(trans), float(rot2))
+        out = kernel.ekf_predict(*self._mean, *self._cov, *inc, *m)
+        self._mean, self._cov = out[:3], out[3:]
 
     def update_fix(self, z: ArrayLike) -> None:
         """Correct with one position fix z = (x, y) (no-op for ``kind="odometry"``)."""
@@ -326,15 +304,26 @@ class PoseEstimator:
             f.update(z)
             f.x[2] = wrap_angle(f.x[2])
             return
-        # the filter object keeps the posterior, as after its own update
+        self._mean, self._cov = self.fix_values(self._mean, self._cov, z[0], z[1])
+
+    def fix_values(
+        self,
+        mean: tuple[float, float, float],
+        cov: tuple[float, float, float, float, float, float],
+        zx: float,
+        zy: float,
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float, float, float, float]]:
+        """The EKF posterior ``(mean, cov)`` (as :meth:`filter_values`) of a prior and a fix
+        ``(zx, zy)`` (:func:`position_update`, the heading wrapped); the filterpy object keeps
+        the posterior, as after its own update."""
+        f = self._filter
         f.x, f.P = position_update(
-            np.array(self._mean).reshape(3, 1), _full(self._cov), z.reshape(2, 1), self._R
+            np.array(mean).reshape(3, 1), _full(cov), np.array([[zx], [zy]]), self._R
         )
         x, y, th = f.x[:, 0].tolist()
         th = wrap_angle(th)
         f.x[2, 0] = th
-        self._mean = (x, y, th)
-        self._cov = _upper(f.P)
+        return (x, y, th), _upper(f.P)
 
     def maybe_fix(self, true_pose: ArrayLike, t: float) -> NDArray[np.float64] | None:
         """Take a fix if one is due at time ``t`` (fix k is due at ``k / fix_rate``).

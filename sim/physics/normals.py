@@ -2,7 +2,7 @@
 
 A robot's odometry draws five standard normals at every control tick from its own stream.
 Asking numpy for them five at a time costs more in call overhead than in arithmetic, so the
-fused kinematic driver (:mod:`rmipp.sim.physics.team_drive`) draws a block of them at once and
+team driver (:mod:`rmipp.sim.physics.team_drive`) draws a block of them at once and
 consumes it in order. numpy's ``Generator.standard_normal(k)`` fills its array by k successive
 draws of the same ziggurat sampler, so the values are those of k calls of size 1 (checked in
 ``tests/sim/physics/test_normals.py``). :meth:`BufferedNormals.sync` then puts the Generator in
@@ -48,11 +48,11 @@ class BufferedNormals:
         self.block = int(block)
         self._saved: dict[str, Any] | None = None
 
-    def refill(self, used: int) -> list[float]:
-        """A new block (plain floats), after syncing ``used`` values of the current one."""
+    def refill(self, used: int) -> np.ndarray:
+        """A new block, after syncing ``used`` values of the current one."""
         self.sync(used)
         self._saved = self.rng.bit_generator.state
-        return self.rng.standard_normal(self.block).tolist()
+        return self.rng.standard_normal(self.block)
 
     def sync(self, used: int) -> None:
         """Leave the Generator as if only ``used`` values of the current block were drawn.

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rmipp.sim.physics import kernel
 from rmipp.sim.physics.chassis import TRACK_WIDTH
 from rmipp.sim.physics.geometry import wrap_angle
 
@@ -53,16 +54,6 @@ class OdometryIncrement:
                 wrap_angle(th + self.rot1 + self.rot2),
             ]
         )
-
-
-def _arc_increment(d_left: float, d_right: float) -> tuple[float, float, float]:
-    """(rot1, trans, rot2) of the circular arc traced by wheel travels d_left, d_right."""
-    dtheta = (d_right - d_left) / TRACK_WIDTH
-    ds = 0.5 * (d_left + d_right)
-    half = 0.5 * dtheta
-    # chord of an arc of length ds turning by dtheta: ds * sin(half) / half
-    sinc = 1.0 - half * half / 6.0 if abs(half) < 1e-6 else math.sin(half) / half
-    return half, ds * sinc, half
 
 
 @dataclass(frozen=True)
@@ -111,9 +102,23 @@ class OdometryNoise:
             self.alpha1 == self.alpha2 == self.alpha3 == self.alpha4 == self.wheel_slip == 0.0
         )
 
-    def _alphas(self) -> tuple[float, float, float, float]:
+    def motion_constants(self) -> tuple[float, float, float, float, float]:
+        """``(slip, a1, a2, a3, a4)``: the slip factor ``wheel_slip sqrt(scale * 1 m)`` and the
+        scaled alphas, as :func:`rmipp.sim.physics.kernel.odometry_increment` takes them."""
         s = self.scale
-        return self.alpha1 * s, self.alpha2 * s, self.alpha3 * s, self.alpha4 * s
+        slip = self.wheel_slip * math.sqrt(s * _ONE_METRE)
+        return slip, self.alpha1 * s, self.alpha2 * s, self.alpha3 * s, self.alpha4 * s
+
+    def model_constants(self) -> tuple[float, float, float, float, float, bool]:
+        """``(b1, b2, b3, b4, slip_k, has_slip)``: the scaled alphas, the slip variance per
+        metre ``wheel_slip^2 scale * 1 m`` and whether there is slip, as
+        :func:`rmipp.sim.physics.kernel.odometry_covariance` takes them."""
+        s = self.scale
+        slip_k = self.wheel_slip**2 * s * _ONE_METRE
+        return (
+            self.alpha1 * s, self.alpha2 * s, self.alpha3 * s, self.alpha4 * s, slip_k,
+            self.wheel_slip > 0.0,
+        )
 
     def covariance(self, increment: OdometryIncrement) -> NDArray[np.float64]:
         """Covariance (3, 3) of the error of (rot1, trans, rot2) for a reported increment.
@@ -130,24 +135,12 @@ class OdometryNoise:
     def covariance_values(
         self, rot1: float, trans: float, rot2: float, d_left: float, d_right: float
     ) -> tuple[float, float, float, float, float, float]:
-        """Upper triangle ``(M11, M12, M13, M22, M23, M33)`` of :meth:`covariance`."""
-        scale = self.scale
-        a1, a2 = self.alpha1 * scale, self.alpha2 * scale
-        a3, a4 = self.alpha3 * scale, self.alpha4 * scale
-        r1, tr, r2 = abs(rot1), abs(trans), abs(rot2)
-        v_r1 = a1 * r1 + a2 * tr
-        v_tr = a3 * tr + a4 * (r1 + r2)
-        v_r2 = a1 * r2 + a2 * tr
-        if self.wheel_slip > 0.0:
-            # J diag(var_l, var_r) J^T with J = [[-b2, b2], [1/2, 1/2], [-b2, b2]]
-            k = self.wheel_slip**2 * scale * _ONE_METRE
-            vl, vr = k * abs(d_left), k * abs(d_right)
-            b2 = 0.5 / TRACK_WIDTH
-            c_rr = b2 * b2 * (vl + vr)
-            c_rt = 0.5 * b2 * (vr - vl)
-            c_tt = 0.25 * (vl + vr)
-            return v_r1 + c_rr, c_rt, c_rr, v_tr + c_tt, c_rt, v_r2 + c_rr
-        return v_r1, 0.0, 0.0, v_tr, 0.0, v_r2
+        """Upper triangle ``(M11, M12, M13, M22, M23, M33)`` of :meth:`covariance`
+        (:func:`rmipp.sim.physics.kernel.odometry_covariance`)."""
+        return kernel.odometry_covariance(
+            float(rot1), float(trans), float(rot2), float(d_left), float(d_right),
+            *self.model_constants(), TRACK_WIDTH,
+        )
 
     def corrupt(self, d_left: float, d_right: float, rng: np.random.Generator) -> OdometryIncrement:
         """Noisy odometry increment for true wheel travels (m). Always draws 5 normals."""
@@ -156,21 +149,10 @@ class OdometryNoise:
     def corrupt_values(
         self, d_left: float, d_right: float, rng: np.random.Generator
     ) -> tuple[float, float, float, float, float]:
-        """:meth:`corrupt` as plain floats ``(rot1, trans, rot2, d_left, d_right)``.
-
-        The same numbers as :meth:`corrupt` without building the dataclass (the driver calls
-        this for every robot at every control tick).
-        """
+        """:meth:`corrupt` as plain floats ``(rot1, trans, rot2, d_left, d_right)``
+        (:func:`rmipp.sim.physics.kernel.odometry_increment` on five draws of ``rng``)."""
         z0, z1, z2, z3, z4 = rng.standard_normal(5).tolist()
-        scale = self.scale
-        s = self.wheel_slip * math.sqrt(scale * _ONE_METRE)
-        dl = d_left + s * math.sqrt(abs(d_left)) * z0
-        dr = d_right + s * math.sqrt(abs(d_right)) * z1
-        rot1, trans, rot2 = _arc_increment(dl, dr)
-        a1, a2 = self.alpha1 * scale, self.alpha2 * scale
-        a3, a4 = self.alpha3 * scale, self.alpha4 * scale
-        r1, tr, r2 = abs(rot1), abs(trans), abs(rot2)
-        rot1 += math.sqrt(a1 * r1 + a2 * tr) * z2
-        trans += math.sqrt(a3 * tr + a4 * (r1 + r2)) * z3
-        rot2 += math.sqrt(a1 * r2 + a2 * tr) * z4
-        return rot1, trans, rot2, dl, dr
+        return kernel.odometry_increment(
+            float(d_left), float(d_right), z0, z1, z2, z3, z4, *self.motion_constants(),
+            TRACK_WIDTH,
+        )

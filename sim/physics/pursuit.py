@@ -4,13 +4,13 @@
 along the path, curvature ``2 y / L^2`` with (x, y) the goal point in the robot frame and L its
 distance. It drives on the pose ESTIMATE, stops and turns at sharp corners, slows before them
 and at the end, reports each waypoint as it is passed and declares itself stuck when it makes no
-progress for a while. The team driver that runs one per robot is
-:func:`rmipp.sim.physics.control.drive`.
+progress for a while. The equations are the compiled kernel's
+(:func:`rmipp.sim.physics.kernel.pursue`); :class:`PurePursuit` runs them for one robot, the
+team driver (:func:`rmipp.sim.physics.control.drive`) for every robot of a team at once.
 """
 
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -18,7 +18,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rmipp.sim.physics.robot import wrap_angle
+from rmipp.sim.physics import kernel as K
+from rmipp.sim.physics.geometry import wrap_angle
 
 __all__ = [
     "PROJECTION_WINDOW",
@@ -26,6 +27,8 @@ __all__ = [
     "PurePursuit",
     "PursuitParams",
     "Status",
+    "parameter_array",
+    "path_tables",
     "polyline_distance",
 ]
 
@@ -140,22 +143,95 @@ PROJECTION_WINDOW = 4.0
 ControllerParams = PursuitParams
 
 
+def parameter_array(params: PursuitParams) -> NDArray[np.float64]:
+    """``params`` as the kernel's parameter vector (:data:`rmipp.sim.physics.kernel.NPRM`
+    entries, with the projection window of :data:`PROJECTION_WINDOW` look-ahead distances,
+    at least 0.5 m each)."""
+    prm = np.empty(K.NPRM)
+    prm[K.LOOKAHEAD], prm[K.MAX_SPEED] = params.lookahead, params.max_speed
+    prm[K.RATE], prm[K.MIN_SPEED] = params.max_turn_rate, params.min_speed
+    prm[K.SLOW], prm[K.ARRIVE_TOL] = params.slow_distance, params.arrival_tolerance
+    prm[K.WP_TOL], prm[K.TURN_ANGLE] = params.waypoint_tolerance, params.turn_in_place_angle
+    prm[K.ALIGN], prm[K.TURN_GAIN] = params.align_angle, params.turn_gain
+    prm[K.STUCK_TIME], prm[K.STUCK_DIST] = params.stuck_time, params.stuck_distance
+    prm[K.STUCK_REACH] = params.stuck_reach
+    prm[K.WINDOW] = PROJECTION_WINDOW * max(params.lookahead, 0.5)
+    return prm
+
+
+def path_tables(
+    path: ArrayLike, corner_angle: float
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The kernel's tables of a waypoint polyline (k, 2), k >= 1.
+
+    ``PF`` (k, :data:`~rmipp.sim.physics.kernel.NPF`): per vertex its point, the arc length
+    there, whether it is sharp (the path turns by more than ``corner_angle``; the last vertex
+    always) and the segment that starts there (direction, length, squared length; zeros at
+    the last vertex). ``PI`` (k,): the first sharp vertex at or after each vertex.
+    """
+    poly = np.asarray(path, dtype=float)
+    if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) == 0:
+        raise ValueError(f"path must have shape (k, 2) with k >= 1, got {poly.shape}")
+    if not np.all(np.isfinite(poly)):
+        raise ValueError("path must be finite")
+    k = len(poly)
+    seg = np.diff(poly, axis=0)
+    seg_len = np.hypot(*seg.T) if len(seg) else np.zeros(0)
+    sharp = np.zeros(k, dtype=bool)
+    sharp[-1] = True
+    heading = np.arctan2(seg[:, 1], seg[:, 0]) if len(seg) else np.zeros(0)
+    moving = seg_len > 1e-12
+    for i in range(1, k - 1):
+        if moving[i - 1] and moving[i]:
+            sharp[i] = abs(wrap_angle(heading[i] - heading[i - 1])) > corner_angle
+    PF = np.zeros((k, K.NPF))
+    PF[:, K.PX], PF[:, K.PY] = poly[:, 0], poly[:, 1]
+    PF[:, K.ARC] = np.concatenate([[0.0], np.cumsum(seg_len)])
+    PF[:, K.SHARP] = sharp
+    PF[:-1, K.DX], PF[:-1, K.DY] = seg[:, 0], seg[:, 1]
+    PF[:-1, K.LEN], PF[:-1, K.LEN2] = seg_len, seg_len * seg_len
+    PI = np.empty(k, dtype=np.int64)
+    upcoming = k - 1
+    for i in range(k - 1, -1, -1):
+        if sharp[i]:
+            upcoming = i
+        PI[i] = upcoming
+    return PF, PI
+
+
+_STATUS: tuple[Status, ...] = ("driving", "arrived", "stuck")
+
+
 class PurePursuit:
-    """Pure-pursuit follower of a waypoint polyline (Coulter 1992).
+    """Pure-pursuit follower of a waypoint polyline (Coulter 1992), for one robot.
 
     Use ``reset(path)``, then call ``update(pose_estimate)`` at the control rate; it returns
     ``(v, omega)``. ``status`` is "driving", "arrived" or "stuck"; ``newly_passed`` lists the
     waypoint indices passed during the last update (in order), ``passed`` the count so far.
+    The state is one row of the team kernel's arrays and :meth:`update_values` is
+    :func:`rmipp.sim.physics.kernel.pursue` on it: the team driver's code at n = 1.
     """
 
     def __init__(self, params: PursuitParams | None = None) -> None:
         self.params = params or PursuitParams()
         if not isinstance(self.params, PursuitParams):
             raise ValueError(f"params must be PursuitParams, got {params!r}")
-        self.status: Status = "idle"
         self.newly_passed: list[int] = []
-        self.passed = 0
         self._path = np.zeros((0, 2))
+        self._prm = parameter_array(self.params)
+        self._F = np.zeros((1, K.NF))
+        self._N = np.zeros((1, K.NN), dtype=np.int64)
+        self._idle = True
+
+    @property
+    def status(self) -> Status:
+        """"idle" before :meth:`reset`, then "driving", "arrived" or "stuck"."""
+        return "idle" if self._idle else _STATUS[int(self._N[0, K.STATUS])]
+
+    @property
+    def passed(self) -> int:
+        """Waypoints passed so far."""
+        return int(self._N[0, K.PASSED])
 
     @property
     def path(self) -> NDArray[np.float64]:
@@ -164,149 +240,26 @@ class PurePursuit:
     @property
     def progress(self) -> float:
         """Arc length (m) of the projection of the estimate on the path (monotone)."""
-        return self._progress
+        return float(self._F[0, K.PROG])
 
     def reset(self, path: ArrayLike) -> None:
         """Start following ``path`` (k, 2), k >= 1; waypoint 0 is usually the start."""
-        poly = np.asarray(path, dtype=float)
-        if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) == 0:
-            raise ValueError(f"path must have shape (k, 2) with k >= 1, got {poly.shape}")
-        if not np.all(np.isfinite(poly)):
-            raise ValueError("path must be finite")
-        self._path = poly.copy()
-        seg = np.diff(poly, axis=0)
-        self._seg_len = np.hypot(*seg.T) if len(seg) else np.zeros(0)
-        self._arc = np.concatenate([[0.0], np.cumsum(self._seg_len)])
-        # sharp vertices: the path turns by more than corner_angle (the last one always)
-        sharp = np.zeros(len(poly), dtype=bool)
-        sharp[-1] = True
-        heading = np.arctan2(seg[:, 1], seg[:, 0]) if len(seg) else np.zeros(0)
-        moving = self._seg_len > 1e-12
-        for i in range(1, len(poly) - 1):
-            if moving[i - 1] and moving[i]:
-                turn = abs(wrap_angle(heading[i] - heading[i - 1]))
-                sharp[i] = turn > self.params.corner_angle
-        self._sharp = sharp
-        # plain-float copies for the per-tick code; next_sharp[i]: first sharp vertex >= i
-        self._pts = [(float(x), float(y)) for x, y in poly]
-        self._arc_list = [float(a) for a in self._arc]
-        self._len_list = [float(a) for a in self._seg_len]
-        self._sharp_list = [bool(b) for b in sharp]
-        # per segment: start point, direction, length, squared length, start arc length
-        self._segs = [
-            (ax, ay, bx - ax, by - ay, length, length * length, s0)
-            for (ax, ay), (bx, by), length, s0 in zip(
-                self._pts[:-1], self._pts[1:], self._len_list, self._arc_list, strict=False
-            )
-        ]
-        self._window = PROJECTION_WINDOW * max(self.params.lookahead, 0.5)
-        nxt_sharp = [len(poly) - 1] * len(poly)
-        upcoming = len(poly) - 1
-        for i in range(len(poly) - 1, -1, -1):
-            if sharp[i]:
-                upcoming = i
-            nxt_sharp[i] = upcoming
-        self._next = nxt_sharp
-        self._progress = 0.0
-        self.passed = 0
+        self._PF, self._PI = path_tables(path, self.params.corner_angle)
+        self._path = self._PF[:, : K.PY + 1].copy()
+        self._F[:] = 0.0
+        self._F[0, [K.REF_T, K.REF_DIST, K.REF_CLOSE]] = (math.nan, math.inf, math.inf)
+        self._N[:] = 0
+        self._N[0, K.NPTS] = len(self._PF)
+        self._events_i = np.zeros((len(self._PF) + 1, 3), dtype=np.int64)
+        self._events_f = np.zeros((len(self._PF) + 1, 7))
         self.newly_passed = []
-        self.status = "driving"
-        self._turning = False
         self._clock = 0.0
-        self._ref_time: float | None = None
-        self._ref_progress = 0.0
-        self._ref_dist = math.inf
-        self._ref_passed = 0
-        self._ref_closest = math.inf
-
-    def tables(self) -> dict[str, object]:
-        """The plain-float path tables of the last :meth:`reset` (read-only; for the fused
-        kinematic driver, :mod:`rmipp.sim.physics.team_drive`, which runs this controller's
-        :meth:`update_values` inline): ``pts`` vertices, ``arc`` arc length at each vertex,
-        ``sharp`` sharp-vertex flags, ``next_sharp`` first sharp vertex at or after each
-        vertex, ``segs`` per segment ``(ax, ay, dx, dy, length, length^2, start arc)``,
-        ``window`` the projection window (m)."""
-        if self.status == "idle":
-            raise ValueError("call reset(path) before tables()")
-        return {
-            "pts": self._pts,
-            "arc": self._arc_list,
-            "sharp": self._sharp_list,
-            "next_sharp": self._next,
-            "segs": self._segs,
-            "window": self._window,
-        }
-
-    # ------------------------------------------------------------------ helpers
-    def _pass_waypoint(self) -> int:
-        """Count the next waypoint as passed (it is reported in ``newly_passed``); the new
-        index of the next waypoint."""
-        self.newly_passed.append(self.passed)
-        self.passed += 1
-        self._turning = False
-        return self.passed
-
-    # (plain floats: this runs for every robot at every control tick; ``b if b < a else a``
-    # is min(a, b) and ``b if b > a else a`` is max(a, b), without the call overhead)
-    def _point_at(self, s: float) -> tuple[float, float]:
-        pts, arc = self._pts, self._arc_list
-        if len(pts) == 1:
-            return pts[0]
-        s = 0.0 if s < 0.0 else s
-        s = arc[-1] if arc[-1] < s else s
-        j = bisect.bisect_right(arc, s) - 1
-        j = 0 if j < 0 else j
-        j = len(pts) - 2 if len(pts) - 2 < j else j
-        ax, ay, dx, dy, length, _, s0 = self._segs[j]
-        if length <= 0:
-            frac = 0.0
-        else:
-            frac = (s - s0) / length
-            frac = 0.0 if frac < 0.0 else frac
-            frac = 1.0 if frac > 1.0 else frac
-        return ax + frac * dx, ay + frac * dy
-
-    def _project(self, px: float, py: float, s_max: float) -> float:
-        """Arc length of the closest path point within [progress, s_max].
-
-        The search is limited to a window of :data:`PROJECTION_WINDOW` look-ahead distances
-        past the current progress: the robot moves a few centimetres per tick, and a long
-        straight path would otherwise cost a scan of every remaining segment at every tick.
-        """
-        lo = self._progress
-        cap = lo + self._window
-        s_max = cap if cap < s_max else s_max
-        arc, segs = self._arc_list, self._segs
-        j0 = bisect.bisect_right(arc, lo) - 1
-        j0 = 0 if j0 < 0 else j0
-        j1 = bisect.bisect_left(arc, s_max)
-        j1 = len(arc) - 1 if len(arc) - 1 < j1 else j1
-        stop = j0 + 1 if j0 + 1 > j1 else j1
-        stop = len(segs) if len(segs) < stop else stop
-        best_s, best_d = lo, math.inf
-        hypot = math.hypot
-        for j in range(j0, stop):
-            ax, ay, dx, dy, length, len2, s0 = segs[j]
-            if length <= 0:
-                continue
-            t = ((px - ax) * dx + (py - ay) * dy) / len2
-            t = 0.0 if t < 0.0 else t
-            t = 1.0 if t > 1.0 else t
-            s = s0 + t * length
-            s = lo if lo > s else s
-            s = s_max if s_max < s else s
-            frac = (s - s0) / length  # s clipped into this segment
-            frac = 0.0 if frac < 0.0 else frac
-            frac = 1.0 if frac > 1.0 else frac
-            dist = hypot(ax + frac * dx - px, ay + frac * dy - py)
-            if dist < best_d:
-                best_s, best_d = s, dist
-        return best_s
+        self._idle = False
 
     # ------------------------------------------------------------------ control
     def update(self, pose_est: ArrayLike, t: float | None = None) -> tuple[float, float]:
         """Command (v, omega) for the estimated pose ``(x, y, theta)`` at time ``t`` (s)."""
-        if self.status == "idle":
+        if self._idle:
             raise ValueError("call reset(path) before update()")
         if self.status != "driving":
             self.newly_passed = []
@@ -317,92 +270,21 @@ class PurePursuit:
     def update_values(
         self, px: float, py: float, th: float, t: float | None = None
     ) -> tuple[float, float]:
-        """:meth:`update` for a pose given as three floats (what the driver calls)."""
-        if self.status == "idle":
+        """:meth:`update` for a pose given as three floats."""
+        if self._idle:
             raise ValueError("call reset(path) before update()")
         self.newly_passed = []
         if self.status != "driving":
             return 0.0, 0.0
         if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(th)):
             raise ValueError(f"pose_est must be three finite numbers, got {(px, py, th)!r}")
-        prm = self.params
         if t is None:
             t = self._clock
-            self._clock += prm.dt
-        pts, arc, sharp, next_sharp = self._pts, self._arc_list, self._sharp_list, self._next
-        last = len(pts) - 1
-        hypot = math.hypot
-
-        # waypoints passed, in order; progress cannot go beyond the next unpassed sharp vertex
-        passed = self.passed
-        while passed <= last:
-            proj = self._project(px, py, arc[next_sharp[passed]])
-            if proj > self._progress:
-                self._progress = proj
-            wx, wy = pts[passed]
-            dist = hypot(wx - px, wy - py)
-            tol = prm.arrival_tolerance if passed == last else prm.waypoint_tolerance
-            if not (dist <= tol or (not sharp[passed] and self._progress >= arc[passed])):
-                break
-            passed = self._pass_waypoint()
-        if passed > last:
-            self.status = "arrived"
-            return 0.0, 0.0
-        progress = self._progress
-
-        # stuck detection: progress, distance to the next waypoint, or a new pass
-        wx, wy = pts[passed]
-        dist_next = hypot(wx - px, wy - py)
-        if (
-            self._ref_time is None
-            or passed > self._ref_passed
-            or progress >= self._ref_progress + prm.stuck_distance
-            or dist_next <= self._ref_dist - prm.stuck_distance
-        ):
-            self._ref_time = t
-            self._ref_progress = progress
-            self._ref_dist = dist_next
-            self._ref_passed = passed
-            self._ref_closest = dist_next
-        else:
-            if dist_next < self._ref_closest:
-                self._ref_closest = dist_next
-            if t - self._ref_time >= prm.stuck_time:
-                if self._ref_closest > prm.stuck_reach:
-                    self.status = "stuck"
-                    return 0.0, 0.0
-                # hovering at the waypoint: count it as passed and go on
-                passed = self._pass_waypoint()
-                if passed > last:
-                    self.status = "arrived"
-                    return 0.0, 0.0
-                self._ref_time = None  # the clock restarts at the next update
-
-        # goal point one look-ahead further along, not beyond the next sharp vertex
-        limit_idx = next_sharp[passed]
-        ahead, limit_s = progress + prm.lookahead, arc[limit_idx]
-        gx_w, gy_w = self._point_at(limit_s if limit_s < ahead else ahead)
-        if hypot(gx_w - px, gy_w - py) < 1e-9:
-            gx_w, gy_w = pts[limit_idx]
-        c, s = math.cos(th), math.sin(th)
-        dx, dy = gx_w - px, gy_w - py
-        gx, gy = c * dx + s * dy, -s * dx + c * dy
-        alpha = math.atan2(gy, gx)
-        if abs(alpha) > prm.turn_in_place_angle:
-            self._turning = True
-        elif abs(alpha) < prm.align_angle:
-            self._turning = False
-        rate = prm.max_turn_rate
-        if self._turning:
-            omega = prm.turn_gain * alpha  # clipped to +-max_turn_rate
-            omega = omega if omega < rate else rate
-            omega = omega if omega > -rate else -rate
-            return 0.0, omega
-        kappa = 2.0 * gy / (gx * gx + gy * gy)  # Coulter 1992: curvature of the pursuit arc
-        lx, ly = pts[limit_idx]
-        ramp = hypot(lx - px, ly - py) / prm.slow_distance
-        v = prm.max_speed * (ramp if ramp < 1.0 else 1.0)
-        v = v if v > prm.min_speed else prm.min_speed
-        if abs(kappa) * v > rate:
-            v = rate / abs(kappa)
-        return v, kappa * v
+            self._clock += self.params.dt
+        self._F[0, K.MX], self._F[0, K.MY], self._F[0, K.MTH] = px, py, th
+        v, omega, nev = K.pursue(
+            self._F, self._N, self._PF, self._PI, self._prm, 0, float(t),
+            self._events_i, self._events_f, 0, 0,
+        )
+        self.newly_passed = self._events_i[:nev, 2].tolist()
+        return v, omega

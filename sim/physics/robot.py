@@ -21,6 +21,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rmipp.sim.physics import kernel
 from rmipp.sim.physics.chassis import TRACK_WIDTH, URDF_PATH, WHEEL_RADIUS
 from rmipp.sim.physics.geometry import wrap_angle
 from rmipp.sim.physics.odometry import OdometryIncrement, OdometryNoise
@@ -39,9 +40,6 @@ __all__ = [
     "make_robot",
     "wrap_angle",
 ]
-
-_TWO_PI = 2.0 * math.pi
-
 
 def _rng(rng: np.random.Generator | np.random.SeedSequence | int | None) -> np.random.Generator:
     if isinstance(rng, np.random.Generator):
@@ -164,22 +162,30 @@ class _DiffDrive:
         """
         if not (math.isfinite(v) and math.isfinite(omega)):
             raise ValueError(f"command must be finite, got v={v!r}, omega={omega!r}")
-        half = 0.5 * omega * TRACK_WIDTH
-        left = (v - half) / WHEEL_RADIUS
-        right = (v + half) / WHEEL_RADIUS
-        peak = max(abs(left), abs(right))
-        lim = self.params.max_wheel_speed
-        if peak > lim:
-            factor = lim / peak
-            left *= factor
-            right *= factor
-        # the clipping of set_wheel_speeds (the scaled rates may exceed the limit by an ulp)
-        left = min(max(float(left), -lim), lim)
-        right = min(max(float(right), -lim), lim)
+        left, right = kernel.wheel_command(
+            float(v), float(omega), self.params.max_wheel_speed, WHEEL_RADIUS, TRACK_WIDTH
+        )
+        self.apply_wheel_command(left, right)
+        return left, right
+
+    def apply_wheel_command(self, left: float, right: float) -> None:
+        """Send wheel rates the caller has limited already (the team driver's commands)."""
         self._cmd_left = left
         self._cmd_right = right
         self._apply_wheel_speeds(left, right)
-        return left, right
+
+    def wheel_angles(self) -> tuple[float, float]:
+        """The wheel encoder angles (left, right) in rad."""
+        return self._wheel_angles()
+
+    @property
+    def last_read_angles(self) -> tuple[float, float] | None:
+        """The wheel angles at the last odometry read (None before the first)."""
+        return self._last_angles
+
+    @last_read_angles.setter
+    def last_read_angles(self, angles: tuple[float, float] | None) -> None:
+        self._last_angles = angles
 
     def read_odometry(self) -> OdometryIncrement:
         """Odometry since the previous read (the first read reports no motion).
@@ -356,7 +362,8 @@ class KinematicRobot(_DiffDrive):
 
         Everything :meth:`step`, :meth:`command` and :meth:`read_odometry_values` read and
         write, as plain floats (``last_read_angles`` is None before the first odometry read),
-        for a driver that integrates the robot itself (:mod:`rmipp.sim.physics.team_drive`).
+        for the team driver, which integrates the robot itself
+        (:mod:`rmipp.sim.physics.team_drive`).
         """
         return (
             self._x,
@@ -394,19 +401,9 @@ class KinematicRobot(_DiffDrive):
             z0, z1 = self.rng.standard_normal(2).tolist()
             wl = wl * (1.0 + self.actuation_noise * z0)
             wr = wr * (1.0 + self.actuation_noise * z1)
-        v = WHEEL_RADIUS * 0.5 * (wl + wr)
-        omega = WHEEL_RADIUS * (wr - wl) / TRACK_WIDTH
-        x, y, th = self._x, self._y, self._theta
-        dth = omega * dt
-        if abs(dth) < 1e-9:
-            x += v * dt * math.cos(th + 0.5 * dth)
-            y += v * dt * math.sin(th + 0.5 * dth)
-        else:
-            radius = v / omega
-            x += radius * (math.sin(th + dth) - math.sin(th))
-            y -= radius * (math.cos(th + dth) - math.cos(th))
-        self._x, self._y = x, y
-        self._theta = (th + dth + math.pi) % _TWO_PI - math.pi  # wrap_angle
+        self._x, self._y, self._theta = kernel.arc_step(
+            self._x, self._y, self._theta, wl, wr, dt, WHEEL_RADIUS, TRACK_WIDTH
+        )
         self._angle_left += wl * dt
         self._angle_right += wr * dt
 

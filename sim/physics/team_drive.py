@@ -1,68 +1,67 @@
-"""The fused team driver of the kinematic backend: one robot's control tick in one frame.
+"""The team driver: a team's state as arrays, ticked by the compiled kernel.
 
-:func:`rmipp.sim.physics.control.drive` steps a team tick by tick: for every robot it reads
-odometry (:meth:`KinematicRobot.read_odometry_values` and :meth:`OdometryNoise.corrupt_values`),
-predicts the pose filter (:meth:`PoseEstimator.predict_values`), takes a position fix when one
-is due, runs pure pursuit (:meth:`PurePursuit.update_values`, Coulter 1992), sends the command
-(:meth:`KinematicRobot.command`) and then integrates every robot (:meth:`KinematicRobot.step`).
-That is about thirty Python calls and a few hundred attribute look-ups per robot and tick, and
-a mission has about 30,000 robot ticks.
+:class:`TeamDrive` copies the robots', estimators' and paths' states into the arrays of
+:mod:`rmipp.sim.physics.kernel` (one row per robot), runs
+:func:`~rmipp.sim.physics.kernel.run_team` and serves its exits, and writes the states back
+when the drive ends (also on an exception). One code path for every team:
 
-:func:`drive_fused` runs the same arithmetic, in the same order and on the same plain floats,
-inside one generator per robot (:func:`_lane`) whose frame holds the robot's whole state in
-local variables: the robot's pose, wheel angles and commands, the filter's mean and
-covariance, the controller's progress and the odometry noise parameters. Each tick resumes
-every generator once. The odometry noise is drawn from the robot's own Generator in blocks
-(:class:`~rmipp.sim.physics.normals.BufferedNormals`) and consumed in the original order; the
-Generator is put back where one-at-a-time draws would have left it when the drive ends. The
-position-fix update stays filterpy's (:meth:`PoseEstimator.maybe_fix`, once a second). Every
-result is bit-for-bit that of the per-robot path (``drive(..., fused=False)``), checked in
-``tests/sim/physics/test_team_drive.py`` and by the pinned missions.
+- **Kinematic robots in a world without physics bodies**: the kernel integrates them too and
+  runs tick after tick; it returns only to refill a random stream, to empty an output buffer
+  or for a hook. Robots of the world that are not driven are integrated as passive rows.
+- **Otherwise** (PyBullet bodies): the kernel returns after every tick; the world steps
+  (PyBullet integrates) and the true poses and wheel angles are read back into the arrays.
 
-It applies (:func:`fused_applies`) when every robot is a :class:`KinematicRobot` of a world
-without physics bodies that holds exactly these robots, every estimator is an EKF or dead
-reckoning, and no two of them share a random stream. During the drive the robot and
-estimator objects are not updated; their states are written back when the drive ends (also
-on an exception). Callbacks get the poses as arguments.
+Hooks run between sensing and control: the EKF's position-fix update (once a second; the
+kernel has drawn the fix) and estimators the kernel does not implement (the UKF, or any
+object with ``predict_values``, ``maybe_fix`` and ``pose_values``), driven through their
+methods with the kernel's odometry increments.
+
+Random streams: every Generator a robot or a kernel estimator draws from is one stream of the
+pool, drawn in blocks (:class:`~rmipp.sim.physics.normals.BufferedNormals`) and consumed in
+the order one-at-a-time draws would take, then put back where those would have left it.
+Callbacks run when the kernel returns, in tick order (waypoints of a tick before its poses).
 """
 
 from __future__ import annotations
 
 import math
-from bisect import bisect_left, bisect_right
-from collections.abc import Callable, Generator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rmipp.sim.physics import kernel as K
 from rmipp.sim.physics.chassis import TRACK_WIDTH, WHEEL_RADIUS
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.normals import BufferedNormals
-from rmipp.sim.physics.odometry import _ONE_METRE, OdometryNoise
-from rmipp.sim.physics.pursuit import PurePursuit
-from rmipp.sim.physics.robot import KinematicRobot, KinematicWorld
-from rmipp.sim.physics.world import World
+from rmipp.sim.physics.pursuit import PursuitParams, parameter_array, path_tables
+from rmipp.sim.physics.robot import KinematicRobot
 
-__all__ = ["Track", "drive_fused", "fused_applies"]
+__all__ = ["TeamDrive", "Track"]
 
-_TWO_PI = 2.0 * math.pi
-_PI = math.pi
+_STATUS = ("driving", "arrived", "stuck", "timeout")
+#: Standard normals per block of a stream that drives odometry (five a tick) and of one
+#: that only draws position fixes (two a second).
+MOTION_BLOCK, FIX_BLOCK = 4096, 256
+#: Ticks per output buffer (positions, records, published poses) between returns.
+BUFFER_TICKS = 2048
 
-#: Standard normals drawn at once per robot (five per control tick).
-NORMAL_BLOCK = 4096
+WaypointCallback = Callable[[int, int, NDArray[np.float64], NDArray[np.float64], float], None]
+TickCallback = Callable[[float, NDArray[np.float64], NDArray[np.float64]], None]
 
 
 @dataclass
 class Track:
-    """What the driver records for one robot: flat lists of floats, (x, y, theta) per
-    record and (x, y) per tick, plus running statistics and the outcome."""
+    """What the driver records for one robot: records ``times`` (m,), ``true`` and ``est``
+    (m, 3), the true ``positions`` (k, 2) of every control tick, running statistics and the
+    outcome."""
 
-    times: list[float] = field(default_factory=list)
-    true: list[float] = field(default_factory=list)
-    est: list[float] = field(default_factory=list)
-    positions: list[float] = field(default_factory=list)
+    times: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    true: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    est: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    positions: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
     loc_sum: float = 0.0
     loc_last: float = 0.0
     ticks: int = 0
@@ -71,462 +70,302 @@ class Track:
     end_time: float = 0.0
 
 
-#: The methods whose statements :func:`_lane` runs inline (or, for ``step``, replaces).
-_INLINED: dict[type, tuple[str, ...]] = {
-    KinematicRobot: (
-        "pose_values", "read_odometry_values", "command", "step", "_wheel_angles",
-        "_apply_wheel_speeds",
-    ),
-    PoseEstimator: ("pose_values", "predict_values", "maybe_fix"),
-    OdometryNoise: ("corrupt_values", "covariance_values"),
-    PurePursuit: ("update_values", "_project", "_point_at"),
-    World: ("step",),
-    KinematicWorld: ("step",),
-}
-_ORIGINAL = {(cls, name): getattr(cls, name) for cls, names in _INLINED.items() for name in names}
+def _estimator_kind(est: Any) -> int:
+    if type(est) is PoseEstimator and est.kind == "ekf":
+        return K.EKF
+    if type(est) is PoseEstimator and est.kind == "odometry":
+        return K.DEAD_RECKONING
+    for name in ("predict_values", "maybe_fix", "pose_values"):
+        if not callable(getattr(est, name, None)):
+            raise ValueError(f"estimator {est!r} has no method {name}()")
+    return K.EXTERNAL
 
 
-def _as_written(obj: Any) -> bool:
-    """Whether ``obj`` has the methods :func:`_lane` inlines as they are written (none
-    replaced on its class or on the object: a stub or a wrapper in a test, say)."""
-    cls = type(obj)
-    own = getattr(obj, "__dict__", {})
-    return all(
-        getattr(cls, name) is _ORIGINAL[cls, name] and name not in own for name in _INLINED[cls]
-    )
+class TeamDrive:
+    """One drive of a team along its paths (the loop of :func:`~rmipp.sim.physics.control.drive`,
+    which validates the arguments).
 
-
-def fused_applies(world: Any, robots: Sequence[Any], estimators: Sequence[Any]) -> bool:
-    """Whether :func:`drive_fused` gives the per-robot driver's results for this team.
-
-    True for kinematic robots (exactly :class:`KinematicRobot`) that are all and only the
-    robots of a world without physics bodies, EKF or dead-reckoning estimators, random
-    streams that are not shared (the draws are buffered per stream), and the inlined methods
-    as written (a method replaced on a class or an object, say a stub estimator in a test,
-    sends the team to the per-robot loop, which calls it).
+    Parameters
+    ----------
+    world : World or KinematicWorld
+    robots, estimators : sequences of the same length
+    paths : sequence of (k, 2) arrays
+    params : PursuitParams
+    substeps : int
+        World steps per control tick.
+    max_ticks, tick_n, record_n : int
+        Timeout tick; ticks between published poses and between records.
+    publish : bool
+        Whether poses are published (for ``on_tick``).
     """
-    if type(world) not in (World, KinematicWorld) or not _as_written(world):
-        return False
-    if not all(type(r) is KinematicRobot and _as_written(r) for r in robots):
-        return False
-    if not all(
-        type(e) is PoseEstimator and e.kind in ("ekf", "odometry") and _as_written(e)
-        for e in estimators
-    ):
-        return False
-    noises = [r.odometry_noise for r in robots] + [e.odometry_noise for e in estimators]
-    if not all(type(m) is OdometryNoise and _as_written(m) for m in noises):
-        return False
-    if not all(
-        getattr(PurePursuit, m) is _ORIGINAL[PurePursuit, m] for m in _INLINED[PurePursuit]
-    ):
-        return False
-    if getattr(world, "has_bodies", True) or not callable(getattr(world, "advance_clock", None)):
-        return False
-    held = getattr(world, "kinematic_robots", None)
-    if held is None or len(held) != len(robots):
-        return False
-    ids = {id(r) for r in robots}
-    if len(ids) != len(robots) or ids != {id(r) for r in held}:
-        return False
-    if len({id(e) for e in estimators}) != len(estimators):
-        return False
-    streams = [id(r.rng) for r in robots] + [id(e.rng) for e in estimators]
-    return len(set(streams)) == len(streams)
 
-
-def drive_fused(
-    world: Any,
-    robots: Sequence[KinematicRobot],
-    estimators: Sequence[PoseEstimator],
-    controllers: Sequence[PurePursuit],
-    tracks: Sequence[Track],
-    *,
-    substeps: int,
-    max_ticks: int,
-    tick_n: int,
-    record_n: int,
-    on_waypoint: Callable[[int, int, NDArray[np.float64], NDArray[np.float64], float], None]
-    | None,
-    on_tick: Callable[[float, NDArray[np.float64], NDArray[np.float64]], None] | None,
-) -> None:
-    """The tick loop of :func:`rmipp.sim.physics.control.drive`, fused (see the module).
-
-    ``controllers`` are reset on the paths; ``tracks`` are filled in place. The caller has
-    validated the arguments and checked :func:`fused_applies`.
-    """
-    n = len(robots)
-    dt = substeps * world.time_step  # what World.step / KinematicWorld.step pass to robot.step
-    true_now: list[tuple[float, float, float]] = [r.pose_values() for r in robots]
-    est_now: list[tuple[float, float, float]] = [e.pose_values() for e in estimators]
-    lanes = [
-        _lane(i, robots[i], estimators[i], controllers[i], tracks[i], float(dt), on_waypoint,
-              true_now, est_now)
-        for i in range(n)
-    ]
-    t0 = world.time
-    try:
-        for lane in lanes:
-            next(lane)
-        sends = [lane.send for lane in lanes]
-        tick = 0
-        while True:
-            t_world = world.time
-            t = t_world - t0
-            publish = on_tick is not None and tick % tick_n == 0
-            msg = (t_world, t, tick % record_n == 0, tick >= max_ticks, 1 if tick else 0, publish)
-            driving = j = 0
-            try:
-                for j in range(n):
-                    driving += sends[j](msg)
-            except BaseException:
-                if tick:  # as in the per-robot loop, every robot has moved for this tick
-                    step_only = (t_world, t, False, False, 2, False)
-                    for send in sends[j + 1 :]:
-                        send(step_only)
-                raise
-            if publish:
-                on_tick(  # type: ignore[misc]
-                    t,
-                    np.array(true_now, dtype=float).reshape(n, 3),
-                    np.array(est_now, dtype=float).reshape(n, 3),
-                )
-            if not driving:
-                break
-            world.advance_clock(substeps)
-            tick += 1
-    finally:
-        for lane in lanes:
-            lane.close()  # writes the states back
-
-
-def _lane(
-    i: int,
-    robot: KinematicRobot,
-    est: PoseEstimator,
-    ctrl: PurePursuit,
-    tr: Track,
-    dt: float,
-    on_waypoint: Callable[..., None] | None,
-    true_now: list[tuple[float, float, float]],
-    est_now: list[tuple[float, float, float]],
-) -> Generator[bool, tuple[float, float, bool, bool, bool], None]:
-    """One robot's ticks. Receives ``(t_world, t, record, timeout, step, publish)`` with
-    ``step`` 0 (the first tick: control only), 1 (integrate the last command, then control)
-    or 2 (integrate only) and ``publish`` when the poses go to ``on_tick`` (into ``true_now``
-    and ``est_now``), yields whether the robot is still driving. Every block below is the
-    method named in its comment, statement for statement, on local variables."""
-    hypot, sqrt, sin, cos, atan2 = math.hypot, math.sqrt, math.sin, math.cos, math.atan2
-    # robot state (KinematicRobot)
-    x, y, th, ang_l, ang_r, last, cmd_l, cmd_r = robot.kinematic_state()
-    has_read = last is not None
-    last_l, last_r = last if last is not None else (ang_l, ang_r)
-    lim = robot.params.max_wheel_speed
-    act = robot.actuation_noise
-    normals = BufferedNormals(robot.rng, NORMAL_BLOCK)
-    buf: list[float] = []
-    k = nbuf = 0
-    # true odometry noise (OdometryNoise.corrupt_values), constants evaluated as there
-    noise = robot.odometry_noise
-    slip = noise.wheel_slip * math.sqrt(noise.scale * _ONE_METRE)
-    o1, o2 = noise.alpha1 * noise.scale, noise.alpha2 * noise.scale
-    o3, o4 = noise.alpha3 * noise.scale, noise.alpha4 * noise.scale
-    # the filter's noise model (OdometryNoise.covariance_values)
-    model = est.odometry_noise
-    b1, b2 = model.alpha1 * model.scale, model.alpha2 * model.scale
-    b3, b4 = model.alpha3 * model.scale, model.alpha4 * model.scale
-    model_slip = model.wheel_slip > 0.0
-    slip_k = model.wheel_slip**2 * model.scale * _ONE_METRE
-    half_b = 0.5 / TRACK_WIDTH
-    bb, hb = half_b * half_b, 0.5 * half_b
-    # filter state (PoseEstimator)
-    (mx, my, mth), (p11, p12, p13, p22, p23, p33) = est.filter_values()
-    fix_rate, next_fix = est.fix_rate, est.next_fix
-    # controller (PurePursuit, just reset)
-    if ctrl.status != "driving" or ctrl.passed != 0:
-        raise ValueError("the controllers must be freshly reset")
-    tab = ctrl.tables()
-    pts, arc, sharp = tab["pts"], tab["arc"], tab["sharp"]
-    next_sharp, segs, window = tab["next_sharp"], tab["segs"], tab["window"]
-    last_wp, npts, nsegs, narc = len(pts) - 1, len(pts), len(segs), len(arc)
-    arc_end = arc[-1]
-    prm = ctrl.params
-    lookahead, max_speed, rate, min_speed = (
-        prm.lookahead, prm.max_speed, prm.max_turn_rate, prm.min_speed
-    )
-    slow_distance, arrival_tol, wp_tol = (
-        prm.slow_distance, prm.arrival_tolerance, prm.waypoint_tolerance
-    )
-    turn_in_place, align, turn_gain = prm.turn_in_place_angle, prm.align_angle, prm.turn_gain
-    stuck_time, stuck_distance, stuck_reach = prm.stuck_time, prm.stuck_distance, prm.stuck_reach
-    progress, passed, turning = ctrl.progress, 0, False
-    ref_time: float | None = None
-    ref_progress, ref_dist, ref_passed, ref_closest = 0.0, math.inf, 0, math.inf
-    # track
-    times, true_rec, est_rec, positions = tr.times, tr.true, tr.est, tr.positions
-    loc_sum, loc_last, ticks = tr.loc_sum, tr.loc_last, tr.ticks
-    status = "driving"
-    inf = math.inf
-    try:
-        msg = yield True
-        while True:
-            t_world, t, record, timeout, step, publish = msg
-            if step:
-                # ---- KinematicRobot.step(dt)
-                wl, wr = cmd_l, cmd_r
-                if act > 0.0:
-                    if k + 2 > nbuf:
-                        buf = normals.refill(k)
-                        k, nbuf = 0, len(buf)
-                    z0, z1 = buf[k], buf[k + 1]
-                    k += 2
-                    wl = wl * (1.0 + act * z0)
-                    wr = wr * (1.0 + act * z1)
-                v = WHEEL_RADIUS * 0.5 * (wl + wr)
-                omega = WHEEL_RADIUS * (wr - wl) / TRACK_WIDTH
-                dth = omega * dt
-                if abs(dth) < 1e-9:
-                    x += v * dt * cos(th + 0.5 * dth)
-                    y += v * dt * sin(th + 0.5 * dth)
-                else:
-                    radius = v / omega
-                    x += radius * (sin(th + dth) - sin(th))
-                    y -= radius * (cos(th + dth) - cos(th))
-                th = (th + dth + _PI) % _TWO_PI - _PI
-                ang_l += wl * dt
-                ang_r += wr * dt
-                if publish:
-                    true_now[i] = (x, y, th)
-            if status != "driving" or step == 2:
-                msg = yield status == "driving"
-                continue
-            # ---- read_odometry_values -> corrupt_values
-            d_left = (ang_l - last_l) * WHEEL_RADIUS
-            d_right = (ang_r - last_r) * WHEEL_RADIUS
-            last_l, last_r, has_read = ang_l, ang_r, True
-            if k + 5 > nbuf:
-                buf = normals.refill(k)
-                k, nbuf = 0, len(buf)
-            z0, z1, z2, z3, z4 = buf[k : k + 5]
-            k += 5
-            dl = d_left + slip * sqrt(abs(d_left)) * z0
-            dr = d_right + slip * sqrt(abs(d_right)) * z1
-            half = 0.5 * ((dr - dl) / TRACK_WIDTH)
-            ds = 0.5 * (dl + dr)
-            sinc = 1.0 - half * half / 6.0 if abs(half) < 1e-6 else sin(half) / half
-            rot1, trans, rot2 = half, ds * sinc, half
-            r1, tr_, r2 = abs(rot1), abs(trans), abs(rot2)
-            rot1 += sqrt(o1 * r1 + o2 * tr_) * z2
-            trans += sqrt(o3 * tr_ + o4 * (r1 + r2)) * z3
-            rot2 += sqrt(o1 * r2 + o2 * tr_) * z4
-            # ---- PoseEstimator.predict_values with OdometryNoise.covariance_values
-            r1, tr_, r2 = abs(rot1), abs(trans), abs(rot2)
-            v_r1 = b1 * r1 + b2 * tr_
-            v_tr = b3 * tr_ + b4 * (r1 + r2)
-            v_r2 = b1 * r2 + b2 * tr_
-            if model_slip:
-                vl, vr = slip_k * abs(dl), slip_k * abs(dr)
-                c_rr = bb * (vl + vr)
-                c_rt = hb * (vr - vl)
-                m11, m12, m13 = v_r1 + c_rr, c_rt, c_rr
-                m22, m23, m33 = v_tr + 0.25 * (vl + vr), c_rt, v_r2 + c_rr
-            else:
-                m11, m12, m13, m22, m23, m33 = v_r1, 0.0, 0.0, v_tr, 0.0, v_r2
-            heading = mth + rot1
-            c, s = cos(heading), sin(heading)
-            ga, gb = -trans * s, trans * c
-            q13 = p13 + ga * p33
-            q23 = p23 + gb * p33
-            n11 = p11 + ga * p13 + ga * q13
-            n12 = p12 + ga * p23 + gb * q13
-            n22 = p22 + gb * p23 + gb * q23
-            w1a, w1b = m11 * ga + m12 * c, m12 * ga + m22 * c
-            w2a, w2b = m11 * gb + m12 * s, m12 * gb + m22 * s
-            w3a, w3b, w3c = m11 + m13, m12 + m23, m13 + m33
-            p11 = n11 + (ga * w1a + c * w1b)
-            p12 = n12 + (ga * w2a + c * w2b)
-            p13 = q13 + (ga * w3a + c * w3b)
-            p22 = n22 + (gb * w2a + s * w2b)
-            p23 = q23 + (gb * w3a + s * w3b)
-            p33 = p33 + (w3a + w3c)
-            mth = (heading + rot2 + _PI) % _TWO_PI - _PI
-            mx, my, mth = mx + trans * c, my + trans * s, (mth + _PI) % _TWO_PI - _PI
-            # ---- PoseEstimator.maybe_fix (filterpy's update), only when one is due
-            if fix_rate > 0.0 and t_world * fix_rate + 1e-9 >= next_fix:
-                est.set_filter_values((mx, my, mth), (p11, p12, p13, p22, p23, p33))
-                est.maybe_fix((x, y, th), t_world)
-                (mx, my, mth), (p11, p12, p13, p22, p23, p33) = est.filter_values()
-                next_fix = est.next_fix
-            if publish:
-                est_now[i] = (mx, my, mth)
-            # ---- statistics (drive)
-            positions += (x, y)
-            loc_last = hypot(x - mx, y - my)
-            loc_sum += loc_last
-            ticks += 1
-            if timeout:
-                status = "timeout"
-                v = omega = 0.0
-            else:
-                # ---- PurePursuit.update_values(mx, my, mth, t)
-                if mx * 0.0 + my * 0.0 + mth * 0.0 != 0.0:  # inf or nan somewhere
-                    raise ValueError(
-                        f"pose_est must be three finite numbers, got {(mx, my, mth)!r}"
-                    )
-                newly: list[int] | None = None
-                while passed <= last_wp:
-                    # PurePursuit._project(mx, my, arc[next_sharp[passed]])
-                    lo = progress
-                    cap = lo + window
-                    s_max = arc[next_sharp[passed]]
-                    s_max = cap if cap < s_max else s_max
-                    j0 = bisect_right(arc, lo) - 1
-                    j0 = 0 if j0 < 0 else j0
-                    j1 = bisect_left(arc, s_max)
-                    j1 = narc - 1 if narc - 1 < j1 else j1
-                    stop = j0 + 1 if j0 + 1 > j1 else j1
-                    stop = nsegs if nsegs < stop else stop
-                    best_s, best_d = lo, inf
-                    for j in range(j0, stop):
-                        ax, ay, sx, sy, length, len2, s0 = segs[j]
-                        if length <= 0:
-                            continue
-                        u = ((mx - ax) * sx + (my - ay) * sy) / len2
-                        u = 0.0 if u < 0.0 else u
-                        u = 1.0 if u > 1.0 else u
-                        sp = s0 + u * length
-                        sp = lo if lo > sp else sp
-                        sp = s_max if s_max < sp else sp
-                        frac = (sp - s0) / length
-                        frac = 0.0 if frac < 0.0 else frac
-                        frac = 1.0 if frac > 1.0 else frac
-                        dist = hypot(ax + frac * sx - mx, ay + frac * sy - my)
-                        if dist < best_d:
-                            best_s, best_d = sp, dist
-                    if best_s > progress:
-                        progress = best_s
-                    wx, wy = pts[passed]
-                    dist = hypot(wx - mx, wy - my)
-                    tol = arrival_tol if passed == last_wp else wp_tol
-                    if not (dist <= tol or (not sharp[passed] and progress >= arc[passed])):
-                        break
-                    if newly is None:
-                        newly = [passed]
-                    else:
-                        newly.append(passed)
-                    passed += 1
-                    turning = False
-                v = omega = 0.0
-                if passed > last_wp:
-                    status = "arrived"
-                else:
-                    wx, wy = pts[passed]
-                    dist_next = hypot(wx - mx, wy - my)
-                    if (
-                        ref_time is None
-                        or passed > ref_passed
-                        or progress >= ref_progress + stuck_distance
-                        or dist_next <= ref_dist - stuck_distance
-                    ):
-                        ref_time = t
-                        ref_progress = progress
-                        ref_dist = dist_next
-                        ref_passed = passed
-                        ref_closest = dist_next
-                    else:
-                        if dist_next < ref_closest:
-                            ref_closest = dist_next
-                        if t - ref_time >= stuck_time:
-                            if ref_closest > stuck_reach:
-                                status = "stuck"
-                            else:  # hovering at the waypoint: count it as passed, go on
-                                if newly is None:
-                                    newly = [passed]
-                                else:
-                                    newly.append(passed)
-                                passed += 1
-                                turning = False
-                                if passed > last_wp:
-                                    status = "arrived"
-                                ref_time = None  # the clock restarts at the next tick
-                if status == "driving":
-                    limit_idx = next_sharp[passed]
-                    ahead, limit_s = progress + lookahead, arc[limit_idx]
-                    sg = limit_s if limit_s < ahead else ahead
-                    # PurePursuit._point_at(sg)
-                    if npts == 1:
-                        gx_w, gy_w = pts[0]
-                    else:
-                        sg = 0.0 if sg < 0.0 else sg
-                        sg = arc_end if arc_end < sg else sg
-                        j = bisect_right(arc, sg) - 1
-                        j = 0 if j < 0 else j
-                        j = npts - 2 if npts - 2 < j else j
-                        ax, ay, sx, sy, length, _, s0 = segs[j]
-                        if length <= 0:
-                            frac = 0.0
-                        else:
-                            frac = (sg - s0) / length
-                            frac = 0.0 if frac < 0.0 else frac
-                            frac = 1.0 if frac > 1.0 else frac
-                        gx_w, gy_w = ax + frac * sx, ay + frac * sy
-                    if hypot(gx_w - mx, gy_w - my) < 1e-9:
-                        gx_w, gy_w = pts[limit_idx]
-                    c, s = cos(mth), sin(mth)
-                    dx, dy = gx_w - mx, gy_w - my
-                    gx, gy = c * dx + s * dy, -s * dx + c * dy
-                    alpha = atan2(gy, gx)
-                    if abs(alpha) > turn_in_place:
-                        turning = True
-                    elif abs(alpha) < align:
-                        turning = False
-                    if turning:
-                        omega = turn_gain * alpha
-                        omega = omega if omega < rate else rate
-                        omega = omega if omega > -rate else -rate
-                    else:
-                        kappa = 2.0 * gy / (gx * gx + gy * gy)
-                        lx, ly = pts[limit_idx]
-                        ramp = hypot(lx - mx, ly - my) / slow_distance
-                        v = max_speed * (ramp if ramp < 1.0 else 1.0)
-                        v = v if v > min_speed else min_speed
-                        if abs(kappa) * v > rate:
-                            v = rate / abs(kappa)
-                        omega = kappa * v
-                # ---- drive: waypoints passed
-                if newly is not None:
-                    tr.passed += newly
-                    if on_waypoint is not None:
-                        for wp in newly:
-                            on_waypoint(i, wp, np.array((x, y, th)), np.array((mx, my, mth)), t)
-            # ---- KinematicRobot.command(v, omega) (command(0, 0) when finished)
-            if status != "driving":
-                v = omega = 0.0
-                tr.status, tr.end_time = status, t
-                est_now[i] = (mx, my, mth)  # final: it does not change any more
-            half = 0.5 * omega * TRACK_WIDTH
-            left = (v - half) / WHEEL_RADIUS
-            right = (v + half) / WHEEL_RADIUS
-            al, ar = abs(left), abs(right)
-            peak = ar if ar > al else al
-            if peak > lim:
-                factor = lim / peak
-                left *= factor
-                right *= factor
-            left = -lim if -lim > left else left
-            cmd_l = lim if lim < left else left
-            right = -lim if -lim > right else right
-            cmd_r = lim if lim < right else right
-            # ---- drive: record
-            if record or status != "driving":
-                times.append(t)
-                true_rec += (x, y, th)
-                est_rec += (mx, my, mth)
-            msg = yield status == "driving"
-    finally:
-        robot.set_kinematic_state(
-            x, y, th, ang_l, ang_r, (last_l, last_r) if has_read else None, cmd_l, cmd_r
+    def __init__(
+        self,
+        world: Any,
+        robots: Sequence[Any],
+        estimators: Sequence[Any],
+        paths: Sequence[NDArray[np.float64]],
+        params: PursuitParams,
+        *,
+        substeps: int,
+        max_ticks: int,
+        tick_n: int,
+        record_n: int,
+        publish: bool,
+    ) -> None:
+        self.world, self.n = world, len(robots)
+        self.kinematic = not getattr(world, "has_bodies", True) and all(
+            type(r) is KinematicRobot for r in robots
+        ) and callable(getattr(world, "advance_clock", None))
+        self.rows: list[Any] = list(robots)
+        if self.kinematic:
+            held = list(getattr(world, "kinematic_robots", ()))
+            ids = {id(r) for r in held}
+            for i, robot in enumerate(robots):
+                if id(robot) not in ids:
+                    raise ValueError(f"robot {i} is not in the world it is driven in")
+            if len({id(r) for r in robots}) != self.n:
+                raise ValueError("a robot appears twice in the team")
+            self.rows += [r for r in held if id(r) not in {id(q) for q in robots}]
+        self.estimators = list(estimators)
+        self.substeps = substeps
+        m = len(self.rows)
+        self.F = np.zeros((m, K.NF))
+        self.N = np.zeros((m, K.NN), dtype=np.int64)
+        self.C = np.zeros((m, K.NC))
+        self.prm = parameter_array(params)
+        self._tables(paths, params.corner_angle)
+        self._streams()
+        for i, robot in enumerate(self.rows):
+            self._load_robot(i, robot)
+        for i, est in enumerate(self.estimators):
+            self._load_estimator(i, est)
+        self.N[self.n :, K.STATUS] = K.PASSIVE
+        self.L = np.zeros(K.NL, dtype=np.int64)
+        self.L[[K.MAX_TICKS, K.RECORD_N, K.TICK_N, K.STEPS0, K.SUBSTEPS]] = (
+            max_ticks, record_n, tick_n, world.steps, substeps
         )
-        est.set_filter_values((mx, my, mth), (p11, p12, p13, p22, p23, p33))
-        normals.sync(k)
-        tr.loc_sum, tr.loc_last, tr.ticks = loc_sum, loc_last, ticks
+        self.L[[K.INTEGRATE, K.N_DRIVE, K.PUBLISH]] = (self.kinematic, self.n, publish)
+        self.G = np.array([world.time_step, world.time, substeps * world.time_step])
+        cap = min(BUFFER_TICKS, max_ticks + 2)
+        self.POS = np.zeros((self.n, cap, 2))
+        self.REC = np.zeros((self.n, min(cap, max_ticks // record_n + 3), 7))
+        self.PUB = np.zeros((min(cap, max_ticks // tick_n + 2), self.n, 6))
+        self.PUBT = np.zeros((len(self.PUB), 2))  # t and tick
+        self.EVI = np.zeros((len(self.PF) + 1, 3), dtype=np.int64)
+        self.EVF = np.zeros((len(self.PF) + 1, 7))
+        self.tracks = [Track() for _ in range(self.n)]
+        self._chunks: list[list[tuple[NDArray, NDArray]]] = [[] for _ in range(self.n)]
+
+    # ------------------------------------------------------------------ set-up
+    def _tables(self, paths: Sequence[NDArray[np.float64]], corner_angle: float) -> None:
+        tables = [path_tables(p, corner_angle) for p in paths]
+        self.PF = np.concatenate([t[0] for t in tables]) if tables else np.zeros((0, K.NPF))
+        self.PI = np.concatenate([t[1] for t in tables]) if tables else np.zeros(0, np.int64)
+        offsets = np.cumsum([0] + [len(t[0]) for t in tables])
+        self.N[: self.n, K.PATH0] = offsets[:-1]
+        self.N[: self.n, K.NPTS] = np.diff(offsets)
+
+    def _streams(self) -> None:
+        """One pooled stream per distinct Generator of a robot or a kernel estimator."""
+        index: dict[int, int] = {}
+        gens: list[np.random.Generator] = []
+        need: list[int] = []
+        block: list[int] = []
+
+        def stream(rng: np.random.Generator, draws: int, size: int) -> int:
+            s = index.setdefault(id(rng), len(gens))
+            if s == len(gens):
+                gens.append(rng)
+                need.append(0)
+                block.append(0)
+            need[s] += draws
+            block[s] = max(block[s], size)
+            return s
+
+        for i, robot in enumerate(self.rows):
+            act = getattr(robot, "actuation_noise", 0.0) if self.kinematic else 0.0
+            draws = (5 if i < self.n else 0) + (2 if act > 0.0 else 0)
+            self.N[i, K.MSTREAM] = stream(robot.rng, draws, MOTION_BLOCK if draws else 0)
+        external = []
+        for i, est in enumerate(self.estimators):
+            if _estimator_kind(est) == K.EXTERNAL:
+                external.append((i, getattr(est, "rng", None)))
+                continue
+            self.N[i, K.FSTREAM] = stream(est.rng, 2, FIX_BLOCK)
+        for i, rng in external:
+            if rng is not None and id(rng) in index:
+                raise ValueError(
+                    f"estimator {i} ({type(self.estimators[i]).__name__}) draws from a random "
+                    "stream that a robot or another estimator of the team draws from too"
+                )
+        self.normals = [BufferedNormals(g, max(b, 1)) for g, b in zip(gens, block, strict=True)]
+        self.ZLEN = np.array([nb.block for nb in self.normals], dtype=np.int64)
+        self.ZNEED = np.array(need, dtype=np.int64)
+        self.Z = np.zeros((len(gens), max(self.ZLEN, default=1)))
+        self.ZK = self.ZLEN.copy()  # empty: refilled before the first tick
+        # kinematic robots that a physics world steps itself draw their actuation noise there
+        self._stepped_streams = sorted({
+            int(self.N[i, K.MSTREAM]) for i, r in enumerate(self.rows)
+            if not self.kinematic and getattr(r, "actuation_noise", 0.0) > 0.0
+        })
+
+    def _load_robot(self, i: int, robot: Any) -> None:
+        F, C = self.F[i], self.C[i]
+        if self.kinematic:
+            x, y, th, al, ar, last, cl, cr = robot.kinematic_state()
+        else:
+            (x, y, th), (al, ar) = robot.pose_values(), robot.wheel_angles()
+            last, (cl, cr) = robot.last_read_angles, robot.wheel_speeds.tolist()
+        F[[K.X, K.Y, K.TH, K.AL, K.AR, K.CL, K.CR]] = (x, y, th, al, ar, cl, cr)
+        F[[K.LL, K.LR]] = last if last is not None else (al, ar)
+        self.N[i, K.HAS_READ] = last is not None
+        C[K.LIM] = robot.params.max_wheel_speed
+        C[K.ACT] = getattr(robot, "actuation_noise", 0.0) if self.kinematic else 0.0
+        C[[K.SLIP, K.O1, K.O2, K.O3, K.O4]] = robot.odometry_noise.motion_constants()
+        C[[K.RADIUS, K.TRACK]] = WHEEL_RADIUS, TRACK_WIDTH
+        F[[K.REF_T, K.REF_DIST, K.REF_CLOSE]] = (math.nan, math.inf, math.inf)
+
+    def _load_estimator(self, i: int, est: Any) -> None:
+        kind = _estimator_kind(est)
+        self.N[i, K.EST] = kind
+        if kind == K.EXTERNAL:
+            self.F[i, [K.MX, K.MY, K.MTH]] = est.pose_values()
+            return
+        mean, cov = est.filter_values()
+        self.F[i, K.MX : K.MTH + 1], self.F[i, K.P11 : K.P33 + 1] = mean, cov
+        self.N[i, K.NEXT_FIX], self.N[i, K.FIXES] = est.next_fix, est.fixes_used
+        self.C[i, [K.B1, K.B2, K.B3, K.B4, K.SLIPK, K.MSLIP]] = (
+            est.odometry_noise.model_constants()
+        )
+        self.C[i, [K.FIX_RATE, K.FIX_STD]] = est.fix_rate, est.fix_std
+
+    # ------------------------------------------------------------------ the drive
+    def run(self, on_waypoint: WaypointCallback | None, on_tick: TickCallback | None) -> None:
+        """Drive until every robot has finished; fills :attr:`tracks`."""
+        self._driving = [i for i in range(self.n)]
+        try:
+            while True:
+                code = K.run_team(
+                    self.F, self.N, self.C, self.prm, self.PF, self.PI, self.Z, self.ZK,
+                    self.ZLEN, self.ZNEED, self.L, self.G, self.EVI, self.EVF, self.PUB,
+                    self.PUBT, self.POS, self.REC,
+                )
+                if code == K.REFILL:
+                    self._refill()
+                    continue
+                if code == K.HOOKS:
+                    self._hooks()
+                elif code == K.STEP:
+                    self._step()
+                elif code == K.NONFINITE:
+                    i = int(self.L[K.ERR_ROBOT])
+                    pose = tuple(self.F[i, K.MX : K.MTH + 1].tolist())
+                    raise ValueError(f"pose_est must be three finite numbers, got {pose!r}")
+                self._flush(on_waypoint, on_tick)
+                if code == K.DONE:
+                    break
+        finally:
+            self._write_back()
+
+    def _refill(self) -> None:
+        for s, normals in enumerate(self.normals):
+            if self.ZK[s] + self.ZNEED[s] > self.ZLEN[s]:
+                self.Z[s, : self.ZLEN[s]] = normals.refill(int(min(self.ZK[s], self.ZLEN[s])))
+                self.ZK[s] = 0
+
+    def _t_world(self) -> float:
+        return (int(self.L[K.STEPS0]) + int(self.L[K.TICK]) * self.substeps) * float(
+            self.G[K.TIME_STEP]
+        )
+
+    def _hooks(self) -> None:
+        """The position-fix updates the kernel drew and the external estimators."""
+        F, t_world = self.F, self._t_world()
+        for i in np.flatnonzero(self.N[: self.n, K.HOOK]).tolist():
+            est = self.estimators[i]
+            if self.N[i, K.HOOK] == K.FIX_UPDATE:
+                mean, cov = est.fix_values(
+                    tuple(F[i, K.MX : K.MTH + 1].tolist()),
+                    tuple(F[i, K.P11 : K.P33 + 1].tolist()), float(F[i, K.ZX]), float(F[i, K.ZY]),
+                )
+                F[i, K.MX : K.MTH + 1], F[i, K.P11 : K.P33 + 1] = mean, cov
+                self.N[i, K.FIXES] += 1
+            else:
+                est.predict_values(*F[i, K.INC : K.INC + 5].tolist())
+                if est.fix_rate > 0.0:
+                    est.maybe_fix(tuple(F[i, K.X : K.TH + 1].tolist()), t_world)
+                F[i, K.MX : K.MTH + 1] = est.pose_values()
+
+    def _step(self) -> None:
+        """The world integrates one control period (PyBullet); read the poses back."""
+        for i in self._driving:
+            self.rows[i].apply_wheel_command(float(self.F[i, K.CL]), float(self.F[i, K.CR]))
+        self._driving = np.flatnonzero(self.N[: self.n, K.STATUS] == K.DRIVING).tolist()
+        for s in self._stepped_streams:
+            self.normals[s].sync(int(min(self.ZK[s], self.ZLEN[s])))
+            self.ZK[s] = self.ZLEN[s]  # refilled before the next tick
+        self.world.step(self.substeps)
+        for i, robot in enumerate(self.rows):
+            self.F[i, K.X : K.TH + 1] = robot.pose_values()
+            self.F[i, K.AL : K.AR + 1] = robot.wheel_angles()
+
+    def _flush(self, on_waypoint: WaypointCallback | None, on_tick: TickCallback | None) -> None:
+        """Empty the output buffers: callbacks in tick order, positions and records."""
+        nev, npub = int(self.L[K.NEV]), int(self.L[K.NPUB])
+        events, ev_f = self.EVI[:nev].tolist(), self.EVF[:nev]
+        for _tick, i, wp in events:
+            self.tracks[i].passed.append(wp)
+        self.L[[K.NEV, K.NPUB]] = 0
+        e = 0
+        for k in range(npub + 1):
+            until = self.PUBT[k, 1] if k < npub else math.inf
+            while e < nev and events[e][0] <= until:
+                if on_waypoint is not None:
+                    _, i, wp = events[e]
+                    on_waypoint(i, wp, ev_f[e, :3].copy(), ev_f[e, 3:6].copy(), float(ev_f[e, 6]))
+                e += 1
+            if k < npub and on_tick is not None:
+                pub = self.PUB[k]
+                on_tick(float(self.PUBT[k, 0]), pub[:, :3].copy(), pub[:, 3:].copy())
+        for i in range(self.n):
+            k, r = int(self.N[i, K.NPOS]), int(self.N[i, K.NREC])
+            if k or r:
+                self._chunks[i].append((self.POS[i, :k].copy(), self.REC[i, :r].copy()))
+        self.N[: self.n, [K.NPOS, K.NREC]] = 0
+
+    def _write_back(self) -> None:
+        """Robots, estimators, streams and the world clock get the drive's final state; the
+        tracks get the recorded data."""
+        F, N = self.F, self.N
+        for i, robot in enumerate(self.rows):
+            last = (float(F[i, K.LL]), float(F[i, K.LR])) if N[i, K.HAS_READ] else None
+            if self.kinematic:
+                robot.set_kinematic_state(
+                    *F[i, [K.X, K.Y, K.TH, K.AL, K.AR]].tolist(), last,
+                    *F[i, [K.CL, K.CR]].tolist(),
+                )
+            else:
+                robot.last_read_angles = last
+        for i, est in enumerate(self.estimators):
+            if N[i, K.EST] != K.EXTERNAL:
+                est.set_filter_values(
+                    tuple(F[i, K.MX : K.MTH + 1].tolist()), tuple(F[i, K.P11 : K.P33 + 1].tolist()),
+                    next_fix=int(N[i, K.NEXT_FIX]), fixes=int(N[i, K.FIXES]),
+                )
+        for s, normals in enumerate(self.normals):
+            normals.sync(int(min(self.ZK[s], self.ZLEN[s])))
+        if self.kinematic:
+            self.world.advance_clock(self.substeps * int(self.L[K.INTEGRATED]))
+        for i, tr in enumerate(self.tracks):
+            k, r = int(N[i, K.NPOS]), int(N[i, K.NREC])
+            chunks = [*self._chunks[i], (self.POS[i, :k], self.REC[i, :r])]
+            tr.positions = np.concatenate([c[0] for c in chunks])
+            rec = np.concatenate([c[1] for c in chunks])
+            tr.times = rec[:, 0].copy()
+            tr.true, tr.est = rec[:, 1:4].copy(), rec[:, 4:7].copy()
+            tr.loc_sum, tr.loc_last = float(F[i, K.LOC_SUM]), float(F[i, K.LOC_LAST])
+            tr.ticks = int(N[i, K.TICKS])
+            status = int(N[i, K.STATUS])
+            tr.status = _STATUS[status] if status < len(_STATUS) else "driving"
+            tr.end_time = float(F[i, K.END_T])

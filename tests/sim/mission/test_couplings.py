@@ -10,8 +10,10 @@ look only through public seams, so that they hold however the mission is split i
 * an observer (:mod:`rmipp.sim.mission.observer`) that copies the poses of every control tick
   and every batch of readings as the mission reports them;
 * the sensor class (``Sensor.measure`` wrapped to log its input points and its clean output)
-  and the pose estimator class (``PoseEstimator.pose_values`` wrapped to add a known,
-  constant bias: a stub estimator), patched on the classes themselves.
+  and the pose estimator's constructor (its ``initial_pose`` moved by a known bias), patched on
+  the classes themselves. The drive is the production one: with exact odometry and dead
+  reckoning an estimate that starts BIAS off the true start stays BIAS off it (the same
+  increments are added to both), so the estimate is true + BIAS throughout.
 
 Independent oracles: the field itself (``GaussianField.value``) at the logged true positions,
 the GP posterior recomputed with :func:`rmipp.planning.gp.condition` from the reported data,
@@ -37,7 +39,7 @@ from rmipp.sim.physics.localization import PoseEstimator
 
 SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 
-#: The known localisation bias (m) of the stub estimator: est = true + BIAS.
+#: The known localisation bias (m) of the biased estimator: est = true + BIAS.
 BIAS = np.array([0.3, -0.2])
 
 #: One area (plans depend only on the seed), kinematic robots with exact odometry and dead
@@ -117,25 +119,27 @@ class Run:
 
 
 def _mission(scenario: Scenario, *, bias: np.ndarray | None = None, seed: int = 1) -> Run:
-    """Run ``scenario`` with a logging sensor (and, given ``bias``, a biased estimator)."""
+    """Run ``scenario`` with a logging sensor (and, given ``bias``, estimators that start
+    ``bias`` off the robots' true starts)."""
     sensed: list[tuple[Any, np.ndarray, np.ndarray]] = []
     measure = Sensor.measure
-    pose_values = PoseEstimator.pose_values
+    init = PoseEstimator.__init__
 
     def logging_measure(self, true_points):
         values = measure(self, true_points)
         sensed.append((self.field, np.array(true_points, dtype=float), np.array(values)))
         return values
 
-    def biased_pose_values(self):
-        x, y, th = pose_values(self)
-        return x + float(bias[0]), y + float(bias[1]), th
+    def biased_init(self, initial_pose, *args, **kwargs):
+        pose = np.array(initial_pose, dtype=float)
+        pose[:2] += bias
+        init(self, pose, *args, **kwargs)
 
     capture = Capture()
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(Sensor, "measure", logging_measure)
         if bias is not None:
-            mp.setattr(PoseEstimator, "pose_values", biased_pose_values)
+            mp.setattr(PoseEstimator, "__init__", biased_init)
         result = run_mission(scenario, seed=seed, observer=capture)
     batches = []
     for raw in capture.raw:
@@ -180,7 +184,7 @@ def test_readings_are_tagged_with_the_estimate_and_sensed_at_the_true_position(l
     for i in range(n):
         r = biased.robot(i)
         assert len(r.values) >= 5
-        # the stub estimator is what it claims: est = true + BIAS at every reading
+        # the biased estimator is what it claims: est = true + BIAS at every reading
         np.testing.assert_allclose(r.est - r.true, np.broadcast_to(BIAS, r.true.shape),
                                    atol=1e-9)
         # stored locations are the estimates, bit for bit

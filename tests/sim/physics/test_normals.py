@@ -41,9 +41,9 @@ def test_buffered_draws_and_sync_match_unbuffered(seed: int, counts: list[int], 
     values: list[float] = []
     data: list[float] = []
     k = 0
-    for c in counts:  # the consumption pattern of the fused driver
+    for c in counts:  # the consumption pattern of the team driver
         if k + c > len(data):
-            data = buf.refill(k)
+            data = buf.refill(k).tolist()
             k = 0
         values += data[k : k + c]
         k += c

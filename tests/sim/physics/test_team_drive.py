@@ -1,8 +1,9 @@
-"""The fused kinematic driver against the per-robot reference loop, bit for bit.
+"""The team driver on the compiled kernel against the naive per-robot reference, bit for bit.
 
-Oracle: ``drive(..., fused=False)``, the per-robot loop through the robots', estimators' and
-controllers' own methods. Every report field, every callback argument, the final robot,
-estimator and random-stream states and the world clock must be identical.
+Oracle: :mod:`reference_drive` (plain Python, one robot at a time, the equations as written).
+Every report field, every callback argument, the final robot, estimator and random-stream
+states and the world clock must be identical, on hand-picked cases that reach every branch
+and on random teams.
 """
 
 from __future__ import annotations
@@ -17,17 +18,20 @@ from hypothesis import strategies as st
 from rmipp.sim.physics.control import PursuitParams, drive
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.robot import DriveParams, KinematicWorld, OdometryNoise, make_robot
-from rmipp.sim.physics.team_drive import fused_applies
+from rmipp.sim.physics.team_drive import BUFFER_TICKS, MOTION_BLOCK
 from rmipp.sim.physics.world import World
 
+from . import reference_drive as ref
+
 MOVES = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1), (0, 0)]
-
-
+NOISE = OdometryNoise(0.02, 0.005, 0.02, 0.005, wheel_slip=0.01)
+BELIEVED = OdometryNoise(0.03, 0.01, 0.03, 0.01, wheel_slip=0.02)
 #: every vertex sharp (corner_angle tiny), tolerances far below the fixes' 0.2 m noise
 HOVER = PursuitParams(
     lookahead=0.6, corner_angle=1e-3, waypoint_tolerance=0.02, arrival_tolerance=0.02,
     stuck_time=3.0, stuck_reach=0.3,
 )
+
 
 def _paths(rng: np.random.Generator, n: int, max_len: int) -> list[np.ndarray]:
     """Random walks on a 1 m grid (8-neighbour moves, some repeated points)."""
@@ -40,83 +44,90 @@ def _paths(rng: np.random.Generator, n: int, max_len: int) -> list[np.ndarray]:
     return paths
 
 
-def _build(case: dict) -> tuple:
+def _team(case: dict) -> tuple:
+    """(world, robots, estimators, paths, reference bots) of a case, both from one seed."""
     rng = np.random.default_rng(case["seed"])
     n = case["n"]
     paths = _paths(rng, n, case.get("max_len", 12))
     streams = np.random.SeedSequence(case["seed"]).spawn(2 * n)
-    noise = case.get("noise", OdometryNoise(0.02, 0.005, 0.02, 0.005, wheel_slip=0.01))
-    believed = case.get("believed", OdometryNoise(0.03, 0.01, 0.03, 0.01, wheel_slip=0.02))
+    noise, believed = case.get("noise", NOISE), case.get("believed", BELIEVED)
     if case.get("world") == "pybullet":
         world = World((), size=(20.0, 20.0), time_step=1.0 / 240.0)
     else:
         world = KinematicWorld(case.get("time_step", 0.05))
-    robots, ests = [], []
-    for i, path in enumerate(paths):
-        pose = (path[0, 0] + 0.1, path[0, 1] - 0.05, float(rng.uniform(-math.pi, math.pi)))
-        robots.append(
-            make_robot(
-                "kinematic",
-                world,
-                pose,
-                params=DriveParams(max_speed=case.get("speed", 0.5)),
-                odometry_noise=noise,
-                rng=np.random.default_rng(streams[2 * i]),
-                actuation_noise=case.get("actuation", 0.0),
-            )
-        )
-        ests.append(
-            PoseEstimator(
-                pose,
-                1e-4,
-                odometry_noise=believed,
-                fix_rate=case.get("fix_rate", 1.0),
-                fix_std=0.2,
-                rng=np.random.default_rng(streams[2 * i + 1]),
-                kind=case.get("kind", "ekf"),
-            )
-        )
     if case.get("pre_steps"):  # the world clock does not start at 0 (a later area)
         world.step(case["pre_steps"])
-    return world, robots, ests, paths
+    robots, ests, bots = [], [], []
+    for i, path in enumerate(paths):
+        pose = (path[0, 0] + 0.1, path[0, 1] - 0.05, float(rng.uniform(-math.pi, math.pi)))
+        speed, act = case.get("speed", 0.5), case.get("actuation", 0.0)
+        kw = dict(fix_rate=case.get("fix_rate", 1.0), fix_std=0.2, kind=case.get("kind", "ekf"))
+        robots.append(make_robot(
+            "kinematic", world, pose, params=DriveParams(max_speed=speed), odometry_noise=noise,
+            rng=np.random.default_rng(streams[2 * i]), actuation_noise=act,
+        ))
+        ests.append(PoseEstimator(pose, 1e-4, odometry_noise=believed,
+                                  rng=np.random.default_rng(streams[2 * i + 1]), **kw))
+        e = ests[-1]
+        bots.append(ref.Bot(
+            *robots[-1].pose_values(), rng=np.random.default_rng(streams[2 * i]),
+            fix_rng=np.random.default_rng(streams[2 * i + 1]),
+            noise=tuple(noise.__dict__.values()), model=tuple(believed.__dict__.values()),
+            kind=kw["kind"], fix_rate=kw["fix_rate"], fix_std=0.2,
+            lim=robots[-1].params.max_wheel_speed, act=act, mean=e.pose_values(),
+            cov=e.filter_values()[1],
+        ))
+    return world, robots, ests, paths, bots
 
 
-def _run(case: dict, fused: bool) -> dict:
-    world, robots, ests, paths = _build(case)
-    log: list = []
-    kwargs = dict(
-        params=case.get("params", PursuitParams(lookahead=0.6, arrival_tolerance=0.25)),
-        control_rate=case.get("control_rate", 20.0),
+def _compare(case: dict) -> list:
+    """Drive a case both ways; assert equality; return the library's reports."""
+    world, robots, ests, paths, bots = _team(case)
+    params = case.get("params", PursuitParams(lookahead=0.6, arrival_tolerance=0.25))
+    rate = case.get("control_rate", 20.0)
+    substeps = round(1.0 / (rate * world.time_step))
+    period = substeps * world.time_step
+    max_ticks = math.floor(case.get("max_time", 120.0) / period + 1e-9)
+    got_wp: list = []
+    steps0 = world.steps
+    reports = drive(
+        world, robots, ests, paths, params=params, control_rate=rate,
         max_time=case.get("max_time", 120.0),
-        on_waypoint=lambda i, wp, tp, ep, t: log.append(
-            ("wp", i, wp, tp.tobytes(), ep.tobytes(), t)
-        ),
-        on_tick=lambda t, tp, ep: log.append(("tick", t, tp.tobytes(), ep.tobytes())),
-        tick_every=case.get("tick_every"),
-        record_every=case.get("record_every"),
+        on_waypoint=lambda i, wp, tp, ep, t: got_wp.append((i, wp, *tp, *ep, t)),
     )
-    assert fused_applies(world, robots, ests)
-    reports = drive(world, robots, ests, paths, fused=fused, **kwargs)
-    out = {
-        "log": log,
-        "steps": world.steps,
-        "robots": [(r.kinematic_state(), r.rng.bit_generator.state) for r in robots],
-        "ests": [
-            (e.filter_values(), e.next_fix, e.fixes_used, e.rng.bit_generator.state) for e in ests
-        ],
-        "reports": [
-            {
-                f: (getattr(rep, f).tobytes(), getattr(rep, f).shape)
-                if isinstance(getattr(rep, f), np.ndarray)
-                else getattr(rep, f)
-                for f in rep.__dataclass_fields__
-            }
-            for rep in reports
-        ],
-    }
+    want_wp: list = []
+    out = ref.drive(
+        bots, paths, params, dt=period, time_step=world.time_step, substeps=substeps,
+        steps0=steps0, max_ticks=max_ticks,
+        on_waypoint=lambda i, wp, tp, ep, t: want_wp.append((i, wp, *tp, *ep, t)),
+    )
+    # callbacks: the same waypoints with the same poses and times, in the same order (the
+    # reference calls back as it goes, the driver when the kernel returns)
+    assert got_wp == want_wp
+    assert world.steps == steps0 + substeps * out["ticks"]
+    for i, (rep, b, tr) in enumerate(zip(reports, bots, out["tracks"], strict=True)):
+        assert rep.status == b.status, i
+        assert rep.time == b.end
+        assert list(rep.waypoints_passed) == b.passed
+        rec = np.array(tr["rec"])
+        assert np.array_equal(rep.times, rec[:, 0])
+        assert np.array_equal(rep.true_trajectory, rec[:, 1:4])
+        assert np.array_equal(rep.est_trajectory, rec[:, 4:7])
+        assert rep.localization_error_mean == sum(tr["loc"]) / len(tr["loc"])
+        assert rep.localization_error_final == tr["loc"][-1]
+        xy = np.array(tr["pos"])
+        assert rep.distance == (float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+                                if len(xy) > 1 else 0.0)
+        # final states of the objects and of the random streams
+        x, y, th, al, ar, last, cl, cr = robots[i].kinematic_state()
+        assert (x, y, th, al, ar, last, cl, cr) == (b.x, b.y, b.th, b.al, b.ar, b.last, b.cl, b.cr)
+        assert ests[i].filter_values() == (b.mean, b.cov)
+        assert (ests[i].next_fix, ests[i].fixes_used) == (b.next_fix, b.fixes * (b.kind == "ekf"))
+        assert robots[i].rng.bit_generator.state == b.rng.bit_generator.state
+        assert ests[i].rng.bit_generator.state == b.fix_rng.bit_generator.state
     if isinstance(world, World):
         world.close()
-    return out
+    return reports
 
 
 CASES = {
@@ -132,143 +143,147 @@ CASES = {
     "stuck": dict(
         seed=8, n=4, params=PursuitParams(lookahead=0.6, stuck_time=0.3, stuck_distance=0.5)
     ),
-    "decimated records and ticks": dict(seed=9, n=3, record_every=0.2, tick_every=0.35),
     "single-point paths": dict(seed=10, n=4, max_len=1),
     "later area, slow control": dict(seed=11, n=3, pre_steps=37, control_rate=5.0),
-    "pybullet world, 240 Hz steps": dict(seed=12, n=3, world="pybullet"),
+    "pybullet world without bodies, 240 Hz steps": dict(seed=12, n=3, world="pybullet"),
     "fast robots, wheel limit": dict(seed=13, n=3, speed=0.2),
     # every vertex sharp with a tolerance far below the fixes' noise: robots hover at their
     # waypoints and pass them by the stuck_reach rule
     "hovering at waypoints": dict(seed=14, n=4, params=HOVER),
+    "a long drive (buffers refilled and emptied)": dict(seed=15, n=2, max_len=60,
+                                                         max_time=400.0),
 }
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_fused_drive_matches_per_robot_loop(name: str) -> None:
-    case = CASES[name]
-    ref, got = _run(case, fused=False), _run(case, fused=True)
-    assert got["reports"] == ref["reports"]
-    assert got["log"] == ref["log"]
-    assert got["robots"] == ref["robots"]
-    assert got["ests"] == ref["ests"]
-    assert got["steps"] == ref["steps"]
-
-
-def test_hovering_case_passes_waypoints_by_reach() -> None:
-    # with every vertex sharp, a waypoint passed while the estimate is outside its tolerance
-    # was passed by the stuck_reach rule
-    world, robots, ests, paths = _build(CASES["hovering at waypoints"])
-    by_reach = []
-
-    def on_waypoint(i, wp, tp, ep, t):
-        tol = HOVER.arrival_tolerance if wp == len(paths[i]) - 1 else HOVER.waypoint_tolerance
-        if wp > 0 and math.dist(ep[:2], paths[i][wp]) > tol:
-            by_reach.append((i, wp))
-
-    reps = drive(world, robots, ests, paths, fused=True, params=HOVER, max_time=120.0,
-                 on_waypoint=on_waypoint)
-    assert len(by_reach) >= 5
-    assert {rep.status for rep in reps} == {"arrived"}  # none gave up
+def test_drive_matches_the_reference(name: str) -> None:
+    _compare(CASES[name])
 
 
 def test_cases_reach_every_outcome() -> None:
     # the cases above are only an oracle if they drive through every branch
     statuses = set()
     for name in ("timeout", "stuck", "one robot", "team of seven"):
-        statuses |= {rep["status"] for rep in _run(CASES[name], fused=True)["reports"]}
+        statuses |= {rep.status for rep in _compare(CASES[name])}
     assert statuses == {"arrived", "stuck", "timeout"}
+    hover = _compare(CASES["hovering at waypoints"])
+    assert {rep.status for rep in hover} == {"arrived"}  # passed by reach, none gave up
+    long = _compare(CASES["a long drive (buffers refilled and emptied)"])
+    assert max(len(r.times) for r in long) > BUFFER_TICKS  # the buffers were emptied
+    assert 5 * max(len(r.times) for r in long) > 2 * MOTION_BLOCK  # and the streams refilled
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=15, deadline=None)
 @given(
     seed=st.integers(0, 10_000),
-    n=st.integers(1, 4),
+    n=st.integers(1, 5),
     fix_rate=st.sampled_from([0.0, 1.0, 2.5]),
     actuation=st.sampled_from([0.0, 0.02]),
     kind=st.sampled_from(["ekf", "odometry"]),
+    scale=st.sampled_from([0.0, 1.0, 8.0]),
 )
-def test_fused_drive_matches_on_random_teams(seed, n, fix_rate, actuation, kind) -> None:
-    case = dict(seed=seed, n=n, fix_rate=fix_rate, actuation=actuation, kind=kind, max_len=8)
-    assert _run(case, fused=True) == _run(case, fused=False)
+def test_drive_matches_the_reference_on_random_teams(seed, n, fix_rate, actuation, kind,
+                                                     scale) -> None:
+    noise = OdometryNoise(**{**NOISE.__dict__, "scale": scale})
+    _compare(dict(seed=seed, n=n, fix_rate=fix_rate, actuation=actuation, kind=kind,
+                  max_len=8, noise=noise))
 
 
-def test_states_are_written_back_when_a_callback_raises() -> None:
-    def run(fused: bool) -> tuple:
-        world, robots, ests, paths = _build(dict(seed=21, n=4, max_len=10))
-        calls = []
+def test_physics_drive_matches_the_reference() -> None:
+    """The physics backend: PyBullet integrates, the kernel senses and controls; the same
+    numbers as the reference's loop on an identical world."""
+    paths = [np.array([[0.5, 0.5], [2.5, 0.5], [2.5, 2.0]]), np.array([[1.0, 3.0], [3.0, 4.0]])]
+    params = PursuitParams(lookahead=0.6, arrival_tolerance=0.25)
 
-        def on_waypoint(i, wp, tp, ep, t) -> None:
-            calls.append(i)
-            if len(calls) == 9:
-                raise RuntimeError("stop")
+    def team() -> tuple:
+        world = World((), size=(6.0, 6.0))
+        streams = np.random.SeedSequence(3).spawn(4)
+        robots, ests = [], []
+        for i, path in enumerate(paths):
+            pose = (*path[0], 0.2 * i)
+            robots.append(make_robot("physics", world, pose, odometry_noise=NOISE,
+                                     rng=np.random.default_rng(streams[2 * i])))
+            ests.append(PoseEstimator(pose, 1e-4, odometry_noise=BELIEVED, fix_rate=1.0,
+                                      fix_std=0.2, rng=np.random.default_rng(streams[2 * i + 1])))
+        return world, robots, ests, streams
 
-        with pytest.raises(RuntimeError, match="stop"):
-            drive(world, robots, ests, paths, on_waypoint=on_waypoint, fused=fused)
-        return (
-            world.steps,
-            [(r.kinematic_state(), r.rng.bit_generator.state) for r in robots],
-            [(e.filter_values(), e.next_fix, e.rng.bit_generator.state) for e in ests],
-        )
+    world, robots, ests, _ = team()
+    got_wp: list = []
+    reports = drive(world, robots, ests, paths, params=params, max_time=20.0,
+                    on_waypoint=lambda i, wp, tp, ep, t: got_wp.append((i, wp, *tp, *ep, t)))
+    world.close()
+    world, robots, ests, streams = team()
+    bots = [
+        ref.Bot(*r.pose_values(), rng=np.random.default_rng(streams[2 * i]),
+                fix_rng=np.random.default_rng(streams[2 * i + 1]),
+                noise=tuple(NOISE.__dict__.values()), model=tuple(BELIEVED.__dict__.values()),
+                kind="ekf", fix_rate=1.0, fix_std=0.2, lim=r.params.max_wheel_speed,
+                al=r.wheel_angles()[0], ar=r.wheel_angles()[1], mean=e.pose_values(),
+                cov=e.filter_values()[1])
+        for i, (r, e) in enumerate(zip(robots, ests, strict=True))
+    ]
+    want_wp: list = []
+    out = ref.drive(bots, paths, params, dt=0.05, time_step=world.time_step, substeps=12,
+                    steps0=0, max_ticks=400, bodies=robots, world=world,
+                    on_waypoint=lambda i, wp, tp, ep, t: want_wp.append((i, wp, *tp, *ep, t)))
+    world.close()
+    assert got_wp == want_wp
+    assert [r.status for r in reports] == [b.status for b in bots] == ["arrived", "arrived"]
+    for rep, tr in zip(reports, out["tracks"], strict=True):
+        rec = np.array(tr["rec"])
+        assert np.array_equal(rep.true_trajectory, rec[:, 1:4])
+        assert np.array_equal(rep.est_trajectory, rec[:, 4:7])
 
-    assert run(True) == run(False)
+
+def test_the_team_kernel_is_the_per_robot_code_at_n_1() -> None:
+    # a robot driven alone equals the same robot in a team: nothing couples the rows
+    case = dict(seed=2, n=4, max_len=10)
+    team = _compare(case)
+    for i in range(4):
+        world, robots, ests, paths, _ = _team(case)
+        world2 = KinematicWorld(world.time_step, robots=(robots[i],))
+        (alone,) = drive(world2, [robots[i]], [ests[i]], [paths[i]],
+                         params=PursuitParams(lookahead=0.6, arrival_tolerance=0.25))
+        assert alone.true_trajectory.tobytes() == team[i].true_trajectory.tobytes()
+        assert alone.waypoints_passed == team[i].waypoints_passed
 
 
-def test_fused_driver_is_not_used_where_it_would_differ() -> None:
+def test_passive_robots_move_and_shared_streams_keep_their_order() -> None:
     world = KinematicWorld(0.05)
     shared = np.random.default_rng(0)
-    a = make_robot("kinematic", world, (0, 0, 0), rng=shared)
-    b = make_robot("kinematic", world, (1, 0, 0), rng=shared)
-    ests = [PoseEstimator((0, 0, 0)), PoseEstimator((1, 0, 0))]
-    assert not fused_applies(world, [a, b], ests)  # one stream for two robots
-    world2 = KinematicWorld(0.05)
-    c = make_robot("kinematic", world2, (0, 0, 0), rng=1)
-    make_robot("kinematic", world2, (1, 0, 0), rng=2)  # in the world, not in the drive
-    assert not fused_applies(world2, [c], [PoseEstimator((0, 0, 0))])
-    assert not fused_applies(world2, [c], [PoseEstimator((0, 0, 0), kind="ukf")])
-    world3 = KinematicWorld(0.05)
-    d = make_robot("kinematic", world3, (0, 0, 0), rng=1)
-    assert fused_applies(world3, [d], [PoseEstimator((0, 0, 0), rng=2)])
-    assert not fused_applies(world3, [d], [PoseEstimator((0, 0, 0), rng=d.rng)])
-    # a shared stream falls back to the per-robot loop: same result as fused=False
+    a = make_robot("kinematic", world, (0, 0, 0), rng=shared, odometry_noise=NOISE)
+    b = make_robot("kinematic", world, (1, 0, 0), rng=shared, odometry_noise=NOISE)
+    passive = make_robot("kinematic", world, (0, 5, 0))
+    passive.command(0.2, 0.0)
+    ests = [PoseEstimator((0, 0, 0), rng=shared), PoseEstimator((1, 0, 0), rng=shared)]
     paths = [np.array([[0.0, 0.0], [2.0, 0.0]]), np.array([[1.0, 0.0], [1.0, 2.0]])]
-    rep = drive(world, [a, b], ests, paths, max_time=10.0)
-    assert [r.status for r in rep] == ["arrived", "arrived"]
+    reps = drive(world, [a, b], ests, paths, max_time=30.0)
+    assert [r.status for r in reps] == ["arrived", "arrived"]
+    # the robot in the world that is not driven kept its command for the whole drive
+    assert passive.pose_values()[0] == pytest.approx(0.2 * world.time, rel=1e-9)
+    # one stream for everyone: the draws were taken in the per-robot order, one at a time
+    # (five per robot and tick, two per fix of each estimator), and the stream left there
+    ticks = [len(r.times) for r in reps]  # every tick is recorded (record_every None)
+    fixes = [e.next_fix for e in ests]
+    used = 5 * sum(ticks) + 2 * sum(fixes)
+    fresh = np.random.default_rng(0)
+    fresh.standard_normal(used)
+    assert shared.bit_generator.state == fresh.bit_generator.state
 
 
-def test_physics_robots_use_the_per_robot_loop() -> None:
-    with World((), size=(5.0, 5.0)) as world:
-        robot = make_robot("physics", world, (0.5, 0.5, 0.0), rng=0)
-        est = PoseEstimator((0.5, 0.5, 0.0), rng=1)
-        assert not fused_applies(world, [robot], [est])
-        (rep,) = drive(world, [robot], [est], [np.array([[0.5, 0.5], [1.5, 0.5]])], max_time=10)
-        assert rep.status == "arrived"
+def test_a_robot_outside_the_world_and_a_raising_callback() -> None:
+    world, other = KinematicWorld(0.05), KinematicWorld(0.05)
+    robot = make_robot("kinematic", other, (0, 0, 0))
+    with pytest.raises(ValueError, match="not in the world"):
+        drive(world, [robot], [PoseEstimator((0, 0, 0))], [np.array([[0.0, 0.0], [1.0, 0.0]])])
+    world, robots, ests, paths, _ = _team(dict(seed=21, n=3, max_len=10))
 
+    def on_waypoint(i, wp, tp, ep, t) -> None:
+        raise RuntimeError("stop")
 
-def test_replaced_methods_send_the_team_to_the_per_robot_loop(monkeypatch) -> None:
-    """A stub that replaces an inlined method (on the class or the object) must be called:
-    the team then runs in the per-robot loop, which calls it."""
-    case = dict(seed=31, n=2, max_len=6)
-    world, robots, ests, paths = _build(case)
-    assert fused_applies(world, robots, ests)
-    original = PoseEstimator.pose_values
-    bias = (0.3, -0.2, 0.0)
-
-    def biased(self):
-        x, y, th = original(self)
-        return x + bias[0], y + bias[1], th
-
-    with monkeypatch.context() as mp:
-        mp.setattr(PoseEstimator, "pose_values", biased)
-        assert not fused_applies(world, robots, ests)
-        seen = []
-        drive(world, robots, ests, paths,
-              on_waypoint=lambda i, wp, tp, ep, t: seen.append(ep[:2] - tp[:2]))
-        assert seen
-        # the drive followed the biased estimate: readings are offset by about the bias
-        assert np.allclose(np.mean(seen, axis=0), bias[:2], atol=0.15)
-    world, robots, ests, paths = _build(case)
-    monkeypatch.setattr(robots[1], "step", lambda dt=None: None)
-    assert not fused_applies(world, robots, ests)
-    world, robots, ests, paths = _build(case)
-    monkeypatch.setattr(KinematicWorld, "step", lambda self, n=1: None)
-    assert not fused_applies(world, robots, ests)
+    with pytest.raises(RuntimeError, match="stop"):
+        drive(world, robots, ests, paths, on_waypoint=on_waypoint)
+    # the states were written back: the clock and the robots agree, and a new drive goes on
+    assert world.steps > 0
+    reps = drive(world, robots, ests, paths, max_time=120.0)
+    assert all(r.status in ("arrived", "stuck") for r in reps)

@@ -1,0 +1,629 @@
+"""The driving kernel: one robot's control tick, and the team's, compiled once (numba).
+
+Every equation of the driving loop is written here once, as a scalar function on plain floats:
+the wheel commands and their limits (:func:`wheel_command`), the exact arc integration of the
+kinematic twin (:func:`arc_step`), odometry and its noise (:func:`odometry_increment`,
+:func:`odometry_covariance`, Thrun et al. 2005, sec. 5.4), the EKF prediction
+(:func:`ekf_predict`, Table 7.2) and pure pursuit (:func:`pursue`, Coulter 1992). The classes
+of :mod:`rmipp.sim.physics.robot`, :mod:`~rmipp.sim.physics.odometry`,
+:mod:`~rmipp.sim.physics.localization` and :mod:`~rmipp.sim.physics.pursuit` call them for one
+robot; :func:`run_team` applies them to every row of the team's state arrays (``(n, k)``, as
+VMAS keeps its agents' state), tick after tick, until the drive ends or needs the caller
+(:mod:`rmipp.sim.physics.team_drive`).
+
+All compiled code lives in this one file: numba's on-disk cache (``cache=True``) is keyed by
+the source file of the function it compiled, and would not see a change in a callee defined
+elsewhere. No fast-math: every operation is IEEE double in the order written, so the numbers
+equal those of the same expressions evaluated by CPython, bit for bit (:func:`hypot` is
+CPython's algorithm for ``math.hypot``, which differs from the C library's in the last bit).
+
+State layout: the column indices below name the columns of ``F`` (floats, per robot), ``N``
+(integers, per robot), ``C`` (constants, per robot), ``PF``/``PI`` (path tables, one row per
+vertex of every robot's path), ``prm`` (pursuit parameters) and the loop registers ``L``/``G``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+__all__ = [
+    "arc_step",
+    "ekf_predict",
+    "hypot",
+    "odometry_covariance",
+    "odometry_increment",
+    "pursue",
+    "run_team",
+    "wheel_command",
+]
+
+_jit = njit(cache=True, nogil=True)
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_DBL_MIN = 2.2250738585072014e-308
+
+# F: per-robot floats
+X, Y, TH, AL, AR, LL, LR, CL, CR = range(9)  # true pose, wheel angles, last read, commands
+MX, MY, MTH, P11, P12, P13, P22, P23, P33 = range(9, 18)  # estimate and covariance
+PROG, REF_T, REF_PROG, REF_DIST, REF_CLOSE = range(18, 23)  # pursuit progress, stuck clock
+LOC_SUM, LOC_LAST, END_T = range(23, 26)  # statistics
+INC, ZX, ZY = 26, 31, 32  # odometry increment (5) and position fix for the caller's hooks
+NF = 33
+# N: per-robot integers
+STATUS, PASSED, TURNING, REF_PASSED, HAS_READ, NEXT_FIX, FIXES, TICKS = range(8)
+PATH0, NPTS, MSTREAM, FSTREAM, EST, HOOK, NPOS, NREC = range(8, 16)
+NN = 16
+# status codes (STATUS); PASSIVE: a robot of the world that is not driven, only integrated
+DRIVING, ARRIVED, STUCK, TIMEOUT, PASSIVE = range(5)
+# estimators (EST): dead reckoning and the EKF run here; EXTERNAL is the caller's object
+DEAD_RECKONING, EKF, EXTERNAL = range(3)
+# hooks (HOOK): what the caller must do for a robot before the control phase
+NO_HOOK, FIX_UPDATE, ESTIMATE = range(3)
+# C: per-robot constants
+LIM, ACT, SLIP, O1, O2, O3, O4, B1, B2, B3, B4, SLIPK, MSLIP = range(13)
+FIX_RATE, FIX_STD, RADIUS, TRACK = range(13, 17)
+NC = 17
+# PF: path tables (PI holds the first sharp vertex at or after each vertex, local index)
+PX, PY, ARC, SHARP, DX, DY, LEN, LEN2 = range(8)
+NPF = 8
+# prm: pursuit parameters
+(LOOKAHEAD, MAX_SPEED, RATE, MIN_SPEED, SLOW, ARRIVE_TOL, WP_TOL, TURN_ANGLE, ALIGN,
+ TURN_GAIN, STUCK_TIME, STUCK_DIST, STUCK_REACH, WINDOW) = range(14)
+NPRM = 14
+# L: loop registers (integers); G: loop constants (floats)
+TICK, PHASE, MAX_TICKS, RECORD_N, TICK_N, STEPS0, SUBSTEPS, INTEGRATE = range(8)
+N_DRIVE, NEV, NPUB, INTEGRATED, ERR_ROBOT, PUBLISH = range(8, 14)
+NL = 14
+TIME_STEP, T0, DT = range(3)
+NG = 3
+# exit codes of run_team
+DONE, REFILL, FULL, HOOKS, STEP, NONFINITE = range(6)
+
+
+# ----------------------------------------------------------------------- scalar equations
+@_jit
+def _two_product(x: float, y: float) -> tuple[float, float]:
+    """x * y as an unevaluated sum hi + lo (Dekker 1971, mul12, with Veltkamp's split)."""
+    t = x * 134217729.0
+    xh = t - (t - x)
+    xl = x - xh
+    t = y * 134217729.0
+    yh = t - (t - y)
+    yl = y - yh
+    p = xh * yh
+    q = xh * yl + xl * yh
+    z = p + q
+    return z, p - z + q + xl * yl
+
+
+@_jit
+def hypot(a: float, b: float) -> float:
+    """sqrt(a^2 + b^2) as CPython 3.11's ``math.hypot`` computes it, bit for bit.
+
+    Lossless scaling by a power of two, the squares as double-length products (Dekker 1971),
+    a compensated sum, the square root and one differential correction (Borges 2019, "An
+    improved algorithm for hypot(a, b)"). The C library's ``hypot`` (what numba's
+    ``math.hypot`` calls) differs from it in the last bit in about 0.2 % of cases; checked
+    against ``math.hypot`` on random pairs in ``tests/sim/physics/test_kernel.py``.
+    """
+    a, b = abs(a), abs(b)
+    if math.isinf(a) or math.isinf(b):
+        return math.inf
+    if math.isnan(a) or math.isnan(b):
+        return math.nan
+    big = a if a > b else b
+    if big == 0.0:
+        return big
+    post = 1.0
+    _, e = math.frexp(big)
+    if e < -1023:  # subnormal: scale to normal numbers first
+        a, b, big, post = a / _DBL_MIN, b / _DBL_MIN, big / _DBL_MIN, _DBL_MIN
+        _, e = math.frexp(big)
+    scale = math.ldexp(1.0, -e)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for v in (a * scale, b * scale):
+        hi, lo = _two_product(v, v)
+        s = csum + hi
+        frac2 += (csum - s) + hi
+        csum = s
+        frac1 += lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _two_product(-h, h)
+    s = csum + hi
+    frac2 += (csum - s) + hi
+    frac1 += lo
+    h += (s - 1.0 + (frac1 + frac2)) / (2.0 * h)
+    return post * (h / scale)
+
+
+@_jit
+def wheel_command(
+    v: float, omega: float, lim: float, radius: float, track: float
+) -> tuple[float, float]:
+    """Wheel rates for speed ``v`` and turn rate ``omega`` (inverse kinematics
+    ``w = (v -+ omega b / 2) / r``), both scaled down by one factor when a wheel would exceed
+    ``lim`` (the curvature is kept), then clipped to ``[-lim, lim]``."""
+    half = 0.5 * omega * track
+    left = (v - half) / radius
+    right = (v + half) / radius
+    al, ar = abs(left), abs(right)
+    peak = ar if ar > al else al
+    if peak > lim:
+        factor = lim / peak
+        left *= factor
+        right *= factor
+    left = -lim if -lim > left else left
+    left = lim if lim < left else left
+    right = -lim if -lim > right else right
+    right = lim if lim < right else right
+    return left, right
+
+
+@_jit
+def arc_step(
+    x: float, y: float, th: float, wl: float, wr: float, dt: float, radius: float, track: float
+) -> tuple[float, float, float]:
+    """The pose after ``dt`` at constant wheel rates: exact integration along the circular
+    arc of ``v = r (w_l + w_r) / 2``, ``omega = r (w_r - w_l) / b`` (a straight line when the
+    turn is below 1e-9 rad); the heading wrapped to [-pi, pi)."""
+    v = radius * 0.5 * (wl + wr)
+    omega = radius * (wr - wl) / track
+    dth = omega * dt
+    if abs(dth) < 1e-9:
+        x += v * dt * math.cos(th + 0.5 * dth)
+        y += v * dt * math.sin(th + 0.5 * dth)
+    else:
+        r = v / omega
+        x += r * (math.sin(th + dth) - math.sin(th))
+        y -= r * (math.cos(th + dth) - math.cos(th))
+    return x, y, (th + dth + _PI) % _TWO_PI - _PI
+
+
+@_jit
+def odometry_increment(
+    d_left: float, d_right: float, z0: float, z1: float, z2: float, z3: float, z4: float,
+    slip: float, a1: float, a2: float, a3: float, a4: float, track: float,
+) -> tuple[float, float, float, float, float]:
+    """Noisy ``(rot1, trans, rot2, d_left, d_right)`` for true wheel travels (m), from five
+    standard normals (:class:`~rmipp.sim.physics.odometry.OdometryNoise`): slip on each wheel
+    (``slip sqrt|d| z``), the arc they trace as rot1 = rot2 = half the turn and the chord,
+    then Thrun et al. 2005 (Table 5.6) with variances linear in the motion."""
+    dl = d_left + slip * math.sqrt(abs(d_left)) * z0
+    dr = d_right + slip * math.sqrt(abs(d_right)) * z1
+    half = 0.5 * ((dr - dl) / track)
+    ds = 0.5 * (dl + dr)
+    sinc = 1.0 - half * half / 6.0 if abs(half) < 1e-6 else math.sin(half) / half
+    rot1, trans, rot2 = half, ds * sinc, half
+    r1, tr, r2 = abs(rot1), abs(trans), abs(rot2)
+    rot1 += math.sqrt(a1 * r1 + a2 * tr) * z2
+    trans += math.sqrt(a3 * tr + a4 * (r1 + r2)) * z3
+    rot2 += math.sqrt(a1 * r2 + a2 * tr) * z4
+    return rot1, trans, rot2, dl, dr
+
+
+@_jit
+def odometry_covariance(
+    rot1: float, trans: float, rot2: float, d_left: float, d_right: float,
+    b1: float, b2: float, b3: float, b4: float, slip_k: float, has_slip: bool, track: float,
+) -> tuple[float, float, float, float, float, float]:
+    """Upper triangle ``(M11, M12, M13, M22, M23, M33)`` of the covariance of (rot1, trans,
+    rot2): Thrun's diagonal, plus the wheel-slip variances ``slip_k |d|`` mapped through the
+    linearised arc kinematics when ``has_slip``."""
+    r1, tr, r2 = abs(rot1), abs(trans), abs(rot2)
+    v_r1 = b1 * r1 + b2 * tr
+    v_tr = b3 * tr + b4 * (r1 + r2)
+    v_r2 = b1 * r2 + b2 * tr
+    if not has_slip:
+        return v_r1, 0.0, 0.0, v_tr, 0.0, v_r2
+    vl, vr = slip_k * abs(d_left), slip_k * abs(d_right)
+    hb = 0.5 / track
+    c_rr = hb * hb * (vl + vr)
+    c_rt = 0.5 * hb * (vr - vl)
+    return v_r1 + c_rr, c_rt, c_rr, v_tr + 0.25 * (vl + vr), c_rt, v_r2 + c_rr
+
+
+@_jit
+def ekf_predict(
+    mx: float, my: float, mth: float,
+    p11: float, p12: float, p13: float, p22: float, p23: float, p33: float,
+    rot1: float, trans: float, rot2: float,
+    m11: float, m12: float, m13: float, m22: float, m23: float, m33: float,
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """EKF prediction with the odometry model (Thrun et al. 2005, Table 7.2): the mean
+    ``g(mu, u)`` and ``G P G^T + V M V^T`` written out with the sparsity of
+    ``G = [[1, 0, ga], [0, 1, gb], [0, 0, 1]]`` and ``V = [[ga, c, 0], [gb, s, 0], [1, 0, 1]]``.
+    Returns the mean (heading wrapped) and the covariance's upper triangle."""
+    heading = mth + rot1
+    c, s = math.cos(heading), math.sin(heading)
+    ga, gb = -trans * s, trans * c
+    q13 = p13 + ga * p33  # G P G^T
+    q23 = p23 + gb * p33
+    n11 = p11 + ga * p13 + ga * q13
+    n12 = p12 + ga * p23 + gb * q13
+    n22 = p22 + gb * p23 + gb * q23
+    w1a, w1b = m11 * ga + m12 * c, m12 * ga + m22 * c  # the columns of M V^T
+    w2a, w2b = m11 * gb + m12 * s, m12 * gb + m22 * s
+    w3a, w3b, w3c = m11 + m13, m12 + m23, m13 + m33
+    th = (heading + rot2 + _PI) % _TWO_PI - _PI
+    return (
+        mx + trans * c, my + trans * s, (th + _PI) % _TWO_PI - _PI,
+        n11 + (ga * w1a + c * w1b), n12 + (ga * w2a + c * w2b), q13 + (ga * w3a + c * w3b),
+        n22 + (gb * w2a + s * w2b), q23 + (gb * w3a + s * w3b), p33 + (w3a + w3c),
+    )
+
+
+# ----------------------------------------------------------------------- pure pursuit
+@_jit
+def _bisect_right(PF, off, n, x):
+    """First j in [0, n) with ``PF[off + j, ARC] > x`` (bisect.bisect_right)."""
+    lo, hi = 0, n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < PF[off + mid, ARC]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
+@_jit
+def _bisect_left(PF, off, n, x):
+    """First j in [0, n) with ``PF[off + j, ARC] >= x`` (bisect.bisect_left)."""
+    lo, hi = 0, n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if PF[off + mid, ARC] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@_jit
+def _project(PF, off, npts, lo, s_max, window, px, py):
+    """Arc length of the path point closest to (px, py) within [lo, min(s_max, lo +
+    window)] (the window keeps a long path from costing a scan of every segment)."""
+    cap = lo + window
+    s_max = cap if cap < s_max else s_max
+    j0 = _bisect_right(PF, off, npts, lo) - 1
+    j0 = 0 if j0 < 0 else j0
+    j1 = _bisect_left(PF, off, npts, s_max)
+    j1 = npts - 1 if npts - 1 < j1 else j1
+    stop = j0 + 1 if j0 + 1 > j1 else j1
+    stop = npts - 1 if npts - 1 < stop else stop
+    best_s, best_d = lo, math.inf
+    for j in range(off + j0, off + stop):
+        length = PF[j, LEN]
+        if length <= 0:
+            continue
+        ax, ay, sx, sy, s0 = PF[j, PX], PF[j, PY], PF[j, DX], PF[j, DY], PF[j, ARC]
+        u = ((px - ax) * sx + (py - ay) * sy) / PF[j, LEN2]
+        u = 0.0 if u < 0.0 else u
+        u = 1.0 if u > 1.0 else u
+        sp = s0 + u * length
+        sp = lo if lo > sp else sp
+        sp = s_max if s_max < sp else sp
+        frac = (sp - s0) / length  # sp clipped into this segment
+        frac = 0.0 if frac < 0.0 else frac
+        frac = 1.0 if frac > 1.0 else frac
+        dist = hypot(ax + frac * sx - px, ay + frac * sy - py)
+        if dist < best_d:
+            best_s, best_d = sp, dist
+    return best_s
+
+
+@_jit
+def _point_at(PF, off, npts, s):
+    """The path point at arc length ``s`` (clipped to the path)."""
+    if npts == 1:
+        return PF[off, PX], PF[off, PY]
+    end = PF[off + npts - 1, ARC]
+    s = 0.0 if s < 0.0 else s
+    s = end if end < s else s
+    j = _bisect_right(PF, off, npts, s) - 1
+    j = 0 if j < 0 else j
+    j = npts - 2 if npts - 2 < j else j
+    r = off + j
+    frac = 0.0
+    if PF[r, LEN] > 0:
+        frac = (s - PF[r, ARC]) / PF[r, LEN]
+        frac = 0.0 if frac < 0.0 else frac
+        frac = 1.0 if frac > 1.0 else frac
+    return PF[r, PX] + frac * PF[r, DX], PF[r, PY] + frac * PF[r, DY]
+
+
+@_jit
+def _pass(F, N, i, EVI, EVF, nev, tick, t):
+    """Count robot i's next waypoint as passed and log it (tick, robot, waypoint; true and
+    estimated pose, t) at ``nev``; returns the new event count."""
+    EVI[nev, 0], EVI[nev, 1], EVI[nev, 2] = tick, i, N[i, PASSED]
+    for c in range(3):
+        EVF[nev, c] = F[i, X + c]
+        EVF[nev, 3 + c] = F[i, MX + c]
+    EVF[nev, 6] = t
+    N[i, PASSED] += 1
+    N[i, TURNING] = 0
+    return nev + 1
+
+
+@_jit
+def _watch_progress(F, N, PF, prm, i, t, EVI, EVF, nev, tick):
+    """Stuck detection: the clock restarts whenever the progress along the path or the
+    distance to the next waypoint improved by ``stuck_distance`` or a waypoint was passed.
+    After ``stuck_time`` without, a robot that came within ``stuck_reach`` of the waypoint
+    counts it as passed (it hovers where the localisation error keeps it from closing in);
+    any other is stuck. Returns the event count."""
+    off, k = N[i, PATH0], N[i, PASSED]
+    dist = hypot(PF[off + k, PX] - F[i, MX], PF[off + k, PY] - F[i, MY])
+    if (
+        math.isnan(F[i, REF_T])
+        or k > N[i, REF_PASSED]
+        or F[i, PROG] >= F[i, REF_PROG] + prm[STUCK_DIST]
+        or dist <= F[i, REF_DIST] - prm[STUCK_DIST]
+    ):
+        F[i, REF_T], F[i, REF_PROG], F[i, REF_DIST], F[i, REF_CLOSE] = t, F[i, PROG], dist, dist
+        N[i, REF_PASSED] = k
+        return nev
+    if dist < F[i, REF_CLOSE]:
+        F[i, REF_CLOSE] = dist
+    if t - F[i, REF_T] >= prm[STUCK_TIME]:
+        if F[i, REF_CLOSE] > prm[STUCK_REACH]:
+            N[i, STATUS] = STUCK
+            return nev
+        nev = _pass(F, N, i, EVI, EVF, nev, tick, t)
+        if N[i, PASSED] > N[i, NPTS] - 1:
+            N[i, STATUS] = ARRIVED
+        F[i, REF_T] = math.nan  # the clock restarts at the next update
+    return nev
+
+
+@_jit
+def _steer(F, N, PF, PI, prm, i):
+    """(v, omega) towards the goal point one look-ahead further along the path, not beyond
+    the next sharp vertex: turn in place when it is more than ``turn_in_place_angle`` off
+    the heading (until within ``align_angle``), else the pursuit arc of curvature
+    ``2 y / L^2`` (Coulter 1992) at a speed that ramps down before the sharp vertex and
+    keeps ``|v kappa| <= max_turn_rate``."""
+    off, npts = N[i, PATH0], N[i, NPTS]
+    mx, my, mth = F[i, MX], F[i, MY], F[i, MTH]
+    limit = off + PI[off + N[i, PASSED]]
+    ahead, limit_s = F[i, PROG] + prm[LOOKAHEAD], PF[limit, ARC]
+    gx_w, gy_w = _point_at(PF, off, npts, limit_s if limit_s < ahead else ahead)
+    if hypot(gx_w - mx, gy_w - my) < 1e-9:
+        gx_w, gy_w = PF[limit, PX], PF[limit, PY]
+    c, s = math.cos(mth), math.sin(mth)
+    dx, dy = gx_w - mx, gy_w - my
+    gx, gy = c * dx + s * dy, -s * dx + c * dy
+    alpha = math.atan2(gy, gx)
+    if abs(alpha) > prm[TURN_ANGLE]:
+        N[i, TURNING] = 1
+    elif abs(alpha) < prm[ALIGN]:
+        N[i, TURNING] = 0
+    rate = prm[RATE]
+    if N[i, TURNING]:
+        omega = prm[TURN_GAIN] * alpha
+        omega = omega if omega < rate else rate
+        omega = omega if omega > -rate else -rate
+        return 0.0, omega
+    kappa = 2.0 * gy / (gx * gx + gy * gy)
+    ramp = hypot(PF[limit, PX] - mx, PF[limit, PY] - my) / prm[SLOW]
+    v = prm[MAX_SPEED] * (ramp if ramp < 1.0 else 1.0)
+    v = v if v > prm[MIN_SPEED] else prm[MIN_SPEED]
+    if abs(kappa) * v > rate:
+        v = rate / abs(kappa)
+    return v, kappa * v
+
+
+@_jit
+def pursue(F, N, PF, PI, prm, i, t, EVI, EVF, nev, tick):
+    """Pure pursuit (Coulter 1992) for robot i on its estimate at time t: pass waypoints,
+    watch progress, steer. Returns (v, omega, event count); sets ``N[i, STATUS]``.
+
+    A waypoint is passed when the estimate comes within the tolerance (the arrival
+    tolerance for the last), or, at a vertex that is not sharp, when the projection of the
+    estimate on the path has gone beyond it; the progress never passes the next unpassed
+    sharp vertex.
+    """
+    off, npts = N[i, PATH0], N[i, NPTS]
+    mx, my = F[i, MX], F[i, MY]
+    while N[i, PASSED] <= npts - 1:
+        k = off + N[i, PASSED]
+        proj = _project(PF, off, npts, F[i, PROG], PF[off + PI[k], ARC], prm[WINDOW], mx, my)
+        if proj > F[i, PROG]:
+            F[i, PROG] = proj
+        dist = hypot(PF[k, PX] - mx, PF[k, PY] - my)
+        tol = prm[ARRIVE_TOL] if k == off + npts - 1 else prm[WP_TOL]
+        if not (dist <= tol or (PF[k, SHARP] == 0.0 and F[i, PROG] >= PF[k, ARC])):
+            break
+        nev = _pass(F, N, i, EVI, EVF, nev, tick, t)
+    if N[i, PASSED] > npts - 1:
+        N[i, STATUS] = ARRIVED
+        return 0.0, 0.0, nev
+    nev = _watch_progress(F, N, PF, prm, i, t, EVI, EVF, nev, tick)
+    if N[i, STATUS] != DRIVING:
+        return 0.0, 0.0, nev
+    v, omega = _steer(F, N, PF, PI, prm, i)
+    return v, omega, nev
+
+
+# ----------------------------------------------------------------------- the team's tick
+@_jit
+def _draw(Z, ZK, s):
+    k = ZK[s]
+    ZK[s] = k + 1
+    return Z[s, k]
+
+
+@_jit
+def _integrate(F, N, C, Z, ZK, i, dt):
+    """Robot i (kinematic) moves for dt at its commanded wheel rates, each perturbed by a
+    relative actuation noise ``act z`` when ``act > 0``."""
+    wl, wr = F[i, CL], F[i, CR]
+    act = C[i, ACT]
+    if act > 0.0:
+        z0 = _draw(Z, ZK, N[i, MSTREAM])
+        z1 = _draw(Z, ZK, N[i, MSTREAM])
+        wl = wl * (1.0 + act * z0)
+        wr = wr * (1.0 + act * z1)
+    F[i, X], F[i, Y], F[i, TH] = arc_step(
+        F[i, X], F[i, Y], F[i, TH], wl, wr, dt, C[i, RADIUS], C[i, TRACK]
+    )
+    F[i, AL] += wl * dt
+    F[i, AR] += wr * dt
+
+
+@_jit
+def _sense(F, N, C, Z, ZK, i, t_world):
+    """Robot i reads its odometry and predicts its estimate, and draws a position fix when
+    one is due (fix k at ``k / fix_rate`` s of world time, at most one per tick). Returns
+    1 when the caller must act (``N[i, HOOK]``): an external estimator, or a fix to
+    incorporate."""
+    radius = C[i, RADIUS]
+    d_left = (F[i, AL] - F[i, LL]) * radius
+    d_right = (F[i, AR] - F[i, LR]) * radius
+    F[i, LL], F[i, LR] = F[i, AL], F[i, AR]
+    N[i, HAS_READ] = 1
+    s = N[i, MSTREAM]
+    z0, z1, z2 = _draw(Z, ZK, s), _draw(Z, ZK, s), _draw(Z, ZK, s)
+    z3, z4 = _draw(Z, ZK, s), _draw(Z, ZK, s)
+    rot1, trans, rot2, dl, dr = odometry_increment(
+        d_left, d_right, z0, z1, z2, z3, z4,
+        C[i, SLIP], C[i, O1], C[i, O2], C[i, O3], C[i, O4], C[i, TRACK],
+    )
+    if N[i, EST] == EXTERNAL:
+        F[i, INC], F[i, INC + 1], F[i, INC + 2], F[i, INC + 3], F[i, INC + 4] = (
+            rot1, trans, rot2, dl, dr
+        )
+        N[i, HOOK] = ESTIMATE
+        return 1
+    m11, m12, m13, m22, m23, m33 = odometry_covariance(
+        rot1, trans, rot2, dl, dr, C[i, B1], C[i, B2], C[i, B3], C[i, B4], C[i, SLIPK],
+        C[i, MSLIP] > 0.0, C[i, TRACK],
+    )
+    (F[i, MX], F[i, MY], F[i, MTH], F[i, P11], F[i, P12], F[i, P13], F[i, P22], F[i, P23],
+     F[i, P33]) = ekf_predict(
+        F[i, MX], F[i, MY], F[i, MTH], F[i, P11], F[i, P12], F[i, P13], F[i, P22],
+        F[i, P23], F[i, P33], rot1, trans, rot2, m11, m12, m13, m22, m23, m33,
+    )
+    rate = C[i, FIX_RATE]
+    if rate > 0.0 and t_world * rate + 1e-9 >= N[i, NEXT_FIX]:
+        N[i, NEXT_FIX] = math.floor(t_world * rate + 1e-9) + 1
+        n0 = _draw(Z, ZK, N[i, FSTREAM])
+        n1 = _draw(Z, ZK, N[i, FSTREAM])
+        F[i, ZX] = F[i, X] + C[i, FIX_STD] * n0
+        F[i, ZY] = F[i, Y] + C[i, FIX_STD] * n1
+        if N[i, EST] == EKF:  # dead reckoning draws and discards the fix
+            N[i, HOOK] = FIX_UPDATE
+            return 1
+    return 0
+
+
+@_jit
+def _control(F, N, C, PF, PI, prm, i, t, tick, L, EVI, EVF, POS, REC):
+    """Robot i's statistics, pursuit (or timeout) and wheel command, and its record when due
+    or finished. Returns the event count, or -1 when its estimate is not finite."""
+    nev = L[NEV]
+    x, y, _th, mx, my, mth = F[i, X], F[i, Y], F[i, TH], F[i, MX], F[i, MY], F[i, MTH]
+    k = N[i, NPOS]
+    POS[i, k, 0], POS[i, k, 1] = x, y
+    N[i, NPOS] = k + 1
+    F[i, LOC_LAST] = hypot(x - mx, y - my)
+    F[i, LOC_SUM] += F[i, LOC_LAST]
+    N[i, TICKS] += 1
+    v = omega = 0.0
+    if tick >= L[MAX_TICKS]:
+        N[i, STATUS] = TIMEOUT
+    else:
+        if mx * 0.0 + my * 0.0 + mth * 0.0 != 0.0:  # inf or nan somewhere
+            return -1
+        v, omega, nev = pursue(F, N, PF, PI, prm, i, t, EVI, EVF, nev, tick)
+    done = N[i, STATUS] != DRIVING
+    if done:
+        v = omega = 0.0
+        F[i, END_T] = t
+    F[i, CL], F[i, CR] = wheel_command(v, omega, C[i, LIM], C[i, RADIUS], C[i, TRACK])
+    if done or tick % L[RECORD_N] == 0:
+        r = N[i, NREC]
+        REC[i, r, 0] = t
+        for c in range(3):
+            REC[i, r, 1 + c] = F[i, X + c]
+            REC[i, r, 4 + c] = F[i, MX + c]
+        N[i, NREC] = r + 1
+    return nev
+
+
+@_jit
+def _room(N, ZK, ZLEN, ZNEED, L, PUB, POS, REC):
+    """REFILL or FULL when a random stream or an output buffer could not take a tick, else
+    DONE (there is room)."""
+    for s in range(ZK.shape[0]):
+        if ZK[s] + ZNEED[s] > ZLEN[s]:
+            return REFILL
+    if L[NPUB] >= PUB.shape[0]:
+        return FULL
+    for i in range(L[N_DRIVE]):
+        if N[i, NPOS] >= POS.shape[1] or N[i, NREC] >= REC.shape[1]:
+            return FULL
+    return DONE
+
+
+@_jit
+def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT, POS,
+             REC):
+    """Tick the team until the drive ends or the caller must act; returns the exit code.
+
+    A tick: every robot of the world moves for one control period (kinematic, not at the
+    first tick; ``L[INTEGRATE]``), every driving robot senses (:func:`_sense`); the caller
+    runs the hooks (HOOKS); every driving robot runs its control (:func:`_control`); the
+    poses are published every ``L[TICK_N]`` ticks. Exits: DONE (no robot driving), REFILL
+    (a random stream is short), FULL (an output buffer is), HOOKS, STEP (after every tick
+    when the caller integrates, ``L[INTEGRATE] == 0``), NONFINITE (``L[ERR_ROBOT]``'s
+    estimate). The caller resumes with the same arrays; ``L[PHASE]`` says where.
+    """
+    n = L[N_DRIVE]
+    while True:
+        tick = L[TICK]
+        t_world = (L[STEPS0] + tick * L[SUBSTEPS]) * G[TIME_STEP]
+        t = t_world - G[T0]
+        if L[PHASE] == 0:
+            room = _room(N, ZK, ZLEN, ZNEED, L, PUB, POS, REC)
+            if room != DONE:
+                return room
+            if tick > 0 and L[INTEGRATE]:
+                for i in range(F.shape[0]):
+                    _integrate(F, N, C, Z, ZK, i, G[DT])
+                L[INTEGRATED] += 1
+            hooks = 0
+            for i in range(n):
+                if N[i, STATUS] == DRIVING:
+                    hooks += _sense(F, N, C, Z, ZK, i, t_world)
+            L[PHASE] = 2
+            if hooks:
+                return HOOKS
+        driving = 0
+        for i in range(n):
+            if N[i, STATUS] != DRIVING:
+                continue
+            N[i, HOOK] = NO_HOOK
+            nev = _control(F, N, C, PF, PI, prm, i, t, tick, L, EVI, EVF, POS, REC)
+            if nev < 0:
+                L[ERR_ROBOT] = i
+                return NONFINITE
+            L[NEV] = nev
+            driving += N[i, STATUS] == DRIVING
+        if L[PUBLISH] and tick % L[TICK_N] == 0:
+            k = L[NPUB]
+            PUBT[k, 0], PUBT[k, 1] = t, tick
+            for i in range(n):
+                for c in range(3):
+                    PUB[k, i, c] = F[i, X + c]
+                    PUB[k, i, 3 + c] = F[i, MX + c]
+            L[NPUB] = k + 1
+        L[PHASE] = 0
+        if driving == 0:
+            return DONE
+        L[TICK] = tick + 1
+        if not L[INTEGRATE]:
+            return STEP

@@ -1,0 +1,321 @@
+"""A naive team driver: plain Python, one robot at a time, the equations as written.
+
+The oracle of the compiled kernel (:mod:`rmipp.sim.physics.kernel`,
+:mod:`rmipp.sim.physics.team_drive`). Nothing here calls the library's driving code: the robot
+is integrated along exact arcs, odometry is the wheel travel corrupted by slip and Thrun's
+odometry model (Thrun et al. 2005, Table 5.6, variances linear in the motion), the EKF predicts
+with ``G P G^T + V M V^T`` written out (Table 7.2) and takes filterpy's Joseph-form fix update
+(:func:`fix_update`), pure pursuit is Coulter 1992 with the project's waypoint, corner and
+stuck rules, and the wheel commands are limited as the robot's motors are. Every operation is
+done in the order the kernel does it, so the two agree bit for bit; the closed forms are
+checked against the matrix forms in ``test_kernel.py``.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rmipp.sim.physics.chassis import TRACK_WIDTH as B
+from rmipp.sim.physics.chassis import WHEEL_RADIUS as R
+from rmipp.sim.physics.localization import position_update
+
+hypot, sin, cos, sqrt = math.hypot, math.sin, math.cos, math.sqrt
+
+
+def wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass
+class Bot:
+    """One robot: truth, encoders, commands, estimate, covariance, pursuit state, record."""
+
+    x: float
+    y: float
+    th: float
+    rng: np.random.Generator
+    fix_rng: np.random.Generator
+    noise: tuple[float, ...]  # alpha1..4, wheel_slip, scale (true odometry)
+    model: tuple[float, ...]  # the same, the filter's belief
+    kind: str  # "ekf" or "odometry"
+    fix_rate: float
+    fix_std: float
+    lim: float
+    act: float = 0.0
+    al: float = 0.0
+    ar: float = 0.0
+    last: tuple[float, float] | None = None
+    cl: float = 0.0
+    cr: float = 0.0
+    mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    cov: tuple[float, ...] = (0.0,) * 6  # P11 P12 P13 P22 P23 P33
+    next_fix: int = 0
+    fixes: int = 0
+    status: str = "driving"
+    passed: list[int] = field(default_factory=list)
+    end: float = 0.0
+
+
+def integrate(b: Bot, dt: float) -> None:
+    wl, wr = b.cl, b.cr
+    if b.act > 0.0:
+        z0, z1 = b.rng.standard_normal(2).tolist()
+        wl, wr = wl * (1.0 + b.act * z0), wr * (1.0 + b.act * z1)
+    v, omega = R * 0.5 * (wl + wr), R * (wr - wl) / B
+    dth = omega * dt
+    if abs(dth) < 1e-9:
+        b.x += v * dt * cos(b.th + 0.5 * dth)
+        b.y += v * dt * sin(b.th + 0.5 * dth)
+    else:
+        r = v / omega
+        b.x += r * (sin(b.th + dth) - sin(b.th))
+        b.y -= r * (cos(b.th + dth) - cos(b.th))
+    b.th = wrap(b.th + dth)
+    b.al += wl * dt
+    b.ar += wr * dt
+
+
+def odometry(b: Bot) -> tuple[float, float, float, float, float]:
+    """The noisy increment (rot1, trans, rot2) and wheel travels since the last read."""
+    last = b.last if b.last is not None else (b.al, b.ar)
+    d_l, d_r = (b.al - last[0]) * R, (b.ar - last[1]) * R
+    b.last = (b.al, b.ar)
+    z = b.rng.standard_normal(5).tolist()
+    a1, a2, a3, a4, slip, scale = b.noise
+    s = slip * sqrt(scale * 1.0)
+    dl = d_l + s * sqrt(abs(d_l)) * z[0]
+    dr = d_r + s * sqrt(abs(d_r)) * z[1]
+    half = 0.5 * ((dr - dl) / B)  # the arc: rot1 = rot2 = half the turn, trans the chord
+    chord = 0.5 * (dl + dr) * (1.0 - half * half / 6.0 if abs(half) < 1e-6 else sin(half) / half)
+    a1, a2, a3, a4 = a1 * scale, a2 * scale, a3 * scale, a4 * scale
+    rot1 = half + sqrt(a1 * abs(half) + a2 * abs(chord)) * z[2]
+    trans = chord + sqrt(a3 * abs(chord) + a4 * (abs(half) + abs(half))) * z[3]
+    rot2 = half + sqrt(a1 * abs(half) + a2 * abs(chord)) * z[4]
+    return rot1, trans, rot2, dl, dr
+
+
+def predict(b: Bot, rot1: float, trans: float, rot2: float, dl: float, dr: float) -> None:
+    a1, a2, a3, a4, slip, scale = b.model
+    r1, tr, r2 = abs(rot1), abs(trans), abs(rot2)
+    M = [[a1 * scale * r1 + a2 * scale * tr, 0.0, 0.0],
+         [0.0, a3 * scale * tr + a4 * scale * (r1 + r2), 0.0],
+         [0.0, 0.0, a1 * scale * r2 + a2 * scale * tr]]
+    if slip > 0.0:  # wheel slip through the linearised arc: J diag(var_l, var_r) J^T
+        k = slip**2 * scale * 1.0
+        vl, vr, hb = k * abs(dl), k * abs(dr), 0.5 / B
+        c_rr, c_rt = hb * hb * (vl + vr), 0.5 * hb * (vr - vl)
+        M[0][0] += c_rr
+        M[1][1] += 0.25 * (vl + vr)
+        M[2][2] += c_rr
+        M[0][1] = M[1][0] = M[1][2] = M[2][1] = c_rt
+        M[0][2] = M[2][0] = c_rr
+    x, y, th = b.mean
+    heading = th + rot1
+    c, s = cos(heading), sin(heading)
+    ga, gb = -trans * s, trans * c  # G = [[1, 0, ga], [0, 1, gb], [0, 0, 1]]
+    p11, p12, p13, p22, p23, p33 = b.cov
+    q13, q23 = p13 + ga * p33, p23 + gb * p33  # G P G^T, the upper triangle
+    n11, n12, n22 = p11 + ga * p13 + ga * q13, p12 + ga * p23 + gb * q13, p22 + gb * p23 + gb * q23
+    # V = [[ga, c, 0], [gb, s, 0], [1, 0, 1]]: V M V^T from the columns of M V^T
+    w1 = (M[0][0] * ga + M[0][1] * c, M[0][1] * ga + M[1][1] * c)
+    w2 = (M[0][0] * gb + M[0][1] * s, M[0][1] * gb + M[1][1] * s)
+    w3 = (M[0][0] + M[0][2], M[0][1] + M[1][2], M[0][2] + M[2][2])
+    b.cov = (n11 + (ga * w1[0] + c * w1[1]), n12 + (ga * w2[0] + c * w2[1]),
+             q13 + (ga * w3[0] + c * w3[1]), n22 + (gb * w2[0] + s * w2[1]),
+             q23 + (gb * w3[0] + s * w3[1]), p33 + (w3[0] + w3[2]))
+    b.mean = (x + trans * c, y + trans * s, wrap(wrap(heading + rot2)))
+
+
+def fix_update(b: Bot, zx: float, zy: float) -> None:
+    """filterpy's EKF update for H = [I_2 0] (the library's position_update: filterpy's calls)."""
+    p11, p12, p13, p22, p23, p33 = b.cov
+    P = np.array([[p11, p12, p13], [p12, p22, p23], [p13, p23, p33]])
+    x, P = position_update(np.array(b.mean).reshape(3, 1), P, np.array([[zx], [zy]]),
+                           np.eye(2) * b.fix_std**2)
+    mx, my, mth = x[:, 0].tolist()
+    b.mean = (mx, my, wrap(mth))
+    (a, bb, c), (d, e, f), (g, h, i) = P.tolist()
+    b.cov = (a, 0.5 * (bb + d), 0.5 * (c + g), e, 0.5 * (f + h), i)
+
+
+class Pursuit:
+    """Pure pursuit (Coulter 1992) of one path, with the corner, waypoint and stuck rules."""
+
+    def __init__(self, path: np.ndarray, p: object) -> None:
+        self.p = p
+        self.pts = [(float(a), float(b)) for a, b in path]
+        seg = np.diff(path, axis=0)
+        self.lens = np.hypot(*seg.T).tolist() if len(seg) else []
+        self.arc = np.concatenate([[0.0], np.cumsum(self.lens)]).tolist()
+        k = len(self.pts)
+        heading = np.arctan2(seg[:, 1], seg[:, 0]) if len(seg) else np.zeros(0)
+        self.sharp = [i == k - 1 for i in range(k)]
+        for i in range(1, k - 1):
+            if self.lens[i - 1] > 1e-12 and self.lens[i] > 1e-12:
+                self.sharp[i] = abs(wrap(float(heading[i] - heading[i - 1]))) > p.corner_angle
+        self.next_sharp = [next(j for j in range(i, k) if self.sharp[j]) for i in range(k)]
+        self.window = 4.0 * max(p.lookahead, 0.5)
+        self.progress, self.turning = 0.0, False
+        self.ref_t: float | None = None
+        self.ref_progress, self.ref_dist, self.ref_passed = 0.0, math.inf, 0
+        self.ref_closest = math.inf
+
+    def segment(self, j: int) -> tuple[float, float, float, float, float]:
+        (ax, ay), (bx, by) = self.pts[j], self.pts[j + 1]
+        return ax, ay, bx - ax, by - ay, self.lens[j]
+
+    def project(self, px: float, py: float, s_max: float) -> float:
+        """Arc length of the closest path point within [progress, min(s_max, progress + window)]."""
+        lo = self.progress
+        s_max = min(s_max, lo + self.window)
+        j0 = max(bisect.bisect_right(self.arc, lo) - 1, 0)
+        j1 = min(bisect.bisect_left(self.arc, s_max), len(self.arc) - 1)
+        best_s, best_d = lo, math.inf
+        for j in range(j0, min(max(j0 + 1, j1), len(self.pts) - 1)):
+            ax, ay, dx, dy, length = self.segment(j)
+            if length <= 0:
+                continue
+            u = min(max(((px - ax) * dx + (py - ay) * dy) / (length * length), 0.0), 1.0)
+            s = min(max(self.arc[j] + u * length, lo), s_max)
+            frac = min(max((s - self.arc[j]) / length, 0.0), 1.0)
+            d = hypot(ax + frac * dx - px, ay + frac * dy - py)
+            if d < best_d:
+                best_s, best_d = s, d
+        return best_s
+
+    def point_at(self, s: float) -> tuple[float, float]:
+        if len(self.pts) == 1:
+            return self.pts[0]
+        s = min(max(s, 0.0), self.arc[-1])
+        j = min(max(bisect.bisect_right(self.arc, s) - 1, 0), len(self.pts) - 2)
+        ax, ay, dx, dy, length = self.segment(j)
+        frac = 0.0 if length <= 0 else min(max((s - self.arc[j]) / length, 0.0), 1.0)
+        return ax + frac * dx, ay + frac * dy
+
+    def update(self, b: Bot, t: float) -> tuple[float, float, list[int]]:
+        """(v, omega, waypoints passed now) for the estimate of ``b``; sets ``b.status``."""
+        p, (px, py, th), last, new = self.p, b.mean, len(self.pts) - 1, []
+        k = len(b.passed)
+        while k <= last:
+            self.progress = max(self.progress, self.project(px, py, self.arc[self.next_sharp[k]]))
+            tol = p.arrival_tolerance if k == last else p.waypoint_tolerance
+            close = hypot(self.pts[k][0] - px, self.pts[k][1] - py) <= tol
+            if not (close or (not self.sharp[k] and self.progress >= self.arc[k])):
+                break
+            new.append(k)
+            k, self.turning = k + 1, False
+        if k > last:
+            b.status = "arrived"
+            return 0.0, 0.0, new
+        d = hypot(self.pts[k][0] - px, self.pts[k][1] - py)
+        if (self.ref_t is None or k > self.ref_passed
+                or self.progress >= self.ref_progress + p.stuck_distance
+                or d <= self.ref_dist - p.stuck_distance):
+            self.ref_t, self.ref_progress, self.ref_dist, self.ref_passed = t, self.progress, d, k
+            self.ref_closest = d
+        else:
+            self.ref_closest = min(self.ref_closest, d)
+            if t - self.ref_t >= p.stuck_time:
+                if self.ref_closest > p.stuck_reach:
+                    b.status = "stuck"
+                    return 0.0, 0.0, new
+                new.append(k)  # hovering within reach: passed
+                k, self.turning, self.ref_t = k + 1, False, None
+                if k > last:
+                    b.status = "arrived"
+                    return 0.0, 0.0, new
+        limit = self.next_sharp[k]
+        gx_w, gy_w = self.point_at(min(self.progress + p.lookahead, self.arc[limit]))
+        if hypot(gx_w - px, gy_w - py) < 1e-9:
+            gx_w, gy_w = self.pts[limit]
+        c, s = cos(th), sin(th)
+        gx, gy = c * (gx_w - px) + s * (gy_w - py), -s * (gx_w - px) + c * (gy_w - py)
+        alpha = math.atan2(gy, gx)
+        if abs(alpha) > p.turn_in_place_angle:
+            self.turning = True
+        elif abs(alpha) < p.align_angle:
+            self.turning = False
+        rate = p.max_turn_rate
+        if self.turning:
+            return 0.0, min(max(p.turn_gain * alpha, -rate), rate), new
+        kappa = 2.0 * gy / (gx * gx + gy * gy)  # Coulter 1992: the pursuit arc's curvature
+        ramp = hypot(self.pts[limit][0] - px, self.pts[limit][1] - py) / p.slow_distance
+        v = max(p.max_speed * min(ramp, 1.0), p.min_speed)
+        if abs(kappa) * v > rate:
+            v = rate / abs(kappa)
+        return v, kappa * v, new
+
+
+def command(b: Bot, v: float, omega: float) -> None:
+    """Inverse kinematics, both wheels scaled by one factor to the limit, then clipped."""
+    left, right = (v - 0.5 * omega * B) / R, (v + 0.5 * omega * B) / R
+    peak = max(abs(left), abs(right))
+    if peak > b.lim:
+        left, right = left * (b.lim / peak), right * (b.lim / peak)
+    b.cl, b.cr = min(max(left, -b.lim), b.lim), min(max(right, -b.lim), b.lim)
+
+
+def _physics_step(bots: list[Bot], bodies: list, world: object, substeps: int,
+                  sent: list[bool]) -> None:
+    """PyBullet integrates: the last commands go to the bodies, the world steps, the poses and
+    encoder angles are read back."""
+    for b, body, send in zip(bots, bodies, sent, strict=True):
+        if send:
+            body.apply_wheel_command(b.cl, b.cr)
+    world.step(substeps)
+    for b, body in zip(bots, bodies, strict=True):
+        (b.x, b.y, b.th), (b.al, b.ar) = body.pose_values(), body.wheel_angles()
+
+
+def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, time_step: float,
+          substeps: int, steps0: int, max_ticks: int, on_waypoint=None, bodies=None,
+          world=None) -> dict:
+    """The team's drive, robot after robot and tick after tick; with ``bodies`` (physics
+    robots of ``world``) PyBullet integrates instead of the exact arcs."""
+    ctrls = [Pursuit(np.asarray(path, dtype=float), p) for path in paths]
+    track = [{"pos": [], "loc": [], "rec": []} for _ in bots]
+    tick = 0
+    sent = [True] * len(bots)
+    while True:
+        t_world = (steps0 + tick * substeps) * time_step
+        t = t_world - steps0 * time_step
+        if tick and bodies is None:
+            for b in bots:
+                integrate(b, dt)
+        elif tick:
+            _physics_step(bots, bodies, world, substeps, sent)
+        sent = [b.status == "driving" for b in bots]
+        for i, (b, ctrl, tr) in enumerate(zip(bots, ctrls, track, strict=True)):
+            if b.status != "driving":
+                continue
+            inc = odometry(b)
+            predict(b, *inc)
+            if b.fix_rate > 0.0 and t_world * b.fix_rate + 1e-9 >= b.next_fix:
+                b.next_fix = math.floor(t_world * b.fix_rate + 1e-9) + 1
+                n0, n1 = b.fix_rng.standard_normal(2).tolist()
+                if b.kind == "ekf":
+                    fix_update(b, b.x + b.fix_std * n0, b.y + b.fix_std * n1)
+                    b.fixes += 1
+            tr["pos"].append((b.x, b.y))
+            tr["loc"].append(hypot(b.x - b.mean[0], b.y - b.mean[1]))
+            v = omega = 0.0
+            if tick >= max_ticks:
+                b.status = "timeout"
+            else:
+                v, omega, new = ctrl.update(b, t)
+                for wp in new:
+                    b.passed.append(wp)
+                    if on_waypoint is not None:
+                        on_waypoint(i, wp, (b.x, b.y, b.th), b.mean, t)
+            if b.status != "driving":
+                v = omega = 0.0
+                b.end = t
+            command(b, v, omega)
+            tr["rec"].append((t, b.x, b.y, b.th, *b.mean))
+        if all(b.status != "driving" for b in bots):
+            return {"tracks": track, "ticks": tick}
+        tick += 1
