@@ -30,6 +30,7 @@ from numba import njit
 
 __all__ = [
     "arc_step",
+    "ekf_fix",
     "ekf_predict",
     "hypot",
     "odometry_covariance",
@@ -60,7 +61,7 @@ DRIVING, ARRIVED, STUCK, TIMEOUT, PASSIVE = range(5)
 # estimators (EST): dead reckoning and the EKF run here; EXTERNAL is the caller's object
 DEAD_RECKONING, EKF, EXTERNAL = range(3)
 # hooks (HOOK): what the caller must do for a robot before the control phase
-NO_HOOK, FIX_UPDATE, ESTIMATE = range(3)
+NO_HOOK, ESTIMATE = range(2)
 # C: per-robot constants
 LIM, ACT, SLIP, O1, O2, O3, O4, B1, B2, B3, B4, SLIPK, MSLIP = range(13)
 FIX_RATE, FIX_STD, RADIUS, TRACK = range(13, 17)
@@ -251,6 +252,41 @@ def ekf_predict(
         mx + trans * c, my + trans * s, (th + _PI) % _TWO_PI - _PI,
         n11 + (ga * w1a + c * w1b), n12 + (ga * w2a + c * w2b), q13 + (ga * w3a + c * w3b),
         n22 + (gb * w2a + s * w2b), q23 + (gb * w3a + s * w3b), p33 + (w3a + w3c),
+    )
+
+
+@_jit
+def ekf_fix(
+    mx: float, my: float, mth: float,
+    p11: float, p12: float, p13: float, p22: float, p23: float, p33: float,
+    zx: float, zy: float, r: float,
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """EKF update with a position fix ``z = (zx, zy)`` of variance ``r`` per coordinate
+    (Thrun et al. 2005, Table 3.3, ``H = [I_2 0]``): ``K = P H^T (H P H^T + R)^-1``, the mean
+    ``mu + K (z - H mu)`` (heading wrapped) and the Joseph form ``(I - K H) P (I - K H)^T +
+    K R K^T`` (filterpy's ``ExtendedKalmanFilter.update``), written out; its upper triangle is
+    computed, so the result is symmetric by construction."""
+    s11, s12, s22 = p11 + r, p12, p22 + r  # S = H P H^T + R
+    det = s11 * s22 - s12 * s12
+    i11, i12, i22 = s22 / det, -s12 / det, s11 / det
+    k11, k12 = p11 * i11 + p12 * i12, p11 * i12 + p12 * i22  # K = P H^T S^-1, (3, 2)
+    k21, k22 = p12 * i11 + p22 * i12, p12 * i12 + p22 * i22
+    k31, k32 = p13 * i11 + p23 * i12, p13 * i12 + p23 * i22
+    y1, y2 = zx - mx, zy - my
+    th = mth + (k31 * y1 + k32 * y2)
+    a11, a12, a21, a22, a31, a32 = 1.0 - k11, -k12, -k21, 1.0 - k22, -k31, -k32  # I - K H
+    b11, b12, b13 = a11 * p11 + a12 * p12, a11 * p12 + a12 * p22, a11 * p13 + a12 * p23
+    b21, b22, b23 = a21 * p11 + a22 * p12, a21 * p12 + a22 * p22, a21 * p13 + a22 * p23
+    b31 = a31 * p11 + a32 * p12 + p13  # the rows of (I - K H) P
+    b32, b33 = a31 * p12 + a32 * p22 + p23, a31 * p13 + a32 * p23 + p33
+    return (
+        mx + (k11 * y1 + k12 * y2), my + (k21 * y1 + k22 * y2), (th + _PI) % _TWO_PI - _PI,
+        b11 * a11 + b12 * a12 + r * (k11 * k11 + k12 * k12),
+        b11 * a21 + b12 * a22 + r * (k11 * k21 + k12 * k22),
+        b11 * a31 + b12 * a32 + b13 + r * (k11 * k31 + k12 * k32),
+        b21 * a21 + b22 * a22 + r * (k21 * k21 + k22 * k22),
+        b21 * a31 + b22 * a32 + b23 + r * (k21 * k31 + k22 * k32),
+        b31 * a31 + b32 * a32 + b33 + r * (k31 * k31 + k32 * k32),
     )
 
 
@@ -477,9 +513,8 @@ def _integrate(F, N, C, Z, ZK, i, dt):
 @_jit
 def _sense(F, N, C, Z, ZK, i, t_world):
     """Robot i reads its odometry and predicts its estimate, and draws a position fix when
-    one is due (fix k at ``k / fix_rate`` s of world time, at most one per tick). Returns
-    1 when the caller must act (``N[i, HOOK]``): an external estimator, or a fix to
-    incorporate."""
+    one is due (fix k at ``k / fix_rate`` s of world time, at most one per tick) and the EKF
+    takes it. Returns 1 when the caller must act (``N[i, HOOK]``: an external estimator)."""
     radius = C[i, RADIUS]
     d_left = (F[i, AL] - F[i, LL]) * radius
     d_right = (F[i, AR] - F[i, LR]) * radius
@@ -515,8 +550,12 @@ def _sense(F, N, C, Z, ZK, i, t_world):
         F[i, ZX] = F[i, X] + C[i, FIX_STD] * n0
         F[i, ZY] = F[i, Y] + C[i, FIX_STD] * n1
         if N[i, EST] == EKF:  # dead reckoning draws and discards the fix
-            N[i, HOOK] = FIX_UPDATE
-            return 1
+            (F[i, MX], F[i, MY], F[i, MTH], F[i, P11], F[i, P12], F[i, P13], F[i, P22],
+             F[i, P23], F[i, P33]) = ekf_fix(
+                F[i, MX], F[i, MY], F[i, MTH], F[i, P11], F[i, P12], F[i, P13], F[i, P22],
+                F[i, P23], F[i, P33], F[i, ZX], F[i, ZY], C[i, FIX_STD] * C[i, FIX_STD],
+            )
+            N[i, FIXES] += 1
     return 0
 
 

@@ -1,7 +1,9 @@
 """Pose estimation from wheel odometry and occasional position fixes.
 
-:class:`PoseEstimator` tracks [x, y, theta] with filterpy's ``ExtendedKalmanFilter`` (or its
-``UnscentedKalmanFilter``), predicting with the odometry motion model of Thrun et al. 2005
+:class:`PoseEstimator` tracks [x, y, theta] with an extended Kalman filter (the kernel's
+:func:`~rmipp.sim.physics.kernel.ekf_predict` and :func:`~rmipp.sim.physics.kernel.ekf_fix`,
+filterpy's ``ExtendedKalmanFilter`` equations written out) or filterpy's
+``UnscentedKalmanFilter``, predicting with the odometry motion model of Thrun et al. 2005
 (sec. 5.4 and the EKF of Table 7.2 with the odometry model's Jacobians) and correcting with
 noisy (x, y) fixes (GPS- or beacon-like) at a fixed rate. ``kind="odometry"`` is dead
 reckoning: the same prediction, no correction (the baseline).
@@ -13,18 +15,14 @@ import math
 from typing import Literal
 
 import numpy as np
-import scipy.linalg
-from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from numpy.typing import ArrayLike, NDArray
 
 from rmipp.sim.physics import kernel
 from rmipp.sim.physics.geometry import wrap_angle
 from rmipp.sim.physics.odometry import OdometryIncrement, OdometryNoise
 
-__all__ = ["PoseEstimator", "motion_jacobians", "position_update"]
-
-_H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-_I3 = np.eye(3)
+__all__ = ["PoseEstimator", "motion_jacobians"]
 
 
 def motion_jacobians(
@@ -46,30 +44,6 @@ def motion_jacobians(
     G = np.array([[1.0, 0.0, -tr * s], [0.0, 1.0, tr * c], [0.0, 0.0, 1.0]])
     V = np.array([[-tr * s, c, 0.0], [tr * c, s, 0.0], [1.0, 0.0, 1.0]])
     return G, V
-
-
-def position_update(
-    x: NDArray[np.float64], P: NDArray[np.float64], z: NDArray[np.float64], R: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """EKF update with a position fix: filterpy's ``ExtendedKalmanFilter.update`` for
-    ``H = [I_2 0]``, ``Hx(x) = H x``, residual ``z - H x`` (Thrun et al. 2005, Table 3.3).
-
-    ``x`` (3, 1), ``P`` (3, 3), ``z`` (2, 1), ``R`` (2, 2); returns the posterior ``(x, P)``
-    with the Joseph-form covariance ``(I - K H) P (I - K H)^T + K R K^T``. These are
-    filterpy's numpy and scipy calls in filterpy's order, so the numbers are filterpy's bit for
-    bit (``tests/sim/physics/test_localization.py`` compares them on random cases); what is
-    left out is its bookkeeping (copies of z, x and P, the likelihood caches), which costs
-    more than the arithmetic at one fix per robot and second.
-    """
-    PHT = np.dot(P, _H.T)
-    S = np.dot(_H, PHT) + R
-    SI = scipy.linalg.inv(S, check_finite=False)  # the inputs are finite (update_fix)
-    K = PHT.dot(SI)
-    y = z - _H @ x
-    x = x + np.dot(K, y)
-    I_KH = _I3 - np.dot(K, _H)
-    P = np.dot(I_KH, P).dot(I_KH.T) + np.dot(K, R).dot(K.T)
-    return x, P
 
 
 def _upper(cov: NDArray[np.float64]) -> tuple[float, float, float, float, float, float]:
@@ -126,9 +100,10 @@ class PoseEstimator:
     EKF prediction (Thrun et al. 2005, Table 7.2 with the odometry model):
     ``mu = g(mu, u)``, ``Sigma = G Sigma G^T + V M V^T``. Fix update with ``H = [I_2 0]``,
     ``R = fix_std^2 I_2``; the heading is wrapped to [-pi, pi) after every step. The
-    prediction is evaluated in closed form (:meth:`predict_values`), the fix update by
-    :func:`position_update`, filterpy's ``ExtendedKalmanFilter.update`` (Joseph form) without
-    its bookkeeping, equal to it bit for bit.
+    prediction and the fix update (Joseph form, as filterpy's
+    ``ExtendedKalmanFilter.update``) are evaluated in closed form by the kernel, the team
+    driver's code (:func:`rmipp.sim.physics.kernel.ekf_predict`, :func:`~rmipp.sim.physics.
+    kernel.ekf_fix`), equal to filterpy's matrix products to rounding.
     """
 
     def __init__(
@@ -190,15 +165,8 @@ class PoseEstimator:
             ukf.x = pose
             ukf.P = cov.copy()
             ukf.R = self._R
-            self._filter: ExtendedKalmanFilter | UnscentedKalmanFilter = ukf
-        else:
-            ekf = ExtendedKalmanFilter(dim_x=3, dim_z=2)
-            ekf.x = pose.reshape(3, 1)
-            ekf.P = cov.copy()
-            ekf.R = self._R
-            self._filter = ekf
-        # EKF and dead reckoning: mean and covariance live here as plain floats between fixes
-        # and are copied into the filterpy object around its update (see predict_values)
+            self._filter = ukf
+        # EKF and dead reckoning: mean and covariance as plain floats
         self._mean = (float(pose[0]), float(pose[1]), float(pose[2]))
         self._cov = _upper(cov)
 
@@ -274,11 +242,10 @@ class PoseEstimator:
         ``P = F P F^T + Q`` with ``F = G`` and ``Q = V M V^T``, Thrun et al. 2005, Table 7.2)
         written out on plain floats with the sparsity of G and V
         (:func:`rmipp.sim.physics.kernel.ekf_predict`, the team driver's code). The result
-        equals the matrix expression to rounding (the summation order differs); the filterpy
-        object receives mean and covariance before each fix update.
+        equals the matrix expression to rounding (the summation order differs).
         """
-        f = self._filter
         if self.kind == "ukf":
+            f = self._filter
             increment = OdometryIncrement(rot1, trans, rot2, d_left, d_right)
             M = self.odometry_noise.covariance(increment)
             _, V = motion_jacobians(self.pose, increment)
@@ -298,9 +265,9 @@ class PoseEstimator:
             raise ValueError(f"a fix must be two finite numbers (x, y), got {z!r}")
         if self.kind == "odometry":
             return
-        f = self._filter
         self._fixes += 1
         if self.kind == "ukf":
+            f = self._filter
             f.update(z)
             f.x[2] = wrap_angle(f.x[2])
             return
@@ -314,16 +281,9 @@ class PoseEstimator:
         zy: float,
     ) -> tuple[tuple[float, float, float], tuple[float, float, float, float, float, float]]:
         """The EKF posterior ``(mean, cov)`` (as :meth:`filter_values`) of a prior and a fix
-        ``(zx, zy)`` (:func:`position_update`, the heading wrapped); the filterpy object keeps
-        the posterior, as after its own update."""
-        f = self._filter
-        f.x, f.P = position_update(
-            np.array(mean).reshape(3, 1), _full(cov), np.array([[zx], [zy]]), self._R
-        )
-        x, y, th = f.x[:, 0].tolist()
-        th = wrap_angle(th)
-        f.x[2, 0] = th
-        return (x, y, th), _upper(f.P)
+        ``(zx, zy)`` (:func:`rmipp.sim.physics.kernel.ekf_fix`, the heading wrapped)."""
+        out = kernel.ekf_fix(*mean, *cov, float(zx), float(zy), self.fix_std * self.fix_std)
+        return out[:3], out[3:]
 
     def maybe_fix(self, true_pose: ArrayLike, t: float) -> NDArray[np.float64] | None:
         """Take a fix if one is due at time ``t`` (fix k is due at ``k / fix_rate``).

@@ -11,10 +11,9 @@ when the drive ends (also on an exception). One code path for every team:
 - **Otherwise** (PyBullet bodies): the kernel returns after every tick; the world steps
   (PyBullet integrates) and the true poses and wheel angles are read back into the arrays.
 
-Hooks run between sensing and control: the EKF's position-fix update (once a second; the
-kernel has drawn the fix) and estimators the kernel does not implement (the UKF, or any
-object with ``predict_values``, ``maybe_fix`` and ``pose_values``), driven through their
-methods with the kernel's odometry increments.
+Hooks run between sensing and control for estimators the kernel does not implement (the UKF,
+or any object with ``predict_values``, ``maybe_fix`` and ``pose_values``): they are driven
+through their methods with the kernel's odometry increments.
 
 Random streams: every Generator a robot or a kernel estimator draws from is one stream of the
 pool, drawn in blocks (:class:`~rmipp.sim.physics.normals.BufferedNormals`) and consumed in
@@ -280,22 +279,14 @@ class TeamDrive:
         )
 
     def _hooks(self) -> None:
-        """The position-fix updates the kernel drew and the external estimators."""
+        """The estimators the kernel does not implement: predict and fix through their methods."""
         F, t_world = self.F, self._t_world()
-        for i in np.flatnonzero(self.N[: self.n, K.HOOK]).tolist():
+        for i in np.flatnonzero(self.N[: self.n, K.HOOK] == K.ESTIMATE).tolist():
             est = self.estimators[i]
-            if self.N[i, K.HOOK] == K.FIX_UPDATE:
-                mean, cov = est.fix_values(
-                    tuple(F[i, K.MX : K.MTH + 1].tolist()),
-                    tuple(F[i, K.P11 : K.P33 + 1].tolist()), float(F[i, K.ZX]), float(F[i, K.ZY]),
-                )
-                F[i, K.MX : K.MTH + 1], F[i, K.P11 : K.P33 + 1] = mean, cov
-                self.N[i, K.FIXES] += 1
-            else:
-                est.predict_values(*F[i, K.INC : K.INC + 5].tolist())
-                if est.fix_rate > 0.0:
-                    est.maybe_fix(tuple(F[i, K.X : K.TH + 1].tolist()), t_world)
-                F[i, K.MX : K.MTH + 1] = est.pose_values()
+            est.predict_values(*F[i, K.INC : K.INC + 5].tolist())
+            if est.fix_rate > 0.0:
+                est.maybe_fix(tuple(F[i, K.X : K.TH + 1].tolist()), t_world)
+            F[i, K.MX : K.MTH + 1] = est.pose_values()
 
     def _step(self) -> None:
         """The world integrates one control period (PyBullet); read the poses back."""

@@ -4,8 +4,8 @@ The oracle of the compiled kernel (:mod:`rmipp.sim.physics.kernel`,
 :mod:`rmipp.sim.physics.team_drive`). Nothing here calls the library's driving code: the robot
 is integrated along exact arcs, odometry is the wheel travel corrupted by slip and Thrun's
 odometry model (Thrun et al. 2005, Table 5.6, variances linear in the motion), the EKF predicts
-with ``G P G^T + V M V^T`` written out (Table 7.2) and takes filterpy's Joseph-form fix update
-(:func:`fix_update`), pure pursuit is Coulter 1992 with the project's waypoint, corner and
+with ``G P G^T + V M V^T`` written out (Table 7.2) and takes fixes with the Joseph-form update
+(:func:`fix_update`, filterpy's ``ExtendedKalmanFilter.update`` written out), pure pursuit is Coulter 1992 with the project's waypoint, corner and
 stuck rules, and the wheel commands are limited as the robot's motors are. Every operation is
 done in the order the kernel does it, so the two agree bit for bit; the closed forms are
 checked against the matrix forms in ``test_kernel.py``.
@@ -21,7 +21,6 @@ import numpy as np
 
 from rmipp.sim.physics.chassis import TRACK_WIDTH as B
 from rmipp.sim.physics.chassis import WHEEL_RADIUS as R
-from rmipp.sim.physics.localization import position_update
 
 hypot, sin, cos, sqrt = math.hypot, math.sin, math.cos, math.sqrt
 
@@ -131,15 +130,31 @@ def predict(b: Bot, rot1: float, trans: float, rot2: float, dl: float, dr: float
 
 
 def fix_update(b: Bot, zx: float, zy: float) -> None:
-    """filterpy's EKF update for H = [I_2 0] (the library's position_update: filterpy's calls)."""
+    """EKF update with H = [I_2 0], R = r I_2 (Thrun et al. 2005, Table 3.3; filterpy's Joseph
+    form): K = P H^T S^-1, mu + K (z - H mu), (I - K H) P (I - K H)^T + K R K^T."""
+    r = b.fix_std * b.fix_std
     p11, p12, p13, p22, p23, p33 = b.cov
-    P = np.array([[p11, p12, p13], [p12, p22, p23], [p13, p23, p33]])
-    x, P = position_update(np.array(b.mean).reshape(3, 1), P, np.array([[zx], [zy]]),
-                           np.eye(2) * b.fix_std**2)
-    mx, my, mth = x[:, 0].tolist()
-    b.mean = (mx, my, wrap(mth))
-    (a, bb, c), (d, e, f), (g, h, i) = P.tolist()
-    b.cov = (a, 0.5 * (bb + d), 0.5 * (c + g), e, 0.5 * (f + h), i)
+    P = [[p11, p12, p13], [p12, p22, p23], [p13, p23, p33]]
+    s11, s12, s22 = p11 + r, p12, p22 + r
+    det = s11 * s22 - s12 * s12
+    Si = [[s22 / det, -s12 / det], [-s12 / det, s11 / det]]
+    K = [[P[i][0] * Si[0][0] + P[i][1] * Si[1][0], P[i][0] * Si[0][1] + P[i][1] * Si[1][1]]
+         for i in range(3)]
+    y = (zx - b.mean[0], zy - b.mean[1])
+    mean = [b.mean[i] + (K[i][0] * y[0] + K[i][1] * y[1]) for i in range(3)]
+    A = [[1.0 - K[0][0], -K[0][1]], [-K[1][0], 1.0 - K[1][1]], [-K[2][0], -K[2][1]]]  # I - K H
+    # (I - K H) P; the third column of I - K H is (0, 0, 1)
+    AP = [[A[i][0] * P[0][j] + A[i][1] * P[1][j] for j in range(3)] for i in range(2)]
+    AP.append([A[2][0] * P[0][j] + A[2][1] * P[1][j] + P[2][j] for j in range(3)])
+
+    def joseph(i: int, j: int) -> float:
+        v = AP[i][0] * A[j][0] + AP[i][1] * A[j][1]
+        if j == 2:
+            v = v + AP[i][2]
+        return v + r * (K[i][0] * K[j][0] + K[i][1] * K[j][1])
+
+    b.mean = (mean[0], mean[1], wrap(mean[2]))
+    b.cov = tuple(joseph(i, j) for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)))
 
 
 class Pursuit:

@@ -10,7 +10,8 @@ from filterpy.kalman import ExtendedKalmanFilter
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rmipp.sim.physics.localization import PoseEstimator, motion_jacobians, position_update
+from rmipp.sim.physics import kernel
+from rmipp.sim.physics.localization import PoseEstimator, motion_jacobians
 from rmipp.sim.physics.robot import OdometryIncrement, OdometryNoise, wrap_angle
 
 
@@ -171,19 +172,25 @@ def test_validation() -> None:
 
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), scale=st.sampled_from([1e-6, 1e-2, 1.0, 30.0]))
-def test_position_update_is_filterpys_update_bit_for_bit(seed: int, scale: float) -> None:
+def test_kernel_fix_update_is_filterpys_update(seed: int, scale: float) -> None:
+    """The closed form of the kernel against filterpy's ExtendedKalmanFilter.update (Joseph
+    form, numpy and scipy products), R = r I_2: equal to rounding, symmetric exactly."""
     rng = np.random.default_rng(seed)
     x = rng.normal(0.0, 5.0, size=(3, 1))
+    x[2] = rng.uniform(-3.0, 3.0)
     a = rng.normal(size=(3, 3)) * math.sqrt(scale)
     P = a @ a.T + 1e-9 * np.eye(3)
     z = x[:2] + rng.normal(0.0, 1.0, size=(2, 1))
-    b = rng.normal(size=(2, 2))
-    R = b @ b.T + 0.01 * np.eye(2) if seed % 2 else np.eye(2) * rng.uniform(1e-3, 1.0)
+    r = float(rng.uniform(1e-3, 1.0))
     ekf = ExtendedKalmanFilter(dim_x=3, dim_z=2)
     ekf.x, ekf.P = x.copy(), P.copy()
     H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-    ekf.update(z, HJacobian=lambda s: H, Hx=lambda s: H @ s, R=R, residual=np.subtract)
-    got_x, got_P = position_update(x, P, z, R)
-    assert got_x.tobytes() == ekf.x.tobytes()
-    assert got_P.tobytes() == ekf.P.tobytes()
-    assert not np.array_equal(got_x, x)  # the fix moved the estimate
+    ekf.update(z, HJacobian=lambda s: H, Hx=lambda s: H @ s, R=r * np.eye(2),
+               residual=np.subtract)
+    iu = np.triu_indices(3)
+    out = kernel.ekf_fix(*x[:, 0].tolist(), *P[iu].tolist(), *z[:, 0].tolist(), r)
+    np.testing.assert_allclose(out[:2], ekf.x[:2, 0], rtol=1e-12, atol=1e-12)
+    assert math.isclose(math.remainder(out[2] - ekf.x[2, 0], 2 * math.pi), 0.0, abs_tol=1e-12)
+    assert -math.pi <= out[2] < math.pi
+    np.testing.assert_allclose(out[3:], ekf.P[iu], rtol=1e-9, atol=1e-12 * np.abs(P).max())
+    assert not np.array_equal(out[:2], x[:2, 0])  # the fix moved the estimate
