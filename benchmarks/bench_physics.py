@@ -7,14 +7,10 @@ other load on the machine) are stored in the benchmark's ``extra_info``.
 
 from __future__ import annotations
 
-import contextlib
 import time
-from collections.abc import Iterator
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 
-import rmipp.sim.physics.localization as localization
 from rmipp.sim.physics.control import PursuitParams, drive
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.robot import KinematicWorld, OdometryNoise, make_robot
@@ -93,112 +89,4 @@ def test_count_obstacles_throughput(benchmark) -> None:
     assert counts.shape == (20_000,)
 
 
-# ---------------------------------------------------------------------- one mission area
-#: The mission's motion setup (scenarios/paper_n7_f2.toml with the defaults of [motion] and
-#: [localization], sim.mission.setup): 240 Hz world steps, 20 Hz control, odometry noise
-#: alphas (0.02, 0.005, 0.02, 0.005), the filter's model with its floors (1e-4, slip 0.01),
-#: one position fix per second of std 0.2 m, pure pursuit with look-ahead 0.6 m.
-AREA_NOISE = OdometryNoise(0.02, 0.005, 0.02, 0.005)
-AREA_MODEL = OdometryNoise(0.0201, 0.0051, 0.0201, 0.0051, wheel_slip=0.01)
-AREA_MOVES = ((1, 0), (0, 1), (-1, 0), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
-
-
-def _area_team(seed: int) -> tuple:
-    """A world and 7 robots with planner-like paths: 30 cells of a 1 m grid each."""
-    rng = np.random.default_rng(seed)
-    streams = np.random.SeedSequence(seed).spawn(2 * N_ROBOTS)
-    world = World((), size=(25.0, 25.0), time_step=1.0 / 240.0)
-    robots, ests, paths = [], [], []
-    for i in range(N_ROBOTS):
-        cell = np.array([0.5, 2.5 + 3.0 * i])
-        path = [cell.copy()]
-        while len(path) < 30:  # a self-avoiding-ish walk that keeps inside the world
-            step = np.array(AREA_MOVES[rng.integers(0, 8)], dtype=float)
-            if np.all((path[-1] + step > 0) & (path[-1] + step < 25)):
-                path.append(path[-1] + step)
-        pose = (cell[0], cell[1], 0.0)
-        robots.append(
-            make_robot(
-                "kinematic", world, pose, odometry_noise=AREA_NOISE,
-                rng=np.random.default_rng(streams[2 * i]),
-            )
-        )
-        ests.append(
-            PoseEstimator(
-                pose, 1e-4, odometry_noise=AREA_MODEL, fix_rate=1.0, fix_std=0.2,
-                rng=np.random.default_rng(streams[2 * i + 1]),
-            )
-        )
-        paths.append(np.array(path))
-    return world, robots, ests, paths
-
-
-_H = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-_EKF = ExtendedKalmanFilter(dim_x=3, dim_z=2)
-
-
-def _filterpy_update(x, P, z, R):
-    """The fix update as it was: filterpy's ExtendedKalmanFilter.update (same numbers)."""
-    _EKF.x, _EKF.P = x, P
-    _EKF.update(z, HJacobian=lambda s: _H, Hx=lambda s: _H @ s, R=R, residual=np.subtract)
-    return _EKF.x, _EKF.P
-
-
-@contextlib.contextmanager
-def _filterpy_fixes() -> Iterator[None]:
-    saved = localization.position_update
-    localization.position_update = _filterpy_update
-    try:
-        yield
-    finally:
-        localization.position_update = saved
-
-
-def _drive_area(fused: bool, seed: int = 5) -> tuple[float, list]:
-    """CPU seconds of one area's drive, and its reports."""
-    world, robots, ests, paths = _area_team(seed)
-    with world:
-        c0 = time.process_time()
-        reports = drive(
-            world, robots, ests, paths,
-            params=PursuitParams(lookahead=0.6, arrival_tolerance=0.25),
-            on_waypoint=lambda *args: None, on_tick=lambda *args: None, tick_every=0.2,
-            fused=fused,
-        )
-        return time.process_time() - c0, reports
-
-
-def test_drive_area_fused_against_per_robot(benchmark) -> None:
-    """One mission-like area driven three ways in one run: as before this driver (the
-    per-robot loop with filterpy's update at every fix), by the per-robot loop as it is now,
-    and fused. The reports are equal bit for bit; the CPU-time ratios (target >= 2 against
-    the former)."""
-    times: dict[str, list[float]] = {"before": [], "per_robot": [], "fused": []}
-
-    def runs() -> None:
-        with _filterpy_fixes():
-            t_old, old = _drive_area(fused=False)
-        t_ref, ref = _drive_area(fused=False)
-        t_new, new = _drive_area(fused=True)
-        times["before"].append(t_old)
-        times["per_robot"].append(t_ref)
-        times["fused"].append(t_new)
-        for a, b, c in zip(old, ref, new, strict=True):
-            assert a.true_trajectory.tobytes() == b.true_trajectory.tobytes()
-            assert a.true_trajectory.tobytes() == c.true_trajectory.tobytes()
-            assert a.est_trajectory.tobytes() == c.est_trajectory.tobytes()
-            assert (a.status, a.time, a.waypoints_passed) == (c.status, c.time, c.waypoints_passed)
-
-    benchmark.pedantic(runs, rounds=3, iterations=1)
-    best = {k: min(v) for k, v in times.items()}
-    ratio = best["before"] / best["fused"]
-    benchmark.extra_info.update(
-        before_cpu_s=best["before"], per_robot_cpu_s=best["per_robot"],
-        fused_cpu_s=best["fused"], ratio=ratio,
-        ratio_per_robot=best["per_robot"] / best["fused"], target=2.0,
-    )
-    print(
-        f"\none area, 7 robots, CPU s: before {best['before']:.3f}, per-robot loop now "
-        f"{best['per_robot']:.3f}, fused {best['fused']:.3f}: {ratio:.2f}x against before "
-        f"({best['per_robot'] / best['fused']:.2f}x against the loop; target >= 2x)"
-    )
+# The driving stage before and after the compiled kernel, in one run: benchmarks/bench_driver.py.
