@@ -5,10 +5,11 @@ The oracle of the compiled kernel (:mod:`rmipp.sim.physics.kernel`,
 is integrated along exact arcs, odometry is the wheel travel corrupted by slip and Thrun's
 odometry model (Thrun et al. 2005, Table 5.6, variances linear in the motion), the EKF predicts
 with ``G P G^T + V M V^T`` written out (Table 7.2) and takes fixes with the Joseph-form update
-(:func:`fix_update`, filterpy's ``ExtendedKalmanFilter.update`` written out), pure pursuit is Coulter 1992 with the project's waypoint, corner and
-stuck rules, and the wheel commands are limited as the robot's motors are. Every operation is
-done in the order the kernel does it, so the two agree bit for bit; the closed forms are
-checked against the matrix forms in ``test_kernel.py``.
+(:func:`fix_update`, filterpy's ``ExtendedKalmanFilter.update`` written out), pure pursuit
+is Coulter 1992 with the project's waypoint, corner and stuck rules, and the wheel commands
+are limited as the robot's motors are. Every operation is done in the order the kernel does
+it, so the two agree bit for bit; the closed forms are checked against the matrix forms (and
+filterpy) in ``test_kernel.py`` and ``test_localization.py``.
 """
 
 from __future__ import annotations
