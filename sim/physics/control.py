@@ -164,13 +164,9 @@ def drive(
     tracks = team.tracks
 
     reports = []
-    for tr, poly in zip(tracks, polys, strict=True):
+    for tr in tracks:
         ticks = max(tr.ticks, 1)
-        xy, true_traj, est_traj = tr.positions, tr.true, tr.est
-        xte = np.concatenate(
-            [np.zeros(0)]
-            + [polyline_distance(xy[k : k + 4096], poly) for k in range(0, len(xy), 4096)]
-        )
+        xy, true_traj, est_traj, xte = tr.positions, tr.true, tr.est, tr.cross_track
         distance = float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
         reports.append(
             DriveReport(

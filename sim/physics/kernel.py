@@ -560,6 +560,25 @@ def _sense(F, N, C, Z, ZK, i, t_world):
 
 
 @_jit
+def _cross_track(PF, off, npts, px, py):
+    """Distance from (px, py) to the path polyline, as
+    :func:`rmipp.sim.physics.pursuit.polyline_distance` computes it (the C library's hypot,
+    numpy's)."""
+    if npts == 1:
+        return math.hypot(px - PF[off, PX], py - PF[off, PY])
+    best = math.inf
+    for j in range(off, off + npts - 1):
+        ax, ay, dx, dy = PF[j, PX], PF[j, PY], PF[j, DX], PF[j, DY]
+        len2 = dx * dx + dy * dy
+        u = ((px - ax) * dx + (py - ay) * dy) / len2 if len2 > 0 else 0.0
+        u = 0.0 if u < 0.0 else u
+        u = 1.0 if u > 1.0 else u
+        d = math.hypot(ax + u * dx - px, ay + u * dy - py)
+        best = d if d < best else best
+    return best
+
+
+@_jit
 def _control(F, N, C, PF, PI, prm, i, t, tick, L, EVI, EVF, POS, REC):
     """Robot i's statistics, pursuit (or timeout) and wheel command, and its record when due
     or finished. Returns the event count, or -1 when its estimate is not finite."""
@@ -567,6 +586,7 @@ def _control(F, N, C, PF, PI, prm, i, t, tick, L, EVI, EVF, POS, REC):
     x, y, _th, mx, my, mth = F[i, X], F[i, Y], F[i, TH], F[i, MX], F[i, MY], F[i, MTH]
     k = N[i, NPOS]
     POS[i, k, 0], POS[i, k, 1] = x, y
+    POS[i, k, 2] = _cross_track(PF, N[i, PATH0], N[i, NPTS], x, y)
     N[i, NPOS] = k + 1
     F[i, LOC_LAST] = hypot(x - mx, y - my)
     F[i, LOC_SUM] += F[i, LOC_LAST]

@@ -54,13 +54,14 @@ TickCallback = Callable[[float, NDArray[np.float64], NDArray[np.float64]], None]
 @dataclass
 class Track:
     """What the driver records for one robot: records ``times`` (m,), ``true`` and ``est``
-    (m, 3), the true ``positions`` (k, 2) of every control tick, running statistics and the
-    outcome."""
+    (m, 3), the true ``positions`` (k, 2) of every control tick and their ``cross_track``
+    distances (k,) to the path, running statistics and the outcome."""
 
     times: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     true: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
     est: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
     positions: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    cross_track: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     loc_sum: float = 0.0
     loc_last: float = 0.0
     ticks: int = 0
@@ -147,7 +148,7 @@ class TeamDrive:
         self.L[[K.INTEGRATE, K.N_DRIVE, K.PUBLISH]] = (self.kinematic, self.n, publish)
         self.G = np.array([world.time_step, world.time, substeps * world.time_step])
         cap = min(BUFFER_TICKS, max_ticks + 2)
-        self.POS = np.zeros((self.n, cap, 2))
+        self.POS = np.zeros((self.n, cap, 3))  # true x, y and cross-track error
         self.REC = np.zeros((self.n, min(cap, max_ticks // record_n + 3), 7))
         self.PUB = np.zeros((min(cap, max_ticks // tick_n + 2), self.n, 6))
         self.PUBT = np.zeros((len(self.PUB), 2))  # t and tick
@@ -351,7 +352,8 @@ class TeamDrive:
         for i, tr in enumerate(self.tracks):
             k, r = int(N[i, K.NPOS]), int(N[i, K.NREC])
             chunks = [*self._chunks[i], (self.POS[i, :k], self.REC[i, :r])]
-            tr.positions = np.concatenate([c[0] for c in chunks])
+            pos = np.concatenate([c[0] for c in chunks])
+            tr.positions, tr.cross_track = pos[:, :2].copy(), pos[:, 2].copy()
             rec = np.concatenate([c[1] for c in chunks])
             tr.times = rec[:, 0].copy()
             tr.true, tr.est = rec[:, 1:4].copy(), rec[:, 4:7].copy()

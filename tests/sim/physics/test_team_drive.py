@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rmipp.sim.physics.control import PursuitParams, drive
+from rmipp.sim.physics.control import PursuitParams, drive, polyline_distance
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.robot import DriveParams, KinematicWorld, OdometryNoise, make_robot
 from rmipp.sim.physics.team_drive import BUFFER_TICKS, MOTION_BLOCK
@@ -116,6 +116,8 @@ def _compare(case: dict) -> list:
         assert rep.localization_error_mean == sum(tr["loc"]) / len(tr["loc"])
         assert rep.localization_error_final == tr["loc"][-1]
         xy = np.array(tr["pos"])
+        xte = polyline_distance(xy, paths[i])  # numpy's, on the reference's positions
+        assert (rep.cross_track_mean, rep.cross_track_max) == (xte.mean(), xte.max())
         assert rep.distance == (float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
                                 if len(xy) > 1 else 0.0)
         # final states of the objects and of the random streams
