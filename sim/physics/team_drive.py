@@ -271,7 +271,10 @@ class TeamDrive:
                     i = int(self.L[K.ERR_ROBOT])
                     pose = tuple(self.F[i, K.MX : K.MTH + 1].tolist())
                     raise ValueError(f"pose_est must be three finite numbers, got {pose!r}")
-                self._flush(on_waypoint, on_tick)
+                if self.L[K.NEV] or self.L[K.NPUB]:
+                    self._dispatch(on_waypoint, on_tick)
+                if code == K.FULL:
+                    self._drain()
                 if code == K.DONE:
                     break
         finally:
@@ -311,8 +314,10 @@ class TeamDrive:
             self.F[i, K.X : K.TH + 1] = robot.pose_values()
             self.F[i, K.AL : K.AR + 1] = robot.wheel_angles()
 
-    def _flush(self, on_waypoint: WaypointCallback | None, on_tick: TickCallback | None) -> None:
-        """Empty the output buffers: callbacks in tick order, positions and records."""
+    def _dispatch(
+        self, on_waypoint: WaypointCallback | None, on_tick: TickCallback | None
+    ) -> None:
+        """The buffered waypoints and poses to the callbacks, in tick order."""
         nev, npub = int(self.L[K.NEV]), int(self.L[K.NPUB])
         events, ev_f = self.EVI[:nev].tolist(), self.EVF[:nev]
         for _tick, i, wp in events:
@@ -329,6 +334,9 @@ class TeamDrive:
             if k < npub and on_tick is not None:
                 pub = self.PUB[k]
                 on_tick(float(self.PUBT[k, 0]), pub[:, :3].copy(), pub[:, 3:].copy())
+
+    def _drain(self) -> None:
+        """Move the buffered positions and records out (the kernel found a buffer full)."""
         for i in range(self.n):
             k, r = int(self.N[i, K.NPOS]), int(self.N[i, K.NREC])
             if k or r:

@@ -181,7 +181,10 @@ class World:
         Extent of the mission area (m): x in [0, width], y in [0, height]. Informational (no
         boundary walls); the ground plane is infinite.
     time_step : float
-        Fixed physics time step (s).
+        Fixed physics time step (s). The default, 1/60 s with 10 solver iterations, moves the
+        mean cross-track error of a mission-like 7-robot drive by at most 0.005 m against
+        1/240 s (the former default) at a third of the CPU time; 1/60 s with 4 iterations or
+        1/40 s move it by 0.012 m (benchmarks/physics_settings.py).
     gravity : float
         Gravitational acceleration (m/s^2), pointing down.
     solver_iterations : int
@@ -206,7 +209,7 @@ class World:
         obstacles: Sequence[Box] = (),
         *,
         size: tuple[float, float] = (20.0, 20.0),
-        time_step: float = 1.0 / 240.0,
+        time_step: float = 1.0 / 60.0,
         gravity: float = 9.81,
         solver_iterations: int = 10,
         ray_height: float = DEFAULT_RAY_HEIGHT,

@@ -38,7 +38,9 @@ class MotionConfig:
     control_rate : float
         Controller frequency, Hz (> 0, at most 1 / time_step). Default 20.
     time_step : float
-        Physics time step, seconds (> 0). Default 1/240.
+        Physics time step, seconds (> 0). Default 1/60 (chosen by measurement,
+        benchmarks/physics_settings.py; kinematic missions are the same for any step that
+        divides the control period).
     max_area_time : float
         Simulated seconds allowed per area before the robots time out (> 0). Default 600.
     """
@@ -53,7 +55,7 @@ class MotionConfig:
     max_turn_rate: float = field(default=1.5, metadata=_meta(_Real(0.0, lo_open=True)))
     arrival_tolerance: float = field(default=0.25, metadata=_meta(_Real(0.0, lo_open=True)))
     control_rate: float = field(default=20.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    time_step: float = field(default=1.0 / 240.0, metadata=_meta(_Real(0.0, lo_open=True)))
+    time_step: float = field(default=1.0 / 60.0, metadata=_meta(_Real(0.0, lo_open=True)))
     max_area_time: float = field(default=600.0, metadata=_meta(_Real(0.0, lo_open=True)))
 
 

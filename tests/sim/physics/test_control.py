@@ -21,6 +21,12 @@ from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.robot import KinematicWorld, OdometryNoise, PhysicsRobot, make_robot
 from rmipp.sim.physics.world import Box, World
 
+
+def _steps(world, seconds: float) -> int:
+    """World steps in ``seconds`` of simulated time (the step is the world's)."""
+    return round(seconds / world.time_step)
+
+
 SQUARE = np.array([[0, 0], [4, 0], [4, 4], [0, 4], [0, 0]], dtype=float)
 NOISE = OdometryNoise(alpha1=0.001, alpha2=0.0005, alpha3=0.0005, alpha4=0.0005, wheel_slip=0.01)
 
@@ -164,7 +170,7 @@ def test_two_worlds_interleaved_equal_each_alone() -> None:
             out = []
             for v, w in commands:
                 robot.command(v, w)
-                world.step(12)
+                world.step(_steps(world, 0.05))
                 out.append(robot.true_pose())
             return np.array(out)
 
@@ -177,9 +183,9 @@ def test_two_worlds_interleaved_equal_each_alone() -> None:
         for v, w in commands:
             r1.command(v, w)
             r2.command(-v, w)
-            w2.step(5)
-            w1.step(12)
-            w2.step(7)
+            w2.step(1)
+            w1.step(_steps(w1, 0.05))
+            w2.step(_steps(w2, 0.05) - 1)
             out1.append(r1.true_pose())
     assert np.array_equal(np.array(out1), alone)
 
@@ -260,7 +266,7 @@ def test_kinematic_and_physics_agree_open_loop() -> None:
         for v, w in commands:
             phys.command(v, w)
             kin.command(v, w)
-            world.step(12)
+            world.step(_steps(world, 0.05))
             kw.step(1)
             gap.append(np.hypot(*(phys.true_pose()[:2] - kin.true_pose()[:2])))
     assert max(gap) < 0.05  # 5 s, about 2 m driven

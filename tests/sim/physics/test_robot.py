@@ -25,6 +25,11 @@ from rmipp.sim.physics.robot import (
 from rmipp.sim.physics.world import World, p
 
 
+def _steps(world, seconds: float) -> int:
+    """World steps in ``seconds`` of simulated time (the step is the world's)."""
+    return round(seconds / world.time_step)
+
+
 def test_geometry_constants_match_what_pybullet_loads() -> None:
     with World() as world:
         robot = PhysicsRobot(world, (0, 0, 0))
@@ -99,18 +104,20 @@ def test_zero_noise_odometry_reproduces_the_kinematic_pose() -> None:
 def test_physics_robot_tracks_commands_within_3_percent() -> None:
     with World() as world:
         robot = PhysicsRobot(world, (0, 0, 0))
-        world.step(60)
+        world.step(_steps(world, 0.25))
         for v, omega in [(0.4, 0.0), (0.3, 0.8), (0.0, 1.5)]:
             robot.command(v, omega)
-            world.step(120)  # reach steady state
+            world.step(_steps(world, 0.5))  # reach steady state
             a = robot.true_pose()
-            world.step(240)
+            world.step(_steps(world, 1.0))
             b = robot.true_pose()
             dth = wrap_angle(b[2] - a[2])
             chord = math.hypot(*(b[:2] - a[:2]))
             half = dth / 2
             arc = chord if abs(half) < 1e-9 else chord * half / math.sin(half)
-            assert arc == pytest.approx(v, rel=0.03, abs=0.01)
+            # (at the 1/60 s default step a robot turning on the spot drifts about 1.2 cm/s;
+            # at 1/240 s it was below 1 cm/s)
+            assert arc == pytest.approx(v, rel=0.03, abs=0.015)
             assert dth == pytest.approx(omega, rel=0.03, abs=0.01)
 
 
@@ -118,15 +125,15 @@ def test_physics_robot_odometry_follows_the_body_closely() -> None:
     # wheel encoders without noise: small systematic slip only (about 1 %)
     with World() as world:
         robot = PhysicsRobot(world, (1.0, 1.0, 0.5))
-        world.step(30)
+        world.step(_steps(world, 0.125))
         est = robot.true_pose()
         robot.read_odometry()
         for _ in range(100):
             robot.command(0.4, 0.5)
-            world.step(12)
+            world.step(_steps(world, 0.05))
             est = robot.read_odometry().apply(est)
         true = robot.true_pose()
-        assert math.hypot(*(est[:2] - true[:2])) < 0.03
+        assert math.hypot(*(est[:2] - true[:2])) < 0.04  # 3.6 cm at 1/60 s, < 3 at 1/240 s
         assert abs(wrap_angle(est[2] - true[2])) < 0.05
 
 
@@ -197,7 +204,7 @@ def test_same_seed_same_odometry(backend: str) -> None:
             out = []
             for k in range(40):
                 robot.command(0.3, 0.4 * math.sin(k / 5))
-                world.step(12 if backend == "physics" else 1)
+                world.step(_steps(world, 0.05))
                 inc = robot.read_odometry()
                 out.append([inc.rot1, inc.trans, inc.rot2, *robot.true_pose()])
             return np.array(out)
@@ -232,7 +239,7 @@ def test_make_robot_and_validation() -> None:
         assert isinstance(make_robot("physics", world, (0, 0, 0)), PhysicsRobot)
         kin = make_robot("kinematic", world, (0, 0, 0))
         kin.command(0.5, 0.0)
-        world.step(240)  # a world without physics robots moves the kinematic ones only
+        world.step(_steps(world, 1.0))  # no physics robots: only the kinematic ones move
         assert kin.true_pose()[0] == pytest.approx(0.5)
     with pytest.raises(ValueError, match="KinematicWorld or a World"):
         make_robot("kinematic", object(), (0, 0, 0))  # type: ignore[arg-type]

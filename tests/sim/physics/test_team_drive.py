@@ -225,7 +225,8 @@ def test_physics_drive_matches_the_reference() -> None:
         for i, (r, e) in enumerate(zip(robots, ests, strict=True))
     ]
     want_wp: list = []
-    out = ref.drive(bots, paths, params, dt=0.05, time_step=world.time_step, substeps=12,
+    substeps = round(0.05 / world.time_step)
+    out = ref.drive(bots, paths, params, dt=0.05, time_step=world.time_step, substeps=substeps,
                     steps0=0, max_ticks=400, bodies=robots, world=world,
                     on_waypoint=lambda i, wp, tp, ep, t: want_wp.append((i, wp, *tp, *ep, t)))
     world.close()

@@ -12,6 +12,12 @@ from hypothesis import strategies as st
 from rmipp.sim.physics.world import Box, World, obstacle_mask
 
 
+def _steps(world, seconds: float) -> int:
+    """World steps in ``seconds`` of simulated time (the step is the world's)."""
+    return round(seconds / world.time_step)
+
+
+
 def _segment_hits_box(a: np.ndarray, b: np.ndarray, box: Box) -> np.ndarray:
     """Liang-Barsky clipping of segments a->b against a rotated rectangle (the oracle)."""
     c, s = math.cos(box.yaw), math.sin(box.yaw)
@@ -234,11 +240,11 @@ def test_robots_pass_through_each_other_but_not_through_obstacles() -> None:
     with World([Box((3.0, 0.0), (0.1, 2.0), 1.0)], size=(10.0, 10.0)) as world:
         parked = PhysicsRobot(world, (1.0, 0.0, 0.0))
         mover = PhysicsRobot(world, (0.0, 0.0, 0.0))
-        world.step(60)  # settle on the ground
+        world.step(_steps(world, 0.25))  # settle on the ground
         before = parked.true_pose()
         mover.command(0.4, 0.0)
         parked.set_wheel_speeds(0.0, 0.0)
-        world.step(240 * 6)  # 6 s at 0.4 m/s: through the parked robot, up to the wall
+        world.step(_steps(world, 6.0))  # 6 s at 0.4 m/s: through the parked robot, up to the wall
         after = parked.true_pose()
         assert np.allclose(after[:2], before[:2], atol=0.02)
         x_mover = mover.true_pose()[0]
