@@ -18,6 +18,7 @@ import dataclasses
 import logging
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -362,11 +363,23 @@ def condition(x: ArrayLike, y: ArrayLike, hyper: Hyperparameters) -> GPPosterior
     return GPPosterior(px, vy, hyper, chol, alpha, jitter)
 
 
-# The likelihood and the fit live in :mod:`rmipp.planning.likelihood`; re-exported here so that
-# ``from rmipp.planning.gp import fit_hyperparameters`` keeps working.
-from rmipp.planning.likelihood import (  # noqa: E402
-    DEFAULT_BOUNDS,
-    FitResult,
-    fit_hyperparameters,
-    log_marginal_likelihood,
-)
+if TYPE_CHECKING:
+    from rmipp.planning.likelihood import (
+        DEFAULT_BOUNDS,
+        FitResult,
+        fit_hyperparameters,
+        log_marginal_likelihood,
+    )
+
+_REEXPORTED = ("DEFAULT_BOUNDS", "FitResult", "fit_hyperparameters", "log_marginal_likelihood")
+
+
+def __getattr__(name: str) -> object:
+    """The likelihood and the fit live in :mod:`rmipp.planning.likelihood` (which imports this
+    module); they are re-exported here, on first use, so that
+    ``from rmipp.planning.gp import fit_hyperparameters`` works whichever is imported first."""
+    if name in _REEXPORTED:
+        from rmipp.planning import likelihood
+
+        return getattr(likelihood, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -353,30 +353,183 @@ def test_fit_validates_arguments():
         fit_hyperparameters(x, y[:4])
 
 
-def test_stationary_is_the_projected_gradient_test() -> None:
-    """The fallback convergence test of a fit whose line search ended abnormally: the
-    gradient projected on the box (components pushing out of an active bound dropped) is at
-    most 1e-5 max(1, |f|) (the KKT conditions of a box-constrained optimum)."""
-    from scipy.optimize import OptimizeResult
+# --------------------------------------------------------------------------- fits vs sklearn
 
-    from rmipp.planning.likelihood import _stationary
 
-    bounds = np.log(np.array([[0.1, 10.0], [0.1, 10.0], [1e-3, 1.0]]))
-    inside = np.zeros(3)
+def sklearn_fit(x, y, noise, restarts, seed):
+    import warnings
 
-    def res(x, jac, fun):
-        return OptimizeResult(x=np.asarray(x, float), jac=np.asarray(jac, float), fun=fun)
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import RBF, WhiteKernel
+    from sklearn.gaussian_process.kernels import ConstantKernel as C
 
-    assert _stationary(res(inside, [1e-6, -1e-6, 0.0], 0.5), bounds)
-    assert not _stationary(res(inside, [1e-3, 0.0, 0.0], 0.5), bounds)
-    # the tolerance scales with |f|: 1e-2 is small against f = 1e4 (tolerance 0.1)
-    assert _stationary(res(inside, [1e-2, 0.0, 0.0], -1e4), bounds)
-    assert not _stationary(res(inside, [0.2, 0.0, 0.0], -1e4), bounds)
-    # at the lower bound a positive gradient (descent would leave the box) does not count,
-    # a negative one (descent moves inside) does
-    at_low = bounds[:, 0].copy()
-    assert _stationary(res(at_low, [5.0, 5.0, 5.0], 0.5), bounds)
-    assert not _stationary(res(at_low, [-5.0, 0.0, 0.0], 0.5), bounds)
-    at_high = bounds[:, 1].copy()
-    assert _stationary(res(at_high, [-5.0, -5.0, -5.0], 0.5), bounds)
-    assert not _stationary(res(at_high, [5.0, 0.0, 0.0], 0.5), bounds)
+    (slo, shi), (llo, lhi) = DEFAULT_BOUNDS["signal"], DEFAULT_BOUNDS["length"]
+    kernel = C(1.0, (slo**2, shi**2)) * RBF(1.0, (llo, lhi)) + WhiteKernel(
+        noise**2 - 1e-12, "fixed"
+    )
+    gpr = GaussianProcessRegressor(kernel, alpha=1e-12, n_restarts_optimizer=restarts,
+                                   random_state=seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # scikit-learn warns on optima near its bounds
+        gpr.fit(x, y)
+    return gpr.log_marginal_likelihood_value_
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    n=st.integers(15, 130),
+    log_s=st.floats(-1.0, 1.5),
+    log_l=st.floats(-1.0, 2.0),
+    log_noise=st.floats(-3.0, -0.5),
+    side=st.floats(5.0, 30.0),
+    restarts=st.integers(0, 2),
+)
+def test_fit_is_at_least_as_good_as_sklearn_on_random_fields(seed, n, log_s, log_l, log_noise,
+                                                             side, restarts):
+    """Random GP fields of 15-130 readings (the restarts of fits of 40 readings or more are
+    screened on a third of them): the lockstep Newton fit reaches scikit-learn's likelihood
+    with the same number of starts (a warm start at (1, 1) plus ``restarts``)."""
+    noise = math.exp(log_noise)
+    x, y = sample_field(seed, n, Hyperparameters(math.exp(log_s), math.exp(log_l), noise), side)
+    fit = fit_hyperparameters(x, y, initial=Hyperparameters(1.0, 1.0, noise), restarts=restarts,
+                              seed=seed)
+    assert fit.log_likelihood >= sklearn_fit(x, y, noise, restarts, seed) - 1e-6
+    assert fit.log_likelihood == pytest.approx(log_marginal_likelihood(x, y, fit.hyper),
+                                               abs=1e-9)
+
+
+def test_screened_restarts_find_what_full_restarts_find(monkeypatch):
+    """Screening the restarts on a third of the readings ends at the optimum that running
+    every start on all of them finds, with fewer full-data evaluations."""
+    import rmipp.planning.likelihood.evaluation as evaluation
+    from rmipp.planning.likelihood import fit as fit_module
+
+    counts = []
+    original = evaluation.factorise
+
+    def counting(d2, *args):
+        counts.append(d2.shape[0])
+        return original(d2, *args)
+
+    monkeypatch.setattr(evaluation, "factorise", counting)
+    for seed in range(4):
+        x, y = sample_field(20 + seed, 120, Hyperparameters(1.5, 2.5, 0.1), side=15.0)
+        start = Hyperparameters(1.0, 1.0, 0.1)
+        counts.clear()
+        screened = fit_hyperparameters(x, y, initial=start, restarts=3, seed=seed)
+        screened_full = counts.count(120)
+        with monkeypatch.context() as m:
+            m.setattr(fit_module, "SCREEN_MIN_POINTS", 10_000)
+            counts.clear()
+            full = fit_hyperparameters(x, y, initial=start, restarts=3, seed=seed)
+            assert set(counts) == {120}
+        assert screened.log_likelihood >= full.log_likelihood - 1e-8
+        assert screened.hyper.length == pytest.approx(full.hyper.length, rel=1e-5)
+        assert screened_full < len(counts)
+
+
+# --------------------------------------------------------------------------- fits on a bound
+
+
+def paper_grid_field(seed: int):
+    """A GP(1, 2) sample, noise 0.05, at the 625 cell centres of the paper's 25 x 25 m world."""
+    from rmipp.planning.grid import Grid
+
+    x = Grid(25, 25, 1.0).centres
+    return x, sample_field_at(x, seed, Hyperparameters(1.0, 2.0, 0.05))
+
+
+def sample_field_at(x, seed, hyper):
+    rng = np.random.default_rng(seed)
+    k = se_kernel(x, None, hyper.signal, hyper.length) + hyper.noise**2 * np.eye(len(x))
+    return np.linalg.cholesky(k) @ rng.standard_normal(len(x))
+
+
+@pytest.mark.parametrize("seed", [1, 7, 8])
+def test_fit_started_at_a_long_length_does_not_end_on_the_lower_bound(seed):
+    """Issue 27's case: started at l = 6 m, the L-BFGS-B fit of these fields (2 restarts)
+    stopped at l = 0.02 m, the lower bound, with log likelihood -850 to -920 and reported
+    convergence (9 of seeds 0-19, these three among them). The maximum is near the truth."""
+    x, y = paper_grid_field(seed)
+    fit = fit_hyperparameters(x, y, initial=Hyperparameters(1.0, 6.0, 0.05), restarts=2,
+                              seed=seed)
+    truth_lml = log_marginal_likelihood(x, y, Hyperparameters(1.0, 2.0, 0.05))
+    assert fit.converged
+    assert not fit.on_bound
+    assert fit.log_likelihood >= truth_lml
+    assert 1.6 < fit.hyper.length < 2.5
+
+
+@pytest.mark.slow
+def test_no_fit_of_the_twenty_fields_ends_on_a_bound():
+    for seed in range(20):
+        x, y = paper_grid_field(seed)
+        fit = fit_hyperparameters(x, y, initial=Hyperparameters(1.0, 6.0, 0.05), restarts=2,
+                                  seed=seed)
+        assert not fit.on_bound, seed
+        assert 1.6 < fit.hyper.length < 2.5, seed
+
+
+def test_a_fit_stuck_on_the_plateau_is_restarted_from_the_prior_and_the_data(caplog):
+    """Started on the lower length bound, where no two readings correlate and the likelihood
+    is flat in l, Newton cannot leave; the fit notices and restarts from ``prior`` and from the
+    variogram's length."""
+    from rmipp.planning.grid import Grid
+
+    x = Grid(12, 12, 1.0).centres  # readings 1 m apart: at l = 0.02 m K is diagonal
+    y = sample_field_at(x, 11, Hyperparameters(1.0, 2.0, 0.05))
+    stuck = Hyperparameters(1.0, DEFAULT_BOUNDS["length"][0], 0.05)
+    with caplog.at_level(logging.INFO, logger="rmipp.planning.gp"):
+        fit = fit_hyperparameters(x, y, initial=stuck, restarts=0,
+                                  prior=Hyperparameters(1.0, 3.0, 0.05))
+    assert not fit.on_bound
+    assert "restarted from the prior and the data's scale" in fit.message
+    assert fit.hyper.length == pytest.approx(2.0, rel=0.2)
+    assert fit.log_likelihood > log_marginal_likelihood(x, y, stuck) + 100.0
+    assert any("ended on a bound" in r.getMessage() for r in caplog.records)
+
+
+def test_a_maximum_beyond_the_box_is_reported_on_bound():
+    x, y = sample_field(9, 60, Hyperparameters(1.5, 2.5, 0.1), side=12.0)
+    fit = fit_hyperparameters(x, y, initial=Hyperparameters(1.0, 0.7, 0.1),
+                              bounds={"length": (0.5, 1.0)}, restarts=1, seed=0)
+    assert fit.on_bound
+    assert fit.hyper.length == pytest.approx(1.0)
+    assert "still on a bound" in fit.message
+    inside = fit_hyperparameters(x, y, initial=Hyperparameters(1.0, 0.7, 0.1), restarts=1,
+                                 seed=0)
+    assert not inside.on_bound
+    assert "restarted" not in inside.message
+
+
+def test_white_noise_readings_end_on_the_plateau_and_say_so():
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0.0, 20.0, size=(80, 2))
+    y = rng.normal(0.0, 1.3, size=80)
+    fit = fit_hyperparameters(x, y, initial=Hyperparameters(1.0, 2.0, 0.1), restarts=2, seed=0)
+    assert fit.on_bound
+    assert "still on a bound" in fit.message
+    assert fit.hyper.length == pytest.approx(DEFAULT_BOUNDS["length"][0])
+    # nearly the white-noise model, whose s^2 + noise^2 is the mean square of the readings (the
+    # closest of the random points still correlate a little at l = 0.02 m)
+    assert fit.hyper.signal**2 + 0.01 == pytest.approx(float(np.mean(y**2)), rel=1e-3)
+
+
+def test_variogram_length_of_sampled_fields_and_degenerate_data():
+    from rmipp.planning.gp import squared_distances
+    from rmipp.planning.likelihood.fit import variogram_length
+
+    for length in (1.0, 2.0, 4.0):
+        x, y = paper_grid_field(0) if length == 2.0 else (None, None)
+        if x is None:
+            from rmipp.planning.grid import Grid
+
+            x = Grid(25, 25, 1.0).centres
+            y = sample_field_at(x, 5, Hyperparameters(1.0, length, 0.05))
+        estimate = variogram_length(squared_distances(x), y, 0.05)
+        assert estimate == pytest.approx(length, rel=0.35)
+    d2 = squared_distances(np.zeros((5, 2)))
+    assert variogram_length(d2, np.arange(5.0), 0.1) is None  # one location
+    x = np.random.default_rng(0).uniform(0, 5, (30, 2))
+    assert variogram_length(squared_distances(x), np.full(30, 2.0), 0.1) is None  # no variance
