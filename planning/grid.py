@@ -20,8 +20,13 @@ from functools import cached_property
 import networkx as nx
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import csr_array
+from scipy.sparse.csgraph import breadth_first_order
 
-__all__ = ["Grid", "block_shape"]
+__all__ = ["MOTION_MATRIX", "Grid", "block_shape"]
+
+#: Key of :attr:`Grid.graph`'s graph attributes that holds :attr:`Grid.motion_matrix`.
+MOTION_MATRIX = "motion_matrix"
 
 # (d_row, d_col) of the 8-connected neighbourhood.
 _ORTHOGONAL = ((0, 1), (1, 0), (0, -1), (-1, 0))
@@ -261,23 +266,14 @@ class Grid:
 
     # ------------------------------------------------------------------ motion graph
     @cached_property
-    def graph(self) -> nx.DiGraph:
-        """8-connected motion graph over the free cells, Euclidean costs in ``"weight"``.
-
-        Nodes are free cell indices (attribute ``"pos"``: the centre). Orthogonal moves cost
-        ``cell_size``, diagonal ones ``sqrt(2) * cell_size``. Blocked cells have no node. A
-        diagonal move is kept only when both orthogonal cells it passes between are free, so
-        that paths never cut the corner of an obstacle. Edges come in both directions. Built
-        once and cached; do not modify it.
-        """
-        g = nx.DiGraph()
-        free = self.free_indices
-        centres = self.centres
-        g.add_nodes_from((int(i), {"pos": (float(centres[i, 0]), float(centres[i, 1]))})
-                         for i in free)
+    def _edges(self) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
+        """Directed edges of the motion graph as ``(sources, targets, costs)``, sorted by
+        (source, target): the order of :attr:`graph`'s adjacency and of :attr:`motion_matrix`."""
         ok = ~self._blocked
         ny, nx_ = self._ny, self._nx
-        edges: list[tuple[int, int, float]] = []
+        src_all: list[NDArray[np.intp]] = [np.zeros(0, np.intp)]
+        dst_all: list[NDArray[np.intp]] = [np.zeros(0, np.intp)]
+        cost_all: list[NDArray[np.float64]] = [np.zeros(0)]
         for dr, dc in _ORTHOGONAL + _DIAGONAL:
             diagonal = dr != 0 and dc != 0
             cost = self._cell_size * (math.sqrt(2.0) if diagonal else 1.0)
@@ -291,12 +287,52 @@ class Grid:
             rr, cc = np.nonzero(both)
             rr = rr + r0
             cc = cc + c0
-            src = rr * nx_ + cc
-            dst = (rr + dr) * nx_ + (cc + dc)
-            edges.extend(zip(src.tolist(), dst.tolist(), [cost] * len(src), strict=True))
-        edges.sort()
-        g.add_weighted_edges_from(edges, weight="weight")
+            src_all.append(rr * nx_ + cc)
+            dst_all.append((rr + dr) * nx_ + (cc + dc))
+            cost_all.append(np.full(rr.size, cost))
+        src = np.concatenate(src_all).astype(np.intp)
+        dst = np.concatenate(dst_all).astype(np.intp)
+        costs = np.concatenate(cost_all)
+        order = np.lexsort((dst, src))
+        return src[order], dst[order], costs[order]
+
+    @cached_property
+    def graph(self) -> nx.DiGraph:
+        """8-connected motion graph over the free cells, Euclidean costs in ``"weight"``.
+
+        Nodes are free cell indices (attribute ``"pos"``: the centre). Orthogonal moves cost
+        ``cell_size``, diagonal ones ``sqrt(2) * cell_size``. Blocked cells have no node. A
+        diagonal move is kept only when both orthogonal cells it passes between are free, so
+        that paths never cut the corner of an obstacle. Edges come in both directions. Built
+        once and cached; do not modify it. :attr:`motion_matrix` holds the same edges as a
+        sparse matrix for :mod:`scipy.sparse.csgraph` (also in ``graph.graph[MOTION_MATRIX]``,
+        where :func:`planning.paths.shortest_path` finds it).
+        """
+        g = nx.DiGraph(**{MOTION_MATRIX: self.motion_matrix})
+        free = self.free_indices
+        centres = self.centres
+        g.add_nodes_from((int(i), {"pos": (float(centres[i, 0]), float(centres[i, 1]))})
+                         for i in free)
+        src, dst, costs = self._edges
+        g.add_weighted_edges_from(
+            zip(src.tolist(), dst.tolist(), costs.tolist(), strict=True), weight="weight")
         return g
+
+    @cached_property
+    def motion_matrix(self) -> csr_array:
+        """The motion graph as an (N, N) sparse matrix over all cells: entry (u, v) is the
+        Euclidean cost of the move u -> v (:attr:`graph`'s edges; blocked cells have none).
+
+        Columns are sorted within each row. Read-only: planners copy it to inflate costs.
+        """
+        src, dst, costs = self._edges
+        n = self.n_cells
+        indptr = np.zeros(n + 1, dtype=np.intp)
+        np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
+        matrix = csr_array((costs, dst, indptr), shape=(n, n))
+        for arr in (matrix.data, matrix.indices, matrix.indptr):
+            arr.setflags(write=False)
+        return matrix
 
     def reachable(self, cells: ArrayLike) -> NDArray[np.bool_]:
         """Mask (N,) of the cells reachable in :attr:`graph` from any of ``cells``.
@@ -308,11 +344,9 @@ class Grid:
         if blocked.size:
             raise ValueError(f"cells {blocked[:5].tolist()} are blocked, expected free cells")
         out = np.zeros(self.n_cells, dtype=bool)
-        seen: set[int] = set()
-        for c in idx.tolist():
-            if c not in seen:
-                seen |= nx.descendants(self.graph, c) | {c}
-        out[list(seen)] = True
+        if idx.size:
+            order = breadth_first_order_many(self.motion_matrix, np.unique(idx))
+            out[order] = True
         return out
 
     def with_blocked(self, extra: ArrayLike) -> Grid:
@@ -440,3 +474,14 @@ def _split_starts(length: int, parts: int) -> NDArray[np.intp]:
     sizes = np.full(parts, length // parts)
     sizes[: length % parts] += 1
     return np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.intp)
+
+
+def breadth_first_order_many(matrix: csr_array, sources: NDArray[np.intp]) -> NDArray[np.intp]:
+    """Every node reachable from any of ``sources`` in the directed sparse graph ``matrix``
+    (one :func:`scipy.sparse.csgraph.breadth_first_order` per source not yet reached)."""
+    seen = np.zeros(matrix.shape[0], dtype=bool)
+    for source in sources.tolist():
+        if not seen[source]:
+            seen[breadth_first_order(matrix, source, directed=True,
+                                     return_predecessors=False)] = True
+    return np.flatnonzero(seen)

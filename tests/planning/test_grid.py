@@ -215,3 +215,24 @@ def test_reachable_and_with_blocked():
     assert set(pruned.graph.nodes) == set(np.flatnonzero(cols < 2).tolist())
     with pytest.raises(ValueError, match="blocked"):
         grid.reachable([2])
+
+
+def test_motion_matrix_holds_the_graph_and_reachable_matches_networkx():
+    rng = np.random.default_rng(4)
+    grid = Grid(9, 7, 0.5, blocked=rng.random((7, 9)) < 0.35)
+    m = grid.motion_matrix
+    assert m.shape == (grid.n_cells, grid.n_cells)
+    edges = {(int(u), int(v)): float(w) for u, v, w in grid.graph.edges(data="weight")}
+    coo = m.tocoo()
+    assert {(int(u), int(v)): float(w)
+            for u, v, w in zip(coo.row, coo.col, coo.data, strict=True)} == edges
+    for row in range(grid.n_cells):  # sorted columns: networkx's adjacency order
+        cols = m.indices[m.indptr[row]:m.indptr[row + 1]].tolist()
+        if grid.free[row]:
+            assert cols == sorted(cols) == list(grid.graph.successors(row))
+        else:
+            assert cols == []
+    for start in grid.free_indices[:6].tolist():
+        want = nx.descendants(grid.graph, start) | {start}
+        assert set(np.flatnonzero(grid.reachable([start])).tolist()) == want
+    assert not grid.reachable(np.zeros(0, dtype=int)).any()

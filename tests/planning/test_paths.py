@@ -315,3 +315,104 @@ def test_direct_path_falls_back_to_the_shortest_route_when_avoidance_breaks_the_
         assert r.q is None
         np.testing.assert_array_equal(r.cells, straight)
     assert plan.total_cost == pytest.approx(2 * d_st)
+
+
+# --------------------------------------------------------------------------- sparse search
+
+
+def networkx_path(graph, s, t, weight="weight"):
+    return nx.single_source_dijkstra(graph, s, t, weight=weight)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_sparse_search_returns_networkx_paths_ties_included(seed):
+    """On open and cluttered grids (where many paths tie in cost), with Euclidean and with
+    alpha-inflated costs, shortest_path (scipy's Dijkstra plus networkx's tie rule) returns the
+    very cells networkx's Dijkstra returns, at the same floating-point cost."""
+    rng = np.random.default_rng(seed)
+    grid = random_grid(seed, 14, 11, density=0.0 if seed % 2 else 0.2)
+    free = grid.free_indices
+    costs = EdgeCosts(grid.graph, 1.5 + seed % 3)
+    for _ in range(12):
+        s, t = (int(c) for c in rng.choice(free, 2))
+        try:
+            want_cost, want = networkx_path(grid.graph, s, t)
+        except nx.NetworkXNoPath:
+            with pytest.raises(UnreachableError):
+                shortest_path(grid.graph, s, t)
+            continue
+        got = shortest_path(grid.graph, s, t)
+        assert got.cells.tolist() == want
+        assert got.cost == want_cost
+        # the same under the working costs, inflated along the paths found so far
+        inflated_cost, inflated = networkx_path(grid.graph, s, t, lambda u, v, d: costs(u, v, d))
+        got = shortest_path(grid.graph, s, t, weight=costs)
+        assert got.cells.tolist() == inflated
+        assert got.cost == inflated_cost
+        costs.inflate(got.cells)
+
+
+def test_sparse_search_on_a_large_open_grid():
+    """Corner to corner of a 120 x 120 open grid: a long walk back through many ties."""
+    grid = Grid(120, 120, 1.0)
+    for s, t in ((0, grid.n_cells - 1), (119, 120 * 119), (5, 120 * 60 + 100)):
+        want_cost, want = networkx_path(grid.graph, s, t)
+        got = shortest_path(grid.graph, s, t)
+        assert got.cells.tolist() == want
+        assert got.cost == want_cost
+
+
+def test_path_lengths_equal_networkx_both_ways():
+    from rmipp.planning.paths import path_lengths
+
+    grid = random_grid(3, density=0.3)
+    costs = EdgeCosts(grid.graph, 3.0, symmetric=False)
+    s = int(grid.free_indices[0])
+    costs.inflate(shortest_path(grid.graph, s, int(grid.free_indices[-1])).cells)
+    fwd = path_lengths(costs.matrix, s)
+    back = path_lengths(costs.matrix, s, reverse=True)
+    weight = lambda u, v, d: costs(u, v, d)  # noqa: E731
+    want_fwd = nx.single_source_dijkstra_path_length(grid.graph, s, weight=weight)
+    want_back = nx.single_source_dijkstra_path_length(grid.graph.reverse(), s,
+                                                      weight=lambda u, v, d: costs(v, u, d))
+    for dist, want in ((fwd, want_fwd), (back, want_back)):
+        assert set(np.flatnonzero(np.isfinite(dist)).tolist()) == set(want)
+        for c, d in want.items():
+            assert dist[c] == pytest.approx(d, rel=1e-12)
+
+
+def test_edge_costs_inflate_once_per_distinct_edge_and_keep_the_dict_view():
+    grid = Grid(4, 3, 1.0)
+    costs = EdgeCosts(grid.graph, 2.0)
+    path = [0, 1, 2, 1, 0, 5]  # 0 -> 1 twice (and 1 -> 0 as its reverse), then a diagonal
+    costs.inflate(path)
+    assert costs.costs[0, 1] == 2.0
+    assert costs.costs[1, 0] == 2.0
+    assert costs.costs[1, 2] == 2.0
+    assert costs.costs[2, 1] == 2.0
+    assert costs.costs[0, 5] == pytest.approx(2.0 * math.sqrt(2.0))
+    assert costs.costs[5, 0] == pytest.approx(2.0 * math.sqrt(2.0))
+    assert costs.costs[4, 5] == 1.0
+    assert costs.cost(path) == pytest.approx(8.0 + 2.0 * math.sqrt(2.0))
+    assert costs(0, 1, {}) == 2.0
+    assert grid.graph.edges[0, 1]["weight"] == 1.0  # the grid's graph is never touched
+    one_way = EdgeCosts(grid.graph, 3.0, symmetric=False)
+    one_way.inflate([0, 1])
+    assert (one_way.costs[0, 1], one_way.costs[1, 0]) == (3.0, 1.0)
+    with pytest.raises(ValueError, match="not joined by an edge"):
+        costs.inflate([0, 2])
+    with pytest.raises(ValueError, match="not joined by an edge"):
+        costs.cost([0, 7])
+
+
+def test_edge_costs_of_a_plain_networkx_graph():
+    g = nx.DiGraph()
+    g.add_weighted_edges_from([(0, 1, 1.0), (1, 2, 1.0), (0, 2, 2.5), (2, 0, 1.0)])
+    costs = EdgeCosts(g, 2.0)
+    assert shortest_path(g, 0, 2, weight=costs).cells.tolist() == [0, 1, 2]
+    costs.inflate([0, 1, 2])
+    assert shortest_path(g, 0, 2, weight=costs).cells.tolist() == [0, 2]
+    named = nx.DiGraph()
+    named.add_edge("a", "b", weight=1.0)
+    with pytest.raises(ValueError, match="integer cells"):
+        EdgeCosts(named, 2.0)
