@@ -3,6 +3,8 @@
 * ``plan_team`` for n = 7 robots over one area (target: under 0.5 s), without and with a budget.
 * ``select_meetings`` for n = 5, F = 1, K = 10 placements per subarea, with a distance-based
   link probability (log-distance path loss, logistic reception); time reported.
+* Side by side in one run (CPU time): the path searches against networkx's Dijkstra, and
+  ``plan_team`` with and without its covariance checks.
 
 Run: ``.venv/bin/python -m pytest benchmarks/bench_planning.py --benchmark-enable
 -p no:cacheprovider -s``.
@@ -11,6 +13,7 @@ Run: ``.venv/bin/python -m pytest benchmarks/bench_planning.py --benchmark-enabl
 from __future__ import annotations
 
 import contextlib
+import time
 
 import numpy as np
 import pytest
@@ -116,3 +119,58 @@ def test_select_meetings_paper_configuration(benchmark):
             "random": meeting.random_subarea, "p_r_random": meeting.random_score.mean,
         }
     print(f"select_meetings 25x25 m=3 f=10 K=10 n=5 F=1: {benchmark.stats.stats.mean:.2f} s")
+
+
+def _cpu_best(fn, rounds: int = 7) -> float:
+    best = float("inf")
+    for _ in range(rounds):
+        start = time.process_time()
+        fn()
+        best = min(best, time.process_time() - start)
+    return best
+
+
+def test_paths_sparse_vs_networkx(team_case):
+    """The planner's path searches (scipy's Dijkstra with networkx's tie order) against
+    networkx's Dijkstra on the same inflated costs, side by side (CPU time, one run): the same
+    cells and costs, and the ratio."""
+    import networkx as nx
+
+    from rmipp.planning.paths import EdgeCosts, shortest_path
+
+    grid = team_case[0]
+    costs = EdgeCosts(grid.graph, 2.0)
+    rng = np.random.default_rng(1)
+    pairs = [tuple(int(c) for c in rng.choice(grid.free_indices, 2)) for _ in range(40)]
+    for s, t in pairs[:10]:
+        costs.inflate(shortest_path(grid.graph, s, t, weight=costs).cells)
+
+    def weight(u, v, d):
+        return costs(u, v, d)
+
+    for s, t in pairs:
+        want_cost, want = nx.single_source_dijkstra(grid.graph, s, t, weight=weight)
+        got = shortest_path(grid.graph, s, t, weight=costs)
+        assert got.cells.tolist() == want
+        assert got.cost == want_cost
+    ours = _cpu_best(lambda: [shortest_path(grid.graph, s, t, weight=costs) for s, t in pairs])
+    theirs = _cpu_best(lambda: [nx.single_source_dijkstra(grid.graph, s, t, weight=weight)
+                                for s, t in pairs])
+    print(f"\n40 path searches on 25 x 25: sparse {ours * 1e3:.1f} ms CPU, networkx "
+          f"{theirs * 1e3:.1f} ms CPU: {theirs / ours:.1f}x")
+
+
+def test_plan_team_checked_vs_unchecked(team_case):
+    """plan_team with the covariance checks (each distinct matrix once) and without them (for
+    covariances the caller built, as the mission does), side by side: identical plans."""
+    grid, starts, goals, area, covs, sensed = team_case
+    kwargs = {"starts": starts, "goals": goals, "area_cells": area, "covariances": covs,
+              "sensed": sensed, "alpha": 2.0}
+    checked = plan_team(grid, **kwargs)
+    unchecked = plan_team(grid, check_covariances=False, **kwargs)
+    assert [r.cells.tolist() for r in checked.robots] == [r.cells.tolist()
+                                                         for r in unchecked.robots]
+    with_checks = _cpu_best(lambda: plan_team(grid, **kwargs), 5)
+    without = _cpu_best(lambda: plan_team(grid, check_covariances=False, **kwargs), 5)
+    print(f"\nplan_team n=7: checked {with_checks * 1e3:.1f} ms CPU, unchecked "
+          f"{without * 1e3:.1f} ms CPU: {with_checks / without:.2f}x")

@@ -64,16 +64,27 @@ class Selection:
 
 
 def _factor(k: NDArray[np.float64]) -> NDArray[np.float64] | None:
-    """Lower Cholesky factor (zero upper triangle, Fortran order) or None if not PD."""
-    chol, info = lapack.dpotrf(k, lower=1, clean=1)
+    """Lower Cholesky factor (zero upper triangle, Fortran order) or None if not PD.
+
+    ``k`` is a symmetric C-order block the caller owns (a fancy-indexed copy): its transpose is
+    the same matrix in Fortran order, factorised in place without the transposing copy LAPACK
+    would otherwise need; ``k`` is overwritten.
+    """
+    chol, info = lapack.dpotrf(k.T, lower=1, clean=1, overwrite_a=1)
     return chol if info == 0 else None
 
 
-def _validate(covariance: ArrayLike) -> NDArray[np.float64]:
-    """Check shape, finiteness and symmetry; returns the matrix (symmetrised if needed)."""
+def _validate(covariance: ArrayLike, check: bool = True) -> NDArray[np.float64]:
+    """Check shape, finiteness and symmetry; returns the matrix (symmetrised if needed).
+
+    With ``check=False`` only the shape is checked: for matrices the code built itself,
+    finite and exactly symmetric by construction (an SE kernel of the cell centres).
+    """
     sigma = np.asarray(covariance, dtype=float)
     if sigma.ndim != 2 or sigma.shape[0] != sigma.shape[1]:
         raise ValueError(f"covariance of shape {sigma.shape}: expected a square (N, N) matrix")
+    if not check:
+        return sigma
     if not np.all(np.isfinite(sigma)):
         raise ValueError("covariance contains NaN or infinite values: expected finite")
     if sigma.shape[0] == 0:
@@ -81,6 +92,8 @@ def _validate(covariance: ArrayLike) -> NDArray[np.float64]:
     scale = float(np.mean(np.diag(sigma)))
     if scale <= 0.0:
         raise ValueError(f"covariance diagonal mean {scale}: expected positive variances")
+    if np.array_equal(sigma, sigma.T):  # the common case, without the temporaries below
+        return sigma
     asym = float(np.max(np.abs(sigma - sigma.T)))
     if asym > 1e-8 * max(scale, float(np.max(np.abs(sigma)))):
         raise ValueError(f"covariance is not symmetric (max |S - S^T| = {asym:.3g})")
@@ -125,9 +138,10 @@ def _index_set(values: ArrayLike | None, n: int, name: str) -> NDArray[np.bool_]
 
 
 def _inputs(
-    covariance: ArrayLike, candidates: ArrayLike | None, sensed: ArrayLike | None
+    covariance: ArrayLike, candidates: ArrayLike | None, sensed: ArrayLike | None,
+    check: bool = True,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
-    sigma = _validate(covariance)
+    sigma = _validate(covariance, check)
     n = sigma.shape[0]
     cand = np.ones(n, dtype=bool) if candidates is None else _index_set(candidates, n, "candidates")
     sens = _index_set(sensed, n, "sensed")
@@ -208,14 +222,17 @@ class _GreedyState:
             if chol is None:
                 return False
             if self.full:
-                prec, info = lapack.dpotri(chol, lower=1)  # lower triangle of inv(S_UU)
+                # lower triangle of inv(S_UU), the upper one zero as in the factor
+                prec, info = lapack.dpotri(chol, lower=1, overwrite_c=1)
                 if info != 0:
                     return False
-                prec += np.tril(prec, -1).T
+                prec += prec.T  # the full matrix, its diagonal doubled (exactly)
+                prec.flat[:: prec.shape[0] + 1] *= 0.5
                 self.prec = prec
                 self.prec_diag = np.diag(prec)
             else:
-                inv_l, info = lapack.dtrtri(chol, lower=1)  # inv(S_UU) = inv(L)^T inv(L)
+                # inv(S_UU) = inv(L)^T inv(L), in place of the factor
+                inv_l, info = lapack.dtrtri(chol, lower=1, overwrite_c=1)
                 if info != 0:
                     return False
                 self.prec_diag = np.einsum("ij,ij->j", inv_l, inv_l)
@@ -223,13 +240,15 @@ class _GreedyState:
             self.prec = np.zeros((0, 0), order="F")
             self.prec_diag = np.zeros(0)
         ci = self.cand_idx
-        cond = np.asfortranarray(sigma[np.ix_(ci, ci)]) if self.full else None
+        # S_CC and S_AC in Fortran order as the transposes of their (symmetric) C-order copies
+        cond = sigma[np.ix_(ci, ci)].T if self.full else None
         cond_diag = np.diag(sigma)[ci].copy()
         if sensed_idx.size and ci.size:
             chol = _factor(sigma[np.ix_(sensed_idx, sensed_idx)])
             if chol is None:
                 return False
-            w = solve_triangular(chol, sigma[np.ix_(sensed_idx, ci)], lower=True)
+            w = solve_triangular(chol, sigma[np.ix_(ci, sensed_idx)].T, lower=True,
+                                 overwrite_b=True, check_finite=False)
             cond_diag -= np.einsum("ij,ij->j", w, w)
             if cond is not None:
                 cond -= w.T @ w
@@ -283,6 +302,7 @@ def information_gains(
     *,
     candidates: ArrayLike | None = None,
     sensed: ArrayLike | None = None,
+    check: bool = True,
 ) -> NDArray[np.float64]:
     """Mutual-information gain of sensing each location next (Krause et al. 2008, eq. 6).
 
@@ -295,6 +315,10 @@ def information_gains(
         Locations that may be picked (e.g. the robot's area); all if omitted.
     sensed : index array (duplicates allowed) or bool mask, optional
         The sensed set A (own measurements and paths planned by earlier robots).
+    check : bool
+        Check that the covariance is finite and symmetric (default). ``False`` skips both
+        passes over the N x N matrix, for a covariance the caller built itself and knows to be
+        finite and exactly symmetric (as :func:`~rmipp.planning.gp.se_kernel` returns it).
 
     Returns
     -------
@@ -308,7 +332,7 @@ def information_gains(
     Cholesky factorisation; sigma^2(y | A) = S_yy - |L_A^{-1} S_Ay|^2 with L_A = chol(S_AA).
     Cost O(|U|^3 + |A|^3 + |A|^2 N).
     """
-    sigma, cand, sens = _inputs(covariance, candidates, sensed)
+    sigma, cand, sens = _inputs(covariance, candidates, sensed, check)
     return _GreedyState(sigma, cand, sens, full=False).gains()
 
 

@@ -30,7 +30,7 @@ from scipy.sparse import csr_array
 from scipy.sparse.csgraph import dijkstra
 
 from rmipp.planning.grid import MOTION_MATRIX, Grid
-from rmipp.planning.information import information_gains
+from rmipp.planning.information import _validate, information_gains
 
 __all__ = [
     "EdgeCosts",
@@ -55,7 +55,8 @@ GainFunction = Callable[[NDArray[np.intp], NDArray[np.intp]], NDArray[np.float64
 
 def _exact_gains(covariance: NDArray[np.float64], candidates: NDArray[np.intp],
                  sensed: NDArray[np.intp]) -> NDArray[np.float64]:
-    return information_gains(covariance, candidates=candidates, sensed=sensed)
+    """Exact gains on a covariance :func:`plan_team` has already checked (once per matrix)."""
+    return information_gains(covariance, candidates=candidates, sensed=sensed, check=False)
 
 
 class UnreachableError(ValueError):
@@ -425,6 +426,7 @@ def plan_team(
     budget: float | None = None,
     symmetric: bool = True,
     gains: Sequence[GainFunction] | None = None,
+    check_covariances: bool = True,
 ) -> TeamPlan:
     """Sequential greedy informative paths for the team over one area (paper Alg. 1 l. 15-19).
 
@@ -463,6 +465,10 @@ def plan_team(
         ``gains[k](candidates, sensed) -> (N,)`` instead of a covariance: robot k's information
         gains (for example :class:`planning.local_information.LocalGains`, which needs no N x N
         matrix).
+    check_covariances : bool
+        Check each distinct covariance (robots may share one) once for finiteness and symmetry
+        (default). ``False`` skips the check, for covariances the caller built itself, finite
+        and exactly symmetric (an SE kernel of the cell centres).
 
     Returns
     -------
@@ -502,6 +508,11 @@ def plan_team(
                 raise ValueError(
                     f"covariances[{k}] must have shape ({big_n}, {big_n}), got {c.shape}"
                 )
+        checked: dict[int, NDArray[np.float64]] = {}
+        for k, c in enumerate(covs):
+            if id(c) not in checked:
+                checked[id(c)] = _validate(c, check_covariances)
+            covs[k] = checked[id(c)]
         gains = [partial(_exact_gains, c) for c in covs]
     if len(gains) != n:
         what = "one matrix" if covariances is not None else "one gain function"

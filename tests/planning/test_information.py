@@ -301,3 +301,34 @@ def test_rounding_asymmetry_is_symmetrised_not_fatal():
     np.testing.assert_allclose(information_gains(sym + skew, sensed=[2, 5]),
                                information_gains(sym + 0.5 * (skew + skew.T), sensed=[2, 5]),
                                rtol=1e-9, atol=1e-12)
+
+
+def test_unchecked_gains_equal_checked_gains_on_a_kernel_the_code_built():
+    """check=False skips the finiteness and symmetry passes only: on an SE kernel (exactly
+    symmetric, as the mission builds it) the gains are the same to the bit."""
+    from rmipp.planning.gp import se_kernel
+
+    pts = grid_points(12)
+    cov = se_kernel(pts, None, 1.2, 2.5)
+    cov[np.diag_indices_from(cov)] += 0.01
+    assert np.array_equal(cov, cov.T)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        sensed = rng.choice(len(pts), 20, replace=False)
+        cand = rng.random(len(pts)) < 0.4
+        checked = information_gains(cov, candidates=cand, sensed=sensed)
+        unchecked = information_gains(cov, candidates=cand, sensed=sensed, check=False)
+        np.testing.assert_array_equal(checked, unchecked)
+
+
+def test_the_checks_still_refuse_bad_user_input():
+    bad = SIGMA10.copy()
+    bad[0, 1] += 1e-3
+    with pytest.raises(ValueError, match="not symmetric"):
+        information_gains(bad)
+    bad = SIGMA10.copy()
+    bad[3, 3] = math.nan
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        information_gains(bad)
+    with pytest.raises(ValueError, match=r"expected a square \(N, N\) matrix"):
+        information_gains(np.ones((3, 4)), check=False)

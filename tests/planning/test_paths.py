@@ -416,3 +416,32 @@ def test_edge_costs_of_a_plain_networkx_graph():
     named.add_edge("a", "b", weight=1.0)
     with pytest.raises(ValueError, match="integer cells"):
         EdgeCosts(named, 2.0)
+
+
+def test_plan_team_checks_each_distinct_covariance_once(monkeypatch):
+    import rmipp.planning.paths as paths_module
+
+    grid = Grid(8, 6, 1.0)
+    shared = covariance(grid, length=1.5)
+    other = covariance(grid, length=2.5)
+    calls = []
+    real = paths_module._validate
+
+    def counting(c, check=True):
+        calls.append((id(c), check))
+        return real(c, check)
+
+    monkeypatch.setattr(paths_module, "_validate", counting)
+    kwargs = {"starts": [0, 8, 16], "goals": [47, 39, 31], "area_cells": np.arange(grid.n_cells),
+              "alpha": 2.0}
+    plan = plan_team(grid, covariances=[shared, shared, other], **kwargs)
+    assert calls == [(id(shared), True), (id(other), True)]
+    calls.clear()
+    unchecked = plan_team(grid, covariances=[shared, shared, other], check_covariances=False,
+                          **kwargs)
+    assert all(check is False for _, check in calls)
+    assert [r.cells.tolist() for r in unchecked.robots] == [r.cells.tolist() for r in plan.robots]
+    asymmetric = shared.copy()
+    asymmetric[0, 1] += 1e-3
+    with pytest.raises(ValueError, match="not symmetric"):
+        plan_team(grid, covariances=[asymmetric, shared, other], **kwargs)
