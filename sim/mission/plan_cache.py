@@ -19,9 +19,7 @@ cannot be read (truncated, corrupted, another format) is logged and rebuilt.
 
 from __future__ import annotations
 
-import functools
 import hashlib
-import importlib.util
 import json
 import logging
 import os
@@ -37,6 +35,7 @@ from rmipp.planning.grid import Grid
 from rmipp.planning.meeting_io import FORMAT, plan_from_arrays, plan_to_arrays
 from rmipp.planning.meetings import MeetingPlan
 from rmipp.sim.files import atomic_file
+from rmipp.sim.fingerprint import source_fingerprint
 
 __all__ = ["CODE_MODULES", "KEY_VERSION", "cached_plan", "code_fingerprint", "link_arrays",
            "plan_key", "plan_path"]
@@ -70,23 +69,8 @@ def code_fingerprint(modules: Sequence[str] | None = None) -> str:
     return _source_hash(tuple(modules))
 
 
-@functools.cache
 def _source_hash(modules: tuple[str, ...]) -> str:
-    h = hashlib.sha256()
-    for name in modules:
-        spec = importlib.util.find_spec(name)
-        if spec is None or spec.origin is None:
-            raise ValueError(f"cannot locate the source of {name!r} for a cache key")
-        origin = Path(spec.origin)
-        files = (
-            sorted(origin.parent.rglob("*.py"))
-            if spec.submodule_search_locations is not None
-            else [origin]
-        )
-        for path in files:
-            h.update(str(path.relative_to(origin.parent)).encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()
+    return source_fingerprint(modules)
 
 
 def plan_key(

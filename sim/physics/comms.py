@@ -43,6 +43,7 @@ from scipy.spatial import cKDTree
 
 from rmipp.planning.gp import Hyperparameters, fit_hyperparameters
 from rmipp.sim.files import atomic_file
+from rmipp.sim.fingerprint import source_fingerprint
 from rmipp.sim.physics.geometry import as_points
 from rmipp.sim.physics.radio import ObstacleCounter, RadioModel, _count
 
@@ -56,6 +57,8 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 _CACHE_VERSION = 1
+#: Modules whose source enters the cache key (the GP fit of the communication maps).
+FIT_MODULES = ("rmipp.planning.gp", "rmipp.planning.likelihood")
 #: ``storage="auto"`` keeps the dense N x N matrix up to this many free cells (8 MiB of
 #: float64; the shipped worlds have at most 625 cells), and evaluates pairs on demand above.
 DENSE_MAX_CELLS = 1024
@@ -561,6 +564,8 @@ def _cache_key(
     if not dense:  # dense maps keep the key (and the cache files) of before
         settings = (*settings, "on_demand")
     h.update(repr(settings).encode())
+    # the communication GPs are fitted by this code: a change of it is a miss
+    h.update(source_fingerprint(FIT_MODULES).encode())
     h.update(np.ascontiguousarray(pts, dtype="<f8").tobytes())
     h.update(np.ascontiguousarray(mask, dtype=np.uint8).tobytes())
     h.update(np.ascontiguousarray(walls, dtype="<i8").tobytes())
