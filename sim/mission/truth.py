@@ -11,9 +11,11 @@ and the record names it (:data:`REFERENCES`).
 The fit is warm-started at moment estimates of the window (:func:`moment_start`): the field's
 standard deviation over the grid and the length scale whose SE correlation
 ``exp(-h^2 / (2 l^2))`` at one cell ``h`` equals the field's lag-one correlation. Started at the
-prior length instead (3 m), the fit stopped on its lower bound l = 0.02 m on 2 of the first 4
-seeds of ``raster_terrain`` (log likelihood -673 against -287 at l = 1.05 m on seed 0); from the
-moment start none of the first 12 did.
+prior length instead (3 m), the fit of c9961cd stopped on its lower bound l = 0.02 m on 2 of the
+first 4 seeds of ``raster_terrain`` (log likelihood -673 against -287 at l = 1.05 m on seed 0);
+from the moment start none of the first 12 did. The fit of db3853f restarts a fit that stops on a
+bound and reaches the same optima from either start on those 4 seeds; the moment start stays, a
+start near the optimum.
 """
 
 from __future__ import annotations

@@ -29,7 +29,9 @@ class MotionConfig:
     control_rate : float
         Controller frequency, Hz (> 0, at most 1 / time_step). Default 20.
     time_step : float
-        Physics time step, seconds (> 0). Default 1/240.
+        Physics time step, seconds (> 0). Default 1/60 (chosen by measurement,
+        benchmarks/physics_settings.py; kinematic missions are the same for any step that
+        divides the control period).
     max_area_time : float
         Simulated seconds allowed per area before the robots time out (> 0). Default 600.
     """
@@ -42,7 +44,7 @@ class MotionConfig:
     max_turn_rate: real(0.0, lo_open=True) = 1.5
     arrival_tolerance: real(0.0, lo_open=True) = 0.25
     control_rate: real(0.0, lo_open=True) = 20.0
-    time_step: real(0.0, lo_open=True) = 1.0 / 240.0
+    time_step: real(0.0, lo_open=True) = 1.0 / 60.0
     max_area_time: real(0.0, lo_open=True) = 600.0
 
 
