@@ -45,6 +45,7 @@ __all__ = [
     "Attacker",
     "ByzantineAttacker",
     "ConsensusResult",
+    "Exchanges",
     "PaperAttacker",
     "StubbornAttacker",
     "linear_step",
@@ -235,6 +236,26 @@ def _rank(keys: NDArray) -> NDArray[np.intp]:
 
 def _wmsr(x: NDArray, heard: NDArray, m: NDArray, F: int) -> NDArray:
     """W-MSR step on validated input (see :func:`wmsr_step`)."""
+    return _wmsr_average(x, *_wmsr_kept(x, heard, m, F))
+
+
+def _wmsr_average(x: NDArray, recv: NDArray, kept: NDArray) -> NDArray:
+    """Each robot's own value averaged with the values it kept, equal weights ``1 / (1 + k)``.
+
+    Only the kept values are summed, so huge trimmed values cannot swamp them.
+    """
+    total = x + np.where(kept, recv, 0.0).sum(axis=-1)
+    return total / (1.0 + kept.sum(axis=-1))
+
+
+def _wmsr_kept(x: NDArray, heard: NDArray, m: NDArray, F: int) -> tuple[NDArray, NDArray]:
+    """The values every robot received and which of them W-MSR keeps (LeBlanc et al. 2013).
+
+    Returns ``recv`` and ``kept``, both (receiver i, component k, sender j): ``recv`` is what
+    ``j`` sent ``i``, ``kept`` True where ``i`` heard ``j`` and did not trim that value. Among
+    equal values on a trimmed side the lower-indexed sender is trimmed first (any choice leaves
+    the same multiset, hence the same average).
+    """
     n, d = x.shape
     recv = np.moveaxis(m, 0, -1)  # (receiver i, component k, sender j)
     h = np.broadcast_to(heard.T[:, None, :], (n, d, n))
@@ -243,16 +264,45 @@ def _wmsr(x: NDArray, heard: NDArray, m: NDArray, F: int) -> NDArray:
     less = h & (recv < own)
     # rank among the strictly larger values, largest first, and among the strictly smaller,
     # smallest first; ties in any order (dropping either of two equal values leaves the same
-    # multiset). Only the kept values are summed, so huge attacker values cannot swamp them.
+    # multiset).
     rank_hi = _rank(-np.where(greater, recv, -np.inf))
     rank_lo = _rank(np.where(less, recv, np.inf))
     removed = (greater & (rank_hi < F)) | (less & (rank_lo < F))
-    kept = h & ~removed
-    total = x + np.where(kept, recv, 0.0).sum(axis=-1)
-    return total / (1.0 + kept.sum(axis=-1))
+    return recv, h & ~removed
 
 
 # ----------------------------------------------------------------------------- the run
+
+
+@dataclass(frozen=True)
+class Exchanges:
+    """What every robot received and kept in each round of a consensus run. Arrays read-only.
+
+    Recorded only on request (``run_consensus(..., exchanges=True)``) so that a viewer can show
+    how W-MSR trimmed each value (LeBlanc et al. 2013, Sec. III); recording changes no number
+    of the run.
+
+    Attributes
+    ----------
+    received : ndarray, shape (rounds, n, n, d)
+        ``received[t, j, i, k]`` is component ``k`` of the value robot ``i`` used from robot
+        ``j`` in round ``t`` (what ``j`` sent that round; for ``"sw-msr"`` the latest value
+        remembered from ``j`` within the window), NaN where ``i`` had none from ``j``, and on
+        the diagonal (a robot's own value is ``history[t, i]`` of the run).
+    kept : ndarray of bool, shape (rounds, n, n, d)
+        True where ``i`` averaged that value in. A finite ``received`` that is not kept was
+        trimmed by W-MSR; linear consensus keeps every value it receives. Among equal values on
+        a trimmed side the lower-indexed sender counts as trimmed. A compromised robot's row is
+        what the rule would have kept; its new state is its behaviour's.
+    """
+
+    received: NDArray[np.float64]
+    kept: NDArray[np.bool_]
+
+    @property
+    def trimmed(self) -> NDArray[np.bool_]:
+        """(rounds, n, n, d): True where a received value was trimmed."""
+        return np.isfinite(self.received) & ~self.kept
 
 
 @dataclass(frozen=True)
@@ -286,6 +336,8 @@ class ConsensusResult:
         True for a run of zero rounds; None when not checked.
     rule, F, window : str, int, int
         The settings of the run.
+    exchanges : Exchanges or None
+        Per round, the values every robot received and kept (``exchanges=True``), else None.
     """
 
     final: NDArray[np.float64]
@@ -300,6 +352,7 @@ class ConsensusResult:
     rule: str
     F: int
     window: int
+    exchanges: Exchanges | None = None
 
 
 def _graph_stream(graphs: GraphSource) -> Callable[[int], ArrayLike | None]:
@@ -368,6 +421,7 @@ def run_consensus(
     check_robustness: bool | None = None,
     seed: int | None = None,
     beyond_tolerance: bool = False,
+    exchanges: bool = False,
 ) -> ConsensusResult:
     """Run consensus rounds until the normal robots agree within ``tol``.
 
@@ -406,6 +460,9 @@ def run_consensus(
     beyond_tolerance : bool
         Accept more than ``F`` attackers (W-MSR still trims ``F`` values each side, so its
         guarantee is void): for experiments that show where it ends. Default False.
+    exchanges : bool
+        Also return, per round, the values every robot received and which it kept
+        (:class:`Exchanges`); the states computed are the same either way. Default False.
 
     Returns
     -------
@@ -476,6 +533,8 @@ def run_consensus(
     realised: list[NDArray[np.bool_]] = []
     memory = np.zeros((n, n, d))  # sw-msr: memory[j, i] last value i heard from j
     last_heard = np.full((n, n), -window - 1)  # round of that value
+    received: list[NDArray[np.float64]] = []  # exchanges=True: per round (j, i, k)
+    kept: list[NDArray[np.bool_]] = []
     t = 0
     while t < max_rounds and not (spreads[-1] <= tol).all():
         raw = next_graph(t)
@@ -495,10 +554,19 @@ def run_consensus(
 
         if rule == "linear":
             proposed = _linear(x, adjacency, messages, w_linear)
+            if exchanges:
+                heard = np.broadcast_to(adjacency[:, :, None], messages.shape)
+                received.append(np.where(heard, messages, np.nan))
+                kept.append(heard.copy())
         else:
             memory[adjacency] = messages[adjacency]
             last_heard[adjacency] = t
-            proposed = _wmsr(x, last_heard > t - window, memory, F)
+            recv, keep = _wmsr_kept(x, last_heard > t - window, memory, F)
+            proposed = _wmsr_average(x, recv, keep)
+            if exchanges:  # (receiver, component, sender) -> (sender, receiver, component)
+                heard = np.broadcast_to((last_heard > t - window).T[:, None, :], recv.shape)
+                received.append(np.transpose(np.where(heard, recv, np.nan), (2, 0, 1)))
+                kept.append(np.transpose(keep, (2, 0, 1)))
 
         for robot, behaviour in attackers.items():
             proposed[robot] = _attacker_output(
@@ -542,4 +610,13 @@ def run_consensus(
         rule=rule,
         F=F,
         window=window,
+        exchanges=_exchanges(received, kept, (n, d)) if exchanges else None,
     )
+
+
+def _exchanges(received: list[NDArray], kept: list[NDArray], shape: tuple[int, int]) -> Exchanges:
+    """The per-round lists as read-only (rounds, n, n, d) stacks."""
+    n, d = shape
+    if not received:
+        return Exchanges(_readonly(np.zeros((0, n, n, d))), _readonly(np.zeros((0, n, n, d), bool)))
+    return Exchanges(_readonly(np.stack(received)), _readonly(np.stack(kept)))

@@ -540,3 +540,85 @@ def test_agreement_within_a_zero_tolerance_is_convergence():
     result = run_consensus(np.full((4, 2), 0.5), complete(4), F=1, tol=0.0, max_rounds=5)
     assert result.converged
     np.testing.assert_array_equal(result.final, np.full((4, 2), 0.5))
+
+
+# ----------------------------------------------------------------------------- exchanges
+
+
+def wmsr_kept_loop(own, received, F):
+    """The values W-MSR keeps from ``received`` (the definition, LeBlanc et al. 2013)."""
+    above = sorted(v for v in received if v > own)
+    below = sorted(v for v in received if v < own)
+    return sorted(above[: max(len(above) - F, 0)] + below[F:] + [v for v in received if v == own])
+
+
+@st.composite
+def exchange_runs(draw):
+    n = draw(st.integers(3, 7))
+    F = draw(st.integers(0, (n - 1) // 2))
+    rule = draw(st.sampled_from(["wmsr", "linear", "sw-msr"]))
+    window = draw(st.integers(1, 3)) if rule == "sw-msr" else 1
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    stack = rng.random((8, n, n)) < draw(st.floats(0.2, 1.0))
+    initial = rng.integers(0, draw(st.integers(1, 5)), size=(n, 2)).astype(float)  # ties
+    kinds = draw(st.lists(st.sampled_from(["stubborn", "byzantine", "paper"]), max_size=F))
+    attackers = {
+        i: {"stubborn": StubbornAttacker(value=[9.0, -9.0]),
+            "byzantine": ByzantineAttacker(low=-7.0, high=7.0),
+            "paper": PaperAttacker(offset=[3.0, 3.0])}[kind]
+        for i, kind in enumerate(kinds)
+    }
+    return initial, stack, F, rule, window, attackers, seed
+
+
+@settings(max_examples=120, deadline=None)
+@given(exchange_runs())
+def test_exchanges_change_no_number_and_match_the_definition(case):
+    initial, stack, F, rule, window, attackers, seed = case
+    kwargs = dict(F=F, rule=rule, window=window, attackers=attackers, seed=seed, max_rounds=8)
+    plain = run_consensus(initial, stack, **kwargs)
+    traced = run_consensus(initial, stack, exchanges=True, **kwargs)
+    assert plain.exchanges is None
+    np.testing.assert_array_equal(plain.history, traced.history)  # bit for bit
+    ex = traced.exchanges
+    n, d = initial.shape
+    assert ex.received.shape == ex.kept.shape == (traced.rounds, n, n, d)
+    assert not ex.received.flags.writeable and not ex.kept.flags.writeable
+    assert np.isnan(ex.received[:, np.arange(n), np.arange(n)]).all()  # own value: not received
+    assert not (ex.kept & np.isnan(ex.received)).any()
+    for t in range(traced.rounds):
+        own = traced.history[t]
+        for i in range(n):
+            for k in range(d):
+                got = ex.received[t, :, i, k]
+                got = got[np.isfinite(got)]
+                kept = np.sort(ex.received[t, ex.kept[t, :, i, k], i, k])
+                expected = sorted(got) if rule == "linear" else wmsr_kept_loop(own[i, k], got, F)
+                np.testing.assert_array_equal(kept, expected)
+                if i not in attackers and rule != "linear":  # the state is that average
+                    assert traced.history[t + 1, i, k] == pytest.approx(
+                        (own[i, k] + kept.sum()) / (1 + len(kept)), rel=1e-12, abs=1e-12)
+    if rule == "linear":
+        assert not ex.trimmed.any()
+
+
+def test_exchanges_show_a_stubborn_attacker_trimmed_by_every_receiver():
+    n, F = 5, 1
+    initial = np.random.default_rng(4).uniform(1.0, 2.0, size=(n, 2))
+    result = run_consensus(initial, complete(n), F=F, attackers={0: StubbornAttacker(value=50.0)},
+                           tol=1e-9, exchanges=True)
+    trimmed = result.exchanges.trimmed  # (rounds, sender, receiver, component)
+    assert result.rounds > 3
+    assert trimmed[:, 0, 1:].all()  # every normal robot drops the attacker's value every round
+    # its one trim on the high side spent, a normal robot trims only the smallest value below
+    # its own, if any
+    own = result.history[:-1, 1:]  # (rounds, normal receivers, component)
+    below = (own[:, None, :, :] < own[:, :, None, :]).any(axis=2)  # (t, i, k): some j below i
+    np.testing.assert_array_equal(trimmed[:, 1:, 1:].sum(axis=1), below.astype(int))
+
+
+def test_exchanges_of_a_run_without_rounds_are_empty():
+    result = run_consensus(np.ones((3, 2)), complete(3), F=1, exchanges=True)
+    assert result.rounds == 0
+    assert result.exchanges.received.shape == (0, 3, 3, 2)
