@@ -121,11 +121,14 @@ class _FileHandler(http.server.SimpleHTTPRequestHandler):
 
 
 @contextlib.contextmanager
-def serve(rrd: Path, rerun: str, home: Path) -> Iterator[str]:
-    """Serve ``rrd`` and the web viewer on 127.0.0.1; yield the viewer URL (``renderer=webgl``).
+def serve(rrd: Path, rerun: str, home: Path, *, proxy: bool = False) -> Iterator[tuple[str, str]]:
+    """Serve ``rrd`` and the web viewer on 127.0.0.1; yield the viewer URL (``renderer=webgl``)
+    and the gRPC proxy URL (empty without ``proxy``).
 
     The recording is served over plain HTTP from its folder and handed to the viewer as a
-    ``url=`` it can load directly; ``rerun --serve-web`` then hosts only the viewer.
+    ``url=`` it can load directly. Without ``proxy`` ``rerun --serve-web`` then hosts only the
+    viewer; with it, also its gRPC proxy, which the page opens as a second ``url=``, so that an
+    SDK can send the viewer blueprints while it shows the recording.
     """
     handler = functools.partial(_FileHandler, directory=str(rrd.parent))
     files = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
@@ -134,7 +137,8 @@ def serve(rrd: Path, rerun: str, home: Path) -> Iterator[str]:
     web, grpc = free_port(), free_port()
     env = {**os.environ, "CI": "1", "HOME": str(home)}  # no analytics file in the real HOME
     cmd = [rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web),
-           "--port", str(grpc), source]
+           "--port", str(grpc), *([] if proxy else [source])]
+    grpc_url = f"rerun+http://127.0.0.1:{grpc}/proxy" if proxy else ""
     log.info("serving: %s", " ".join(cmd))
     # Its own process group: the ``rerun`` entry point starts the viewer binary as a child.
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -147,7 +151,9 @@ def serve(rrd: Path, rerun: str, home: Path) -> Iterator[str]:
             _stop(proc)
             err = proc.communicate(timeout=10)[1].decode(errors="replace")[-2000:]
             raise RenderError(f"rerun --serve-web failed: {err}") from None
-        yield f"{base}/?url={urllib.parse.quote(source, safe='')}&renderer=webgl"
+        urls = [source, *([grpc_url] if proxy else [])]
+        query = "&".join(f"url={urllib.parse.quote(u, safe='')}" for u in urls)
+        yield f"{base}/?{query}&renderer=webgl", grpc_url
     finally:
         _stop(proc)
         files.shutdown()
@@ -165,9 +171,10 @@ class DevTools:
                 "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--hide-scrollbars",
                 "--no-first-run", "--no-default-browser-check", "--disable-extensions",
                 f"--user-data-dir={profile}", f"--window-size={w},{h}", "about:blank"]
-        # The shell moves the pipe ends to the descriptors Chromium expects (3 in, 4 out).
+        # The shell moves the pipe ends to the descriptors Chromium expects (3 in, 4 out); bash,
+        # since dash takes only one-digit descriptors (a process that loaded rerun has more).
         script = f'exec "$0" "$@" 3<&{read_chrome} 4>&{write_chrome}'
-        self.proc = subprocess.Popen(["sh", "-c", script, chromium, *args],
+        self.proc = subprocess.Popen(["bash", "-c", script, chromium, *args],
                                      pass_fds=(read_chrome, write_chrome),
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                      start_new_session=True)
@@ -266,11 +273,62 @@ def render(rrd: Path, out: Path, *, wait: float = 50.0, shots: int = 1, every: f
                                       for k in range(shots)]
     with tempfile.TemporaryDirectory(prefix="render-") as tmp:
         served = compact(rrd, cli, Path(tmp))
-        with serve(served, cli, Path(tmp)) as url:
+        with serve(served, cli, Path(tmp)) as (url, _):
             log.info("opening %s", url)
             _shoot(browser, url, size, load_size, wait, every, paths, Path(tmp) / "profile",
                    timeout=timeout)
     return paths
+
+
+def render_tabs(rrd: Path, shots: dict[Path, Any], *, wait: float = 50.0,
+                size: tuple[int, int] = (1600, 1000), load_size: tuple[int, int] = (480, 300),
+                timeout: float = 300.0, settle: float = 12.0, chromium: str | None = None,
+                rerun: str | None = None) -> list[Path]:
+    """Load ``rrd`` once and take one screenshot per blueprint of ``shots`` (PNG path ->
+    ``rerun.blueprint.Blueprint``, for example the default layout with another tab open).
+
+    Each blueprint is sent to the viewer over the gRPC proxy of ``rerun --serve-web`` as the
+    active blueprint of the recording's application, then the page is given ``settle`` seconds
+    and captured. Raises as :func:`render`.
+    """
+    import rerun as rr
+    from rerun.chunk import RrdReader
+
+    rrd = Path(rrd)
+    if rrd.suffix != ".rrd" or not rrd.is_file():
+        raise ValueError(f"recording {str(rrd)!r} is not an existing .rrd file")
+    if not shots or any(Path(p).suffix != ".png" for p in shots):
+        raise ValueError(f"shots {list(map(str, shots))}: expected one or more '.png' paths")
+    browser, cli = find_chromium(chromium), find_rerun(rerun)
+    if browser is None or cli is None:
+        raise RenderError("chromium or the rerun CLI was not found")
+    [store] = RrdReader(rrd).recordings()
+    with tempfile.TemporaryDirectory(prefix="render-") as tmp:
+        served = compact(rrd, cli, Path(tmp))
+        with serve(served, cli, Path(tmp), proxy=True) as (url, grpc):
+            tools = DevTools(browser, size, Path(tmp) / "profile")
+            stream = None
+            try:
+                tools.open(url, load_size)
+                stream = rr.RecordingStream(store.application_id,
+                                            recording_id=store.recording_id,
+                                            send_properties=False)
+                stream.connect_grpc(grpc)
+                time.sleep(max(wait - SETTLE, 0.0))
+                _until_still(tools, timeout)
+                tools.resize(size)
+                for path, blueprint in shots.items():
+                    stream.send_blueprint(blueprint, make_active=True)
+                    stream.flush()
+                    time.sleep(settle)
+                    _until_still(tools, timeout, poll=2.0, still=2)
+                    tools.screenshot(Path(path))
+                    log.info("wrote %s", path)
+            finally:
+                tools.close()
+                if stream is not None:
+                    stream.disconnect()
+    return list(shots)
 
 
 def compact(rrd: Path, rerun: str, tmp: Path) -> Path:

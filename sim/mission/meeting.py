@@ -30,6 +30,7 @@ from rmipp.resilience.consensus import (
 )
 from rmipp.resilience.probability import probability_rs_robust
 from rmipp.resilience.robustness import is_rs_robust
+from rmipp.sim.mission.observer import observes, report_exchanges, report_outcome
 from rmipp.sim.mission.results import MeetingOutcome
 from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.physics.comms import ObstacleCounter, RadioModel
@@ -131,6 +132,7 @@ def hyperparameter_consensus(
     sample_graph: Callable[[], NDArray[np.bool_]],
     seed: int,
     F: int | None = None,
+    exchanges: bool = False,
 ) -> tuple[ConsensusResult, str]:
     """Consensus of the team on (s_k, l_k) after the retry rounds (Algorithm 1, line 12).
 
@@ -139,7 +141,8 @@ def hyperparameter_consensus(
     window, every iteration draws a fresh graph (``sample_graph``) and W-MSR becomes the
     sliding-window SW-MSR of Saldana et al. 2017. Compromised robots act as ``[attack]
     behaviour`` says, starting from their own (corrupted) estimates. ``F`` (default
-    ``[consensus] F``) is the number of values W-MSR trims on each side.
+    ``[consensus] F``) is the number of values W-MSR trims on each side; ``exchanges`` also
+    records what every robot received and kept (for an observer; no number changes).
 
     Returns
     -------
@@ -176,6 +179,7 @@ def hyperparameter_consensus(
         tol=sc.consensus.tolerance,
         seed=seed,
         beyond_tolerance=sc.attack.beyond_tolerance,
+        exchanges=exchanges,
     )
     return result, used
 
@@ -263,6 +267,9 @@ def hold_meeting(m: Any, area: int) -> None:
     m.obs.on_consensus(t=m.t, meeting=area, values=history, rule=rule,
                        converged=bool(result is not None and result.converged),
                        probability=float(actual))
+    if result is not None:
+        report_exchanges(m.obs, t=m.t, meeting=area, rule=rule, F=f_eff,
+                         exchanges=result.exchanges, present=present, n=n)
     choice = m._choice(area)
     random = None if choice is None else choice.scores[m.random_subareas[area]]
     random_realised = None
@@ -273,6 +280,7 @@ def hold_meeting(m: Any, area: int) -> None:
         random_realised = _retry(m, spot, rng, m.r).rounds
     m.meetings.append(meeting_outcome(area, choice, random, random_realised, retry, actual,
                                       result, rule, cap=float(m.sc.consensus.max_rounds)))
+    report_outcome(m.obs, t=m.t, meeting=area, outcome=m.meetings[-1])
     m.faults.after_meeting(m, area, present, f_eff, dark, retry)
     value = [math.nan, math.nan] if result is None else result.consensus_value
     who = f"{k} of {n} present, " if k < n else ""
@@ -351,6 +359,7 @@ def _consensus(
         m.sc, initial, attacked, m.rule, union,
         lambda: m.radio.sample_graph(positions, m.world.count_obstacles, rng),
         seed=int(m.streams["consensus"].spawn(1)[0].generate_state(1)[0]), F=f_eff,
+        exchanges=observes(m.obs, "on_consensus_exchanges"),
     )
     for i, (signal, length) in zip(present, result.final, strict=True):
         robot = m.robots[i]

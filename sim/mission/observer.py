@@ -14,19 +14,28 @@ the edge u -> v (v hears u), the diagonal is ignored.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Mapping, Sequence
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from rmipp.resilience.consensus import Exchanges
 
 __all__ = [
     "OBSERVER_METHODS",
     "ComposedObserver",
+    "ConsensusExchangeObserver",
     "FusedMapObserver",
+    "MeetingOutcomeObserver",
     "MissionObserver",
     "NullObserver",
     "Obstacle",
+    "observes",
+    "report_exchanges",
+    "report_outcome",
 ]
 
 log = logging.getLogger(__name__)
@@ -193,6 +202,99 @@ class FusedMapObserver(Protocol):
         ...
 
 
+@runtime_checkable
+class ConsensusExchangeObserver(Protocol):
+    """The optional observer method that sees inside every consensus iteration.
+
+    Not part of :class:`MissionObserver`: the mission asks for the per-iteration exchanges only
+    when the observer has this method (:func:`observes`), so observers without it cost nothing
+    and keep working.
+    """
+
+    def on_consensus_exchanges(
+        self,
+        *,
+        t: float,
+        meeting: int,
+        rule: str,
+        F: int,
+        received: np.ndarray,
+        kept: np.ndarray,
+    ) -> None:
+        """What every robot received and kept in each iteration of a meeting's consensus.
+
+        ``received`` (iterations, n, n, 2): ``received[it, j, i, k]`` is component k of
+        (s_k, l_k) that robot i used from robot j in iteration ``it``, NaN where it had none
+        (robots absent from the meeting have none); ``kept`` (iterations, n, n, 2) bool: True
+        where i averaged it in, so finite and not kept means trimmed by W-MSR (LeBlanc et al.
+        2013), which trims up to ``F`` values on each side. Iteration ``it`` starts from row
+        ``it`` of the ``values`` history that :meth:`MissionObserver.on_consensus` received
+        (:class:`rmipp.resilience.consensus.Exchanges`).
+        """
+        ...
+
+
+@runtime_checkable
+class MeetingOutcomeObserver(Protocol):
+    """The optional observer method that receives every meeting's record.
+
+    Not part of :class:`MissionObserver` (the mission looks it up with ``getattr``).
+    """
+
+    def on_meeting_outcome(self, *, t: float, meeting: int, outcome: Mapping[str, Any]) -> None:
+        """The record of a meeting as the result holds it: the fields of
+        :class:`rmipp.sim.mission.results.MeetingOutcome` by name (planned and realised P_r and
+        rounds at sb*, the same at the random subarea sb^r, consensus rule and outcome)."""
+        ...
+
+
+def report_outcome(observer: object, *, t: float, meeting: int, outcome: object) -> None:
+    """Hand a meeting's record (a dataclass) to ``observer`` as a dict, if it has
+    ``on_meeting_outcome``."""
+    method = getattr(observer, "on_meeting_outcome", None)
+    if callable(method):
+        method(t=t, meeting=meeting, outcome=dataclasses.asdict(outcome))  # type: ignore[arg-type]
+
+
+def observes(observer: object, method: str) -> bool:
+    """True when ``observer`` (for a :class:`ComposedObserver`, one of its observers) has the
+    optional observer ``method``: the mission computes what only that method would see only
+    then."""
+    inner = getattr(observer, "observers", None)
+    if isinstance(observer, ComposedObserver) and inner is not None:
+        return any(observes(obs, method) for obs in inner)
+    return callable(getattr(observer, method, None))
+
+
+def report_exchanges(
+    observer: object,
+    *,
+    t: float,
+    meeting: int,
+    rule: str,
+    F: int,
+    exchanges: Exchanges | None,
+    present: np.ndarray,
+    n: int,
+) -> None:
+    """Hand a consensus run's :class:`~rmipp.resilience.consensus.Exchanges` among the
+    ``present`` robots to ``observer`` as full-team arrays, if it has
+    ``on_consensus_exchanges`` and there are exchanges."""
+    method = getattr(observer, "on_consensus_exchanges", None)
+    if exchanges is None or not callable(method):
+        return
+    present = np.asarray(present, dtype=np.intp)
+    rounds, _, _, d = exchanges.received.shape
+    received = np.full((rounds, n, n, d), np.nan)
+    kept = np.zeros((rounds, n, n, d), dtype=bool)
+    grid = np.ix_(np.arange(rounds), present, present, np.arange(d))
+    received[grid] = exchanges.received
+    kept[grid] = exchanges.kept
+    for arr in (received, kept):
+        arr.setflags(write=False)
+    method(t=t, meeting=meeting, rule=rule, F=int(F), received=received, kept=kept)
+
+
 class NullObserver:
     """An observer that does nothing: the default when recording is off."""
 
@@ -338,6 +440,20 @@ class ComposedObserver:
         """Forward a fused map to the observers that have the optional method."""
         for obs in self.observers:
             method = getattr(obs, "on_fused_map", None)
+            if callable(method):
+                method(**kwargs)
+
+    def on_consensus_exchanges(self, **kwargs: Any) -> None:
+        """Forward consensus exchanges to the observers that have the optional method."""
+        self._fan_optional("on_consensus_exchanges", kwargs)
+
+    def on_meeting_outcome(self, **kwargs: Any) -> None:
+        """Forward a meeting's record to the observers that have the optional method."""
+        self._fan_optional("on_meeting_outcome", kwargs)
+
+    def _fan_optional(self, name: str, kwargs: dict[str, Any]) -> None:
+        for obs in self.observers:
+            method = getattr(obs, name, None)
             if callable(method):
                 method(**kwargs)
 

@@ -1,20 +1,21 @@
-"""The communication entities of a recording: each round's realised graph, the union, links.
+"""The communication entities of a recording: every meeting's links, rounds and union.
 
 At every communication round of a meeting (paper Sec. IV: retried rounds until the union of the
-realised graphs is (F+1, F+1)-robust) the recorder logs
+realised graphs is (F+1, F+1)-robust) the recorder logs, at the meeting's ``sim_time``, in
+entities of that meeting (so that every meeting stays visible at the end of the mission):
 
-* ``comm/graph``: the graph realised in this round, and ``comm/union``: the union of the rounds
-  so far, as rerun graphs with a fixed circular layout (robot i at the same place in every
-  meeting and every recording, clockwise from the top) so that no two nodes overlap however
-  the robots stand; one edge per link (u, v) that was realised in at least one direction, with
-  a small node at its middle labelled with the link probability P[u, v] (``a/b`` when the two
-  directions differ, ``>`` or ``<`` when only one direction got through);
-* ``comm/rounds``: the rounds of the current meeting side by side (the last
-  :data:`MAX_PANELS` of them) followed by their union, so that the whole retry protocol of a
-  meeting is visible at its ``sim_time``;
+* ``comm/meetings/<m>/links``: every directed link u -> v with its probability P[u, v] at the
+  robots' positions (the true radio, paper Assumption 1) as an arrow coloured and widened by P
+  with a colour scale, and the probability written beside it. The robots stand on a fixed
+  circle (robot i at the same place in every meeting and every recording, clockwise from the
+  top); the two directions of a link run side by side, and each label sits a third of the way
+  from the sender, so that no two labels share a place (not even where diagonals cross);
+* ``comm/meetings/<m>/rounds``: the rounds side by side (the last :data:`MAX_PANELS`), realised
+  links as arrows coloured by P, links that failed in that round as thin grey lines, then the
+  union of the rounds and whether it is robust;
 * ``comm/links``: the link probabilities as half-links in the world (u -> v drawn from u to the
-  midpoint, thick when realised), and ``comm/robust``, ``comm/edges/*``: the robustness flag
-  and edge counts per round (timeline ``comm_round``).
+  midpoint, thick when realised), cleared when driving resumes, and ``comm/robust``,
+  ``comm/edges/*``: the robustness flag and edge counts per round (timeline ``comm_round``).
 """
 
 from __future__ import annotations
@@ -22,14 +23,18 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from rmipp.sim.mission.recording.style import colour_map
+from rmipp.sim.mission.recording.style import LABEL, RED, colour_map
 
-__all__ = ["MAX_PANELS", "circle_layout", "graph_parts", "log_round"]
+__all__ = ["MAX_PANELS", "MIN_PROBABILITY", "circle_layout", "log_round"]
 
-#: Rounds shown side by side in ``comm/rounds`` (the latest ones) before the union.
+#: Rounds shown side by side in ``comm/meetings/<m>/rounds`` (the latest ones) before the union.
 MAX_PANELS = 5
-_RADIUS, _SPACING = 60.0, 180.0  # graph-view units: circle radius and panel spacing
-_NODE, _MID = 13.0, 3.5  # node radii: robots and link labels
+#: Links less likely than this are not drawn (unless realised).
+MIN_PROBABILITY = 0.01
+_RADIUS, _SPACING, _NODE = 70.0, 220.0, 9.0  # view units: circle, panel spacing, node radius
+_SIDE = 3.5  # the two directions of a link run this far apart
+_FAILED = np.array([185, 185, 185], dtype=np.uint8)
+_CMAP = "RdYlGn"
 
 
 def circle_layout(n: int, radius: float = _RADIUS) -> np.ndarray:
@@ -38,68 +43,70 @@ def circle_layout(n: int, radius: float = _RADIUS) -> np.ndarray:
     return radius * np.column_stack([np.cos(angle), np.sin(angle)])
 
 
-def _link_label(prob: np.ndarray, mat: np.ndarray, u: int, v: int) -> str:
-    puv, pvu = float(prob[u, v]), float(prob[v, u])
-    text = f"{puv:.2f}" if abs(puv - pvu) < 0.005 else f"{puv:.2f}/{pvu:.2f}"
-    if mat[u, v] and not mat[v, u]:
-        text += " >"
-    elif mat[v, u] and not mat[u, v]:
-        text += " <"
-    return text
+def _segment(pos: np.ndarray, u: int, v: int) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end of the drawn u -> v: node rim to node rim, shifted to u's right-hand side."""
+    d = pos[v] - pos[u]
+    length = float(np.hypot(*d)) or 1.0
+    unit = d / length
+    side = np.array([-unit[1], unit[0]]) * _SIDE
+    return pos[u] + unit * (_NODE + 1.0) + side, pos[v] - unit * (_NODE + 4.0) + side
 
 
-def graph_parts(
-    mat: np.ndarray, prob: np.ndarray, labels: list[str], colours: np.ndarray, *,
-    prefix: str = "", offset: tuple[float, float] = (0.0, 0.0), caption: str | None = None,
-) -> tuple[list[str], np.ndarray, np.ndarray, list[str], np.ndarray, list[tuple[str, str]]]:
-    """Nodes (ids, positions, colours, labels, radii) and edges of one drawn graph.
-
-    One edge per unordered pair {u, v} with ``mat[u, v] or mat[v, u]``, split at a label node.
-    """
-    n = len(labels)
-    pos = circle_layout(n) + np.asarray(offset, dtype=float)
-    ids = [f"{prefix}{j}" for j in range(n)]
-    node_pos, node_col, node_lab = [*pos], [*colours], list(labels)
-    radii = [_NODE] * n
-    edges: list[tuple[str, str]] = []
-    for u in range(n):
-        for v in range(u + 1, n):
-            if not (mat[u, v] or mat[v, u]):
-                continue
-            mid = f"{prefix}{u}-{v}"
-            ids.append(mid)
-            node_pos.append(0.5 * (pos[u] + pos[v]))
-            node_col.append(colour_map([max(prob[u, v], prob[v, u])], 0.0, 1.0, "RdYlGn")[0])
-            node_lab.append(_link_label(prob, mat, u, v))
-            radii.append(_MID)
-            edges += [(ids[u], mid), (mid, ids[v])]
-    if caption is not None:
-        ids.append(f"{prefix}caption")
-        node_pos.append(np.asarray(offset, dtype=float) + np.array([0.0, -_RADIUS - 32.0]))
-        node_col.append(np.array([60, 60, 60], dtype=np.uint8))
-        node_lab.append(caption)
-        radii.append(1.0)
-    return (ids, np.array(node_pos, dtype=float), np.array(node_col, dtype=np.uint8),
-            node_lab, np.array(radii, dtype=float), edges)
+def _nodes(rec: rr.RecordingStream, entity: str, pos: np.ndarray, labels: list[str],
+           colours: np.ndarray) -> None:
+    attacked = [j for j, label in enumerate(labels) if label.endswith("(attacked)")]
+    rec.log(f"{entity}/robots", rr.Points2D(pos, radii=_NODE, colors=colours, labels=labels,
+                                            show_labels=True, draw_order=10.0))
+    if attacked:
+        rec.log(f"{entity}/attacked", rr.Points2D(pos[attacked], radii=_NODE + 3.0,
+                                                  colors=[RED], draw_order=9.0))
 
 
-def _log_graph(rec: rr.RecordingStream, entity: str,
-               parts: list[tuple[list[str], np.ndarray, np.ndarray, list[str], np.ndarray,
-                                 list[tuple[str, str]]]]) -> None:
-    ids = [i for p in parts for i in p[0]]
-    pos = np.concatenate([p[1] for p in parts])
-    col = np.concatenate([p[2] for p in parts])
-    lab = [x for p in parts for x in p[3]]
-    rad = np.concatenate([p[4] for p in parts])
-    edges = [e for p in parts for e in p[5]]
-    rec.log(entity, rr.GraphNodes(ids, positions=pos, colors=col, labels=lab, radii=rad,
-                                  show_labels=True),
-            rr.GraphEdges(edges, graph_type="undirected"))
+def _arrows(rec: rr.RecordingStream, entity: str, pos: np.ndarray, pairs: list[tuple[int, int]],
+            prob: np.ndarray, *, labelled: bool) -> None:
+    if not pairs:
+        rec.log(entity, rr.Clear(recursive=True))
+        return
+    ends = [_segment(pos, u, v) for u, v in pairs]
+    p = np.array([prob[u, v] for u, v in pairs])
+    rec.log(entity, rr.Arrows2D(origins=[a for a, _ in ends], vectors=[b - a for a, b in ends],
+                                colors=colour_map(p, 0.0, 1.0, _CMAP), radii=0.6 + 1.4 * p,
+                                labels=[f"{u} -> {v}: P = {q:.2f}" for (u, v), q in
+                                        zip(pairs, p, strict=True)],
+                                show_labels=False, draw_order=5.0))
+    if labelled:  # a third of the way from the sender, a little further out to its side
+        at = [a + (b - a) / 3.0 + 2.2 * (np.array([-(b - a)[1], (b - a)[0]])
+                                         / (np.hypot(*(b - a)) or 1.0)) * _SIDE
+              for a, b in ends]
+        rec.log(f"{entity}/p", rr.Points2D(at, radii=0.1, colors=[LABEL],
+                                           labels=[f"{q:.2f}" for q in p], show_labels=True,
+                                           draw_order=6.0))
+
+
+def _caption(rec: rr.RecordingStream, entity: str, at: np.ndarray, text: str) -> None:
+    rec.log(entity, rr.Points2D([at], radii=0.1, colors=[LABEL], labels=[text],
+                                show_labels=True))
+
+
+def _scale(rec: rr.RecordingStream, entity: str, at: np.ndarray) -> None:
+    """A vertical colour scale of P from 0 (bottom) to 1 (top), ticks every 0.25."""
+    levels = np.linspace(0.0, 1.0, 11)
+    h = 2.0 * _RADIUS / len(levels)
+    ys = [at[1] + (len(levels) - 0.5 - i) * h for i in range(len(levels))]
+    rec.log(f"{entity}/bar", rr.LineStrips2D(  # thick stripes: a filled bar
+        [[[at[0], y], [at[0] + 10.0, y]] for y in ys], radii=0.5 * h,
+        colors=colour_map(levels, 0.0, 1.0, _CMAP)))
+    ticks = [0.0, 0.25, 0.5, 0.75, 1.0]
+    rec.log(f"{entity}/ticks", rr.Points2D(
+        [at + np.array([26.0, (1.0 - q) * (len(levels) - 1) * h + 0.5 * h]) for q in ticks]
+        + [at + np.array([4.0, -12.0])], radii=0.1, colors=[LABEL],
+        labels=[f"{q:.2f}" for q in ticks] + ["P[u -> v]"], show_labels=True))
 
 
 def log_round(
     rec: rr.RecordingStream,
     *,
+    meeting: int,
     labels: list[str],
     colours: np.ndarray,
     positions: np.ndarray,
@@ -120,25 +127,45 @@ def log_round(
     n = len(labels)
     pos, prob, real, uni = positions, probabilities, realised, union
     off = ~np.eye(n, dtype=bool)
-    _log_graph(rec, "comm/graph", [graph_parts(real & off, prob, labels, colours)])
-    _log_graph(rec, "comm/union", [graph_parts(uni & off, prob, labels, colours)])
+    ring = circle_layout(n)
+    likely = off & (prob >= MIN_PROBABILITY)
+    base = f"comm/meetings/{int(meeting)}"
+    pairs = [(int(u), int(v)) for u, v in zip(*np.nonzero(likely | (real & off)), strict=True)]
+    _nodes(rec, f"{base}/links", ring, labels, colours)
+    _arrows(rec, f"{base}/links/arrows", ring, pairs, prob, labelled=True)
+    _scale(rec, f"{base}/links/scale", np.array([_RADIUS + 45.0, -_RADIUS]))
+    _caption(rec, f"{base}/links/caption", np.array([0.0, -_RADIUS - 30.0]),
+             f"meeting {meeting}: link probabilities at the robots' positions")
     shown = history[-MAX_PANELS:]
-    panels = [graph_parts(mat & off, prob, labels, colours, prefix=f"r{k}:",
-                          offset=(_SPACING * i, 0.0), caption=f"round {k}")
-              for i, (k, mat) in enumerate(shown)]
+    panels = [(f"round {k}", mat & off, None) for k, mat in shown]
     verdict = "robust" if robust else "not robust"
-    panels.append(graph_parts(uni & off, prob, labels, colours, prefix="union:",
-                              offset=(_SPACING * len(shown), 0.0),
-                              caption=f"union of {len(history)}: {verdict}"))
-    _log_graph(rec, "comm/rounds", panels)
+    panels.append((f"union of {len(history)} round(s): {verdict}", uni & off, None))
+    for i, (caption, mat, _) in enumerate(panels):
+        at = np.array([_SPACING * (i % 3), _SPACING * (i // 3)])
+        entity = f"{base}/rounds/{i}"
+        got = [(int(u), int(v)) for u, v in zip(*np.nonzero(mat), strict=True)]
+        _nodes(rec, entity, ring + at, labels, colours)
+        _arrows(rec, f"{entity}/realised", ring + at, got, prob, labelled=False)
+        failed = [(u, v) for u, v in pairs if not mat[u, v]]
+        if failed and not caption.startswith("union"):
+            segs = [_segment(ring + at, u, v) for u, v in failed]
+            rec.log(f"{entity}/failed", rr.LineStrips2D(
+                [[a, b] for a, b in segs], colors=[_FAILED], radii=0.4, draw_order=4.0,
+                labels=[f"{u} -> {v} failed" for u, v in failed], show_labels=False))
+        else:
+            rec.log(f"{entity}/failed", rr.Clear(recursive=False))
+        detail = f"{len(got)} of {len(pairs)} links" if not caption.startswith("union") else (
+            f"{len(got)} links")
+        _caption(rec, f"{entity}/caption", at + np.array([0.0, -_RADIUS - 26.0]),
+                 f"{caption} ({detail})")
     # Edge u -> v is drawn from u to the midpoint: both directions stay visible.
     us, vs = np.nonzero(off & ((prob > 0.01) | real))
-    pairs = list(zip(us.tolist(), vs.tolist(), strict=True))
-    strips = [np.array([[*pos[u], z], [*(0.5 * (pos[u] + pos[v])), z]]) for u, v in pairs]
+    strips = [np.array([[*pos[u], z], [*(0.5 * (pos[u] + pos[v])), z]]) for u, v in
+              zip(us.tolist(), vs.tolist(), strict=True)]
     rec.log("comm/links", rr.LineStrips3D(
-        strips, colors=colour_map(prob[us, vs], 0.0, 1.0, "RdYlGn"),
+        strips, colors=colour_map(prob[us, vs], 0.0, 1.0, _CMAP),
         radii=np.where(real[us, vs], 0.05, 0.015),
-        labels=[f"{prob[u, v]:.2f}" for u, v in pairs], show_labels=False))
+        labels=[f"{prob[u, v]:.2f}" for u, v in zip(us, vs, strict=True)], show_labels=False))
     rec.log("comm/robust", rr.Scalars(1.0 if robust else 0.0))
     rec.log("comm/edges/realised", rr.Scalars(float((real & off).sum())))
     rec.log("comm/edges/union", rr.Scalars(float((uni & off).sum())))

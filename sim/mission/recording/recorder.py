@@ -24,12 +24,20 @@ import rerun.blueprint as rrb
 
 from rmipp.sim.files import FILE_MODE
 from rmipp.sim.mission.observer import Obstacle
-from rmipp.sim.mission.recording.blueprint import Layout, default_blueprint
+from rmipp.sim.mission.recording.bars import log_final_errors, log_meeting_bars
+from rmipp.sim.mission.recording.blueprint import TABS, Layout, default_blueprint
 from rmipp.sim.mission.recording.comm import log_round
-from rmipp.sim.mission.recording.consensus import log_meeting, log_truth, style_series
+from rmipp.sim.mission.recording.consensus import (
+    log_hold,
+    log_meeting,
+    log_outcome,
+    log_truth,
+    step_width,
+    style_series,
+)
 from rmipp.sim.mission.recording.maps import MapPainter, log_legend
 from rmipp.sim.mission.recording.poses import PoseTrack
-from rmipp.sim.mission.recording.scene import check_meetings, log_scene
+from rmipp.sim.mission.recording.scene import check_meetings, log_scene, log_world_legend
 from rmipp.sim.mission.recording.style import (
     COMM_ROUND_STRIDE,
     LEVEL_ALIASES,
@@ -42,7 +50,8 @@ from rmipp.sim.mission.recording.style import (
     check_array,
     colour_map,
 )
-from rmipp.sim.mission.recording.summary import log_final_bars, summary_markdown
+from rmipp.sim.mission.recording.summary import summary_markdown
+from rmipp.sim.mission.recording.wmsr import log_wmsr_chart, wmsr_markdown
 
 __all__ = ["RerunRecorder"]
 
@@ -64,7 +73,7 @@ class RerunRecorder:
     mean_range, variance_range : colour ranges of the maps; by default the true field's range
         and [0, largest variance of the first map received].
     name : recording name shown by the viewer (for example the scenario and seed).
-    active_tabs : tabs the default layout opens on the right (see :class:`.blueprint.Layout`).
+    active_tab : the tab the default layout opens on the right (one of :data:`.blueprint.TABS`).
 
     Notes
     -----
@@ -87,7 +96,7 @@ class RerunRecorder:
         mean_range: tuple[float, float] | None = None,
         variance_range: tuple[float, float] | None = None,
         name: str | None = None,
-        active_tabs: tuple[int, int] = (0, 0),
+        active_tab: str = "Summary",
     ) -> None:
         self.path = Path(path)
         if self.path.suffix != ".rrd":
@@ -104,7 +113,9 @@ class RerunRecorder:
         os.close(fd)
         self.temporary_path = Path(tmp)
         self._blueprint = blueprint
-        self._active_tabs = (int(active_tabs[0]), int(active_tabs[1]))
+        if active_tab not in TABS:
+            raise ValueError(f"active_tab={active_tab!r}; expected one of {', '.join(TABS)}")
+        self._active_tab = str(active_tab)
         self._flush_every, self._stride = int(flush_every), int(trail_stride)
         self._trail_points = int(trail_points)
         self._size = np.asarray(robot_size, dtype=float)
@@ -121,6 +132,9 @@ class RerunRecorder:
         self._poses: PoseTrack | None = None
         self._truth: tuple[float, float] | None = None
         self._learned: np.ndarray | None = None  # (n, 2) after the latest consensus
+        self._histories: dict[int, np.ndarray] = {}  # consensus history of every meeting
+        self._last_meeting, self._series_end = 0.0, 0.0  # sim_time of the step series
+        self._outcomes: dict[int, dict[str, object]] = {}  # meeting records, when reported
         self._rounds: dict[int, list[tuple[int, np.ndarray]]] = {}  # realised graphs per meeting
         self._consensus_next: dict[int, int] = {}
         self._metric_keys: set[str] = set()  # keys with per-robot series
@@ -132,6 +146,7 @@ class RerunRecorder:
         self._team: dict[str, float | None] = {}
         self._per_robot: dict[str, dict[int, float | None]] = {}
         self._meetings: dict[int, dict[str, object]] = {}
+        self._exchange_meetings: set[int] = set()  # meetings with a W-MSR chart
 
     @property
     def pose_samples(self) -> int:
@@ -234,6 +249,7 @@ class RerunRecorder:
                   meeting_subareas=meeting_subareas, subarea_scores=subarea_scores,
                   planned=self._planned, starts=starts, goals=goals, colours=self._colours,
                   labels=self._labels)
+        log_world_legend(rec, (w, d))
         self._poses.style_robots(self._colours)
         if ncell:
             rec.log("maps/true_field", self._maps.image(true_field, *self._mean_range),
@@ -244,7 +260,8 @@ class RerunRecorder:
                               ("comm/edges/union", "union")):
             rec.log(entity, rr.SeriesPoints(names=[label], marker_sizes=[4.0]), static=True)
         self._log_legend()
-        style_series(rec, self._names, self._display, self._colours, self._truth is not None)
+        style_series(rec, self._names, self._display, self._colours, self._attacked,
+                     self._truth is not None)
         self._time(0.0)
         if self._truth is not None:
             log_truth(rec, 0.0, self._truth)
@@ -401,7 +418,7 @@ class RerunRecorder:
                 raise ValueError(f"{label} has shape {mat.shape}; expected ({n}, {n})")
         history = self._rounds.setdefault(m, [])
         history.append((k, real.copy()))
-        log_round(rec, labels=self._labels, colours=self._colours, positions=pos,
+        log_round(rec, meeting=m, labels=self._labels, colours=self._colours, positions=pos,
                   probabilities=prob, realised=real, union=uni, robust=bool(robust),
                   z=float(self._size[2]) + 0.3, history=history)
 
@@ -425,7 +442,10 @@ class RerunRecorder:
         info["probability"] = None if probability is None else float(probability)
         if len(vals):
             self._learned = vals[-1].copy()
-            log_meeting(self._rec, t=float(t), names=self._names, values=vals,
+            self._histories[m] = vals.copy()
+            width = step_width(t, self._last_meeting)
+            self._last_meeting, self._series_end = float(t), float(t) + width
+            log_meeting(self._rec, t=float(t), width=width, names=self._names, values=vals,
                         planned=self._planned[m] if 0 <= m < len(self._planned) else None,
                         realised=info["probability"], rounds=info.get("rounds"))
         if self._truth is not None:
@@ -447,6 +467,40 @@ class RerunRecorder:
         info.update(rule=str(rule), iterations=len(vals) - 1, converged=bool(converged),
                     consensus=vals[-1][honest].mean(axis=0) if len(vals) and honest.any()
                     else None)
+        self._log_summary()
+
+    def on_consensus_exchanges(self, *, t: float, meeting: int, rule: str, F: int,
+                               received: np.ndarray, kept: np.ndarray) -> None:
+        """Draw what every robot received and trimmed in each iteration of the meeting's
+        consensus (``consensus/<m>/chart``) and report it (``consensus/<m>/wmsr``); needs the
+        meeting's :meth:`on_consensus` first (the values it starts each iteration from)."""
+        self._time(t)
+        m = int(meeting)
+        vals = self._histories.get(m)
+        if vals is None:
+            raise ValueError(f"meeting={meeting!r}: on_consensus_exchanges before that "
+                             "meeting's on_consensus; expected the consensus history first")
+        shape = (len(vals) - 1, self._n, self._n, 2)
+        recv = check_array("received", received, shape)
+        keep = np.asarray(kept, dtype=bool)
+        if keep.shape != shape:
+            raise ValueError(f"kept has shape {keep.shape}; expected {shape}")
+        log_wmsr_chart(self._rec, f"consensus/{m}/chart", values=vals, received=recv,
+                       kept=keep, display=self._display, colours=self._colours,
+                       attacked=self._attacked, truth=self._truth)
+        self._rec.log(f"consensus/{m}/wmsr", rr.TextDocument(wmsr_markdown(
+            meeting=m, rule=str(rule), F=int(F), display=self._display, attacked=self._attacked,
+            values=vals, received=recv, kept=keep), media_type="text/markdown"))
+        self._exchange_meetings.add(m)
+
+    def on_meeting_outcome(self, *, t: float, meeting: int,
+                           outcome: Mapping[str, object]) -> None:
+        """A meeting's record (the fields of :class:`~rmipp.sim.mission.results.MeetingOutcome`):
+        the sb^r figures go to ``meetings/...``, all of it to the Summary."""
+        self._time(t)
+        self._outcomes[int(meeting)] = dict(outcome)
+        log_outcome(self._rec, float(t), outcome)
+        log_meeting_bars(self._rec, "meetings/chart", self._outcomes)
         self._log_summary()
 
     def _scalars(self, metrics: Mapping[str, float | None], robot: int | None) -> None:
@@ -471,16 +525,20 @@ class RerunRecorder:
                 per = self._per_robot.setdefault(str(key), {})
                 per[robot] = number
                 self._style(entity, self._display[robot], self._colours[robot], points=True)
-                log_final_bars(self._rec, part, per, self._n)
             if number is not None:
                 self._rec.log(entity, rr.Scalars(number))
+        if robot is not None:
+            log_final_errors(self._rec, "metrics/final", per_robot=self._per_robot,
+                             display=self._display, colours=self._colours,
+                             attacked=self._attacked)
         self._log_summary()
 
     def _log_summary(self) -> None:
         """Markdown tables of everything reported so far, at the current time."""
         text = summary_markdown(t_end=self._t_end, labels=self._labels, per_robot=self._per_robot,
                                 team=self._team, meetings=self._meetings, planned=self._planned,
-                                truth=self._truth, learned=self._learned)
+                                truth=self._truth, learned=self._learned,
+                                outcomes=self._outcomes)
         self._rec.log("metrics/summary", rr.TextDocument(text, media_type="text/markdown"))
 
     def on_metrics(self, *, t: float, metrics: Mapping[str, float | None]) -> None:
@@ -505,17 +563,24 @@ class RerunRecorder:
     # ---------------------------------------------------------------------------- lifecycle
     def default_blueprint(self) -> rrb.Blueprint:
         """The layout for what was recorded so far (:func:`.blueprint.default_blueprint`)."""
-        return default_blueprint(Layout(
+        return default_blueprint(self.layout())
+
+    def layout(self) -> Layout:
+        """What the default layout needs to know about what was recorded so far (for a
+        blueprint with another tab open: ``dataclasses.replace(layout, active_tab=...)``)."""
+        return Layout(
             names=list(self._names) if self._setup else [],
             display=list(self._display) if self._setup else [],
             world=self._world if self._setup else (10.0, 10.0),
-            t_end=self._t_end,
+            t_end=max(self._t_end, self._series_end),
             consensus_meetings=sorted(self._consensus_next),
             metric_keys=sorted(self._metric_keys),
             comm_base=dict(self._comm_base),
             comm_rounds={m: int(info.get("rounds", 1)) for m, info in self._meetings.items()},
-            active_tabs=self._active_tabs,
-        ))
+            active_tab=self._active_tab,
+            exchange_meetings=sorted(self._exchange_meetings),
+            outcome_meetings=sorted(self._outcomes),
+        )
 
     def close(self) -> None:
         """Flush buffered poses, write the blueprint, close the file and move it to ``path``."""
@@ -525,7 +590,9 @@ class RerunRecorder:
             if self._poses is not None:
                 self._poses.flush(final=True)
             if self._truth is not None and self._t_end > 0:  # the reference spans the mission
-                log_truth(self._rec, self._t_end, self._truth)
+                log_truth(self._rec, max(self._t_end, self._series_end), self._truth)
+            if self._learned is not None and self._t_end > self._series_end:
+                log_hold(self._rec, self._t_end, self._names, self._learned)
             if self._blueprint is True:
                 self._rec.send_blueprint(self.default_blueprint())
             elif self._blueprint is not False:

@@ -19,13 +19,18 @@ from rmipp.sim.mission.recording.style import (
     LABEL,
     MEETING,
     OBSTACLE,
+    PALETTE,
+    RED,
     SUBAREA,
     Z_GRID,
     rect,
     yaw_quaternions,
 )
 
-__all__ = ["check_meetings", "log_scene"]
+__all__ = ["LEGEND_OFFSET", "check_meetings", "log_scene", "log_world_legend"]
+
+#: The world legend's marks stand this share of the world's size right of the world.
+LEGEND_OFFSET = 0.2
 
 
 def log_scene(
@@ -150,3 +155,39 @@ def _log_meetings(rec: rr.RecordingStream, centres: np.ndarray, h: float,
         anchor = [0.5 * (final[0, 0] + final[1, 0]), final[0, 1] - 0.35 * h, 0.02]
         rec.log("world/meetings/final/label", rr.Points3D(
             [anchor], colors=[LABEL], radii=0.01, labels=["final meeting"]), static=True)
+
+
+def log_world_legend(rec: rr.RecordingStream, world_size: tuple[float, float]) -> None:
+    """``world/legend``: what the marks of the world view mean, drawn right of the world.
+
+    One sample of each mark with its meaning as label: robots, an attacked robot's red ring,
+    readings coloured by value, plans and driven paths, meeting subareas, links at a meeting
+    coloured by probability, obstacles and blocked cells.
+    """
+    w, d = (float(v) for v in world_size)
+    s = max(w, d)
+    x0, step = w + LEGEND_OFFSET * s, 0.075 * d  # labels are centred on their marks
+    y = [d - 0.04 * d - k * step for k in range(8)]
+    blue = PALETTE[0]
+    rec.log("world/legend/robot", rr.Points3D([[x0, y[0], 0.05]], radii=0.012 * s,
+                                              colors=[blue], labels=["robot (its colour)"]),
+            static=True)
+    rec.log("world/legend/attacked", rr.Points3D(
+        [[x0, y[1], 0.04], [x0, y[1], 0.05]], radii=[0.02 * s, 0.01 * s], colors=[RED, blue],
+        labels=["attacked robot: red ring", ""]), static=True)
+    rec.log("world/legend/reading", rr.Points3D(
+        [[x0 - 0.02 * s, y[2], 0.05], [x0, y[2], 0.05], [x0 + 0.02 * s, y[2], 0.05]],
+        radii=0.007 * s, colors=[[68, 1, 84], [33, 145, 140], [253, 231, 37]],
+        labels=["", "reading, colour = value", ""]), static=True)
+    seg = np.array([[x0 - 0.03 * s, 0.0, 0.02], [x0 + 0.03 * s, 0.0, 0.02]])
+    lines = (("driven path", blue, 0.004 * s), ("plan of the area", (0.7 * blue + 76).astype(
+        np.uint8), 0.002 * s), ("meeting subarea (P_r planned)", MEETING, 0.004 * s),
+        ("link at a meeting, red P=0 .. green P=1", [40, 160, 60], 0.003 * s))
+    for k, (text, colour, radius) in enumerate(lines):
+        rec.log(f"world/legend/line{k}", rr.LineStrips3D(
+            [seg + np.array([0.0, y[3 + k], 0.0])], colors=[colour], radii=radius, labels=[text]),
+            static=True)
+    rec.log("world/legend/obstacle", rr.Boxes3D(
+        centers=[[x0, y[7], FLAT / 2]], half_sizes=[[0.02 * s, 0.012 * s, FLAT / 2]],
+        colors=[OBSTACLE], fill_mode="solid", labels=["obstacle (flat; height on hover)"]),
+        static=True)

@@ -1,10 +1,12 @@
 """The Summary panel of a mission recording: Markdown tables of truth, robots and meetings.
 
-The first panel a reader opens: the field's true hyperparameters (paper eq. 3), each robot's
-learned (s_k, l_k) after the last meeting and its errors err(s_k), err(l_k), err(y) (paper
-Section IV, Table I), the meetings with their planned and realised probability of
-(F+1, F+1)-robustness (eq. 9) and the communication rounds they used (Table II), and the team
-averages over the well-behaving robots.
+The first panel a reader opens, in the command line's names (``rmipp run`` prints the same
+figures): the field's true hyperparameters (paper eq. 3), each robot's learned (s_k, l_k) after
+the last meeting and its errors err(s_k), err(l_k), err(y) (paper Section IV, Table I), the
+meetings with their subarea sb*, planned and realised probability of (F+1, F+1)-robustness
+(eq. 9) and the rounds they used, next to the random subarea sb^r (Table II), the consensus of
+each meeting, and the team averages over the well-behaving robots. Tables stay narrow (at most
+ten short columns) so that they fit the panel.
 """
 
 from __future__ import annotations
@@ -12,9 +14,39 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-import rerun as rr
 
-__all__ = ["log_final_bars", "summary_markdown"]
+__all__ = ["METRIC_NAMES", "display_name", "summary_markdown"]
+
+#: How the command line names the metrics (``rmipp run``, the experiment tables).
+METRIC_NAMES: dict[str, str] = {
+    "err_signal": "err(s_k)",
+    "err_length": "err(l_k)",
+    "err_field": "err(y)",
+    "rmse": "RMSE",
+    "err_signal_oracle": "err(s_k) vs fit",
+    "err_length_oracle": "err(l_k) vs fit",
+    "rel_err_signal": "rel err(s_k)",
+    "rel_err_length": "rel err(l_k)",
+    "smse": "SMSE",
+    "nlpd": "NLPD",
+    "planned_probability": "P_r plan",
+    "planned_rounds": "#t plan",
+    "random_probability": "P_r rand",
+    "random_rounds": "#t rand",
+    "random_rounds_realised": "rounds rand",
+    "rounds": "rounds",
+    "final_rounds": "rounds (final meeting)",
+    "tracking_error": "track m",
+    "localization_error": "loc m",
+}
+#: The per-robot errors of the main table (paper Table I and the map error); the others go to
+#: a second table.
+MAIN = ("err_signal", "err_length", "err_field", "rmse")
+
+
+def display_name(key: str) -> str:
+    """The command line's name of a metric key (the key itself when it has none)."""
+    return METRIC_NAMES.get(key, key)
 
 
 def _cell(v: object) -> str:
@@ -27,6 +59,11 @@ def _cell(v: object) -> str:
     return f"{float(v):.4g}"
 
 
+def _table(head: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    return "\n".join([*lines, *("| " + " | ".join(r) + " |" for r in rows)])
+
+
 def summary_markdown(
     *,
     t_end: float,
@@ -37,61 +74,96 @@ def summary_markdown(
     planned: list[float | None],
     truth: tuple[float, float] | None = None,
     learned: np.ndarray | None = None,
+    outcomes: Mapping[int, Mapping[str, object]] | None = None,
 ) -> str:
-    """Markdown tables of everything reported so far: truth, per robot, meetings, team.
+    """Markdown tables of everything reported so far: truth, robots, meetings, team.
 
-    ``learned`` is the (n, 2) (s_k, l_k) of every robot after the latest consensus.
+    ``learned`` is the (n, 2) (s_k, l_k) of every robot after the latest consensus;
+    ``outcomes`` the meetings' records (:class:`~rmipp.sim.mission.results.MeetingOutcome`
+    fields), when the mission reported them; without them the meeting table shows what the
+    recorder saw (planned and realised P_r, rounds).
     """
     parts = [f"# Mission summary (t = {t_end:.1f} s)"]
     if truth is not None:
         parts.append(f"**True field:** s_k = {truth[0]:.4g}, l_k = {truth[1]:.4g}")
-    if per_robot or learned is not None:
-        keys = list(per_robot)
-        head = ["robot", *(["s_k", "l_k"] if learned is not None else []), *keys]
-        rows = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
-        for j, label in enumerate(labels):
-            cells = [label]
-            if learned is not None:
-                cells += [_cell(learned[j, 0]), _cell(learned[j, 1])]
-            cells += [_cell(per_robot[k].get(j)) for k in keys]
-            rows.append("| " + " | ".join(cells) + " |")
-        if any(k in team for k in keys):
-            cells = ["**team**", *([""] * 2 if learned is not None else []),
-                     *[_cell(team.get(k)) for k in keys]]
-            rows.append("| " + " | ".join(cells) + " |")
-        parts += ["## Robots", "\n".join(rows),
-                  "s_k, l_k: after the latest meeting; err_*: the paper's err(s_k), err(l_k), "
-                  "err(y); **team**: mean over the well-behaving robots."]
-    if meetings:
-        rows = ["| meeting | planned P_r | realised P_r | comm rounds | robust | rule | "
-                "iterations | converged | s_k | l_k |", "|---" * 10 + "|"]
-        for m in sorted(meetings):
-            info = meetings[m]
-            sk = info.get("consensus")
-            plan = planned[m] if 0 <= m < len(planned) else None
-            label = "final" if m == len(planned) - 1 and plan is None else str(m)
-            rows.append(" | ".join([
-                f"| {label}", _cell(plan), _cell(info.get("probability")),
-                _cell(info.get("rounds")), _cell(info.get("robust")),
-                str(info.get("rule", "n/a")), _cell(info.get("iterations")),
-                _cell(info.get("converged")), _cell(None if sk is None else sk[0]),
-                _cell(None if sk is None else sk[1])]) + " |")
-        parts += ["## Meetings", "\n".join(rows),
-                  "P_r: probability that the graph is (F+1, F+1)-robust, planned at the chosen "
-                  "subarea and realised at the robots' positions; s_k, l_k: mean over the "
-                  "honest robots after consensus."]
+    attacked = [label for label in labels if label.endswith("(attacked)")]
+    if attacked:
+        parts.append("**Attacked:** " + ", ".join(a.removesuffix(" (attacked)")
+                                                 for a in attacked)
+                     + " (false data injected into its readings)")
+    parts += _robot_tables(labels, per_robot, team, learned)
+    if meetings or outcomes:
+        parts += _meeting_tables(meetings, outcomes or {}, planned)
     team_only = {k: v for k, v in team.items() if k not in per_robot}
     if team_only:
-        rows = ["| metric | team |", "|---|---|"]
-        rows += [f"| {k} | {_cell(v)} |" for k, v in team_only.items()]
-        parts += ["## Team", "\n".join(rows)]
+        rows = [[display_name(k), _cell(v)] for k, v in team_only.items()]
+        parts += ["## Team (mean over the well-behaving robots and the meetings)",
+                  _table(["metric", "team"], rows)]
     return "\n\n".join(parts)
 
 
-def log_final_bars(rec: rr.RecordingStream, part: str, per_robot: Mapping[int, float | None],
-                   n: int) -> None:
-    """A robot's final error as a bar of ``metrics/final/<part>``, robot index on the x axis
-    (robots not reported yet, or not applicable, are 0)."""
-    bars = [per_robot.get(j) for j in range(n)]
-    rec.log(f"metrics/final/{part}", rr.BarChart(
-        np.array([0.0 if b is None else b for b in bars], dtype=float), color=[70, 110, 160]))
+def _robot_tables(labels: list[str], per_robot: Mapping[str, Mapping[int, float | None]],
+                  team: Mapping[str, float | None], learned: np.ndarray | None) -> list[str]:
+    if not per_robot and learned is None:
+        return []
+    main = [k for k in per_robot if k in MAIN]
+    extra = [k for k in per_robot if k not in MAIN]
+    parts = []
+    for title, keys, hyper in (("Robots", main, learned is not None),
+                               ("More errors per robot", extra, False)):
+        if not keys and not hyper:
+            continue
+        head = ["robot", *(["s_k", "l_k"] if hyper else []), *map(display_name, keys)]
+        rows = []
+        for j, label in enumerate(labels):
+            cells = [label]
+            if hyper:
+                cells += [_cell(learned[j, 0]), _cell(learned[j, 1])]  # type: ignore[index]
+            rows.append(cells + [_cell(per_robot[k].get(j)) for k in keys])
+        if any(k in team for k in keys):
+            rows.append(["**team**", *([""] * 2 if hyper else []),
+                         *[_cell(team.get(k)) for k in keys]])
+        parts += [f"## {title}", _table(head, rows)]
+    parts.append("s_k, l_k: after the latest meeting; err(s_k) = |s_k - true s_k|, err(l_k) "
+                 "likewise, err(y): the paper's map error; **team**: mean over the "
+                 "well-behaving robots.")
+    return parts
+
+
+def _meeting_tables(meetings: Mapping[int, Mapping[str, object]],
+                    outcomes: Mapping[int, Mapping[str, object]],
+                    planned: list[float | None]) -> list[str]:
+    plan_rows, cons_rows = [], []
+    for m in sorted(set(meetings) | set(outcomes)):
+        info, rec = meetings.get(m, {}), outcomes.get(m)
+        plan = planned[m] if 0 <= m < len(planned) else None
+        final = (rec is not None and rec.get("subarea") is None) or (
+            rec is None and m == len(planned) - 1 and plan is None)
+        label = f"{m} (final)" if final else str(m)
+        if rec is not None:
+            sub = "goals" if rec.get("subarea") is None else _cell(rec.get("subarea"))
+            plan_rows.append([label, sub, *[_cell(rec.get(k)) for k in (
+                "planned_probability", "probability", "planned_rounds", "rounds",
+                "random_subarea", "random_probability", "random_rounds",
+                "random_rounds_realised")]])
+        else:
+            plan_rows.append([label, "n/a", _cell(plan), _cell(info.get("probability")), "n/a",
+                              _cell(info.get("rounds")), "n/a", "n/a", "n/a", "n/a"])
+        sk = info.get("consensus")
+        cons_rows.append([label, str(info.get("rule", "n/a")), _cell(info.get("iterations")),
+                          _cell(info.get("converged")), _cell(info.get("robust")),
+                          _cell(None if sk is None else sk[0]),  # type: ignore[index]
+                          _cell(None if sk is None else sk[1])])  # type: ignore[index]
+    return [
+        "## Meetings: where, how likely robust, how many rounds",
+        _table(["meeting", "sb*", "P_r plan", "P_r real", "#t plan", "rounds", "sb^r",
+                "P_r rand", "#t rand", "rounds rand"], plan_rows),
+        "sb*: the chosen subarea; P_r: probability that the graph is (F+1, F+1)-robust, "
+        "planned there and realised at the robots' positions; #t: expected rounds; sb^r: the "
+        "random subarea the plan is compared with (rounds rand: the retries it would have "
+        "taken under the true radio).",
+        "## Consensus at each meeting",
+        _table(["meeting", "rule", "iterations", "converged", "union robust", "s_k", "l_k"],
+               cons_rows),
+        "s_k, l_k: mean over the honest robots after consensus.",
+    ]

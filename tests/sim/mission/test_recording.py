@@ -7,6 +7,7 @@ stored numbers with what was sent.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import os
 import random
@@ -30,6 +31,7 @@ from rmipp.sim.mission.observer import (
     NullObserver,
 )
 from rmipp.sim.mission.recording import RerunRecorder
+from rmipp.sim.mission.recording.consensus import STEP_SHARE
 from rmipp.sim.mission.recording.style import PALETTE, RED
 
 NAMES = ["r0", "r1", "robot two"]  # a space: entity path parts must be escaped
@@ -42,6 +44,12 @@ TRUE_SK = (1.25, 2.5)  # the field's true s_k and l_k
 MEETING_T = 0.2 * 11  # the synthetic meeting's sim_time
 P_REALISED = 0.88
 RERUN_CLI = Path(sys.executable).parent / "rerun"
+#: The synthetic meeting's record (MeetingOutcome fields).
+OUTCOME = dict(area=0, subarea=1, planned_probability=0.93, planned_rounds=1.2, random_subarea=0,
+               random_probability=0.41, random_rounds=2.5, random_rounds_realised=4,
+               probability=P_REALISED, rounds=ROUNDS, robust=True, consensus_rule="wmsr",
+               consensus_converged=True, consensus_iterations=ITERATIONS,
+               consensus_value=[1.5, 2.5])
 
 
 def _ro(a):
@@ -125,6 +133,17 @@ def drive(observer: MissionObserver) -> None:
                                         axis=1) for i in range(ITERATIONS + 1)])
             observer.on_consensus(t=t, meeting=0, values=_ro(values), rule="W-MSR",
                                   converged=True, probability=P_REALISED)
+            optional = getattr(observer, "on_consensus_exchanges", None)
+            if callable(optional):  # every robot hears every other; all drop the attacker's
+                received = np.repeat(values[:-1, :, None, :], n, axis=2)
+                received[:, np.arange(n), np.arange(n)] = np.nan
+                kept = np.isfinite(received)
+                kept[:, ATTACKED.index(True)] = False
+                optional(t=t, meeting=0, rule="wmsr", F=1, received=_ro(received),
+                         kept=_ro(kept))
+            optional = getattr(observer, "on_meeting_outcome", None)
+            if callable(optional):
+                optional(t=t, meeting=0, outcome=dict(OUTCOME))
             observer.on_metrics(t=t, metrics={"rmse": 0.5, "err_field": 0.25})
             for j in range(n):
                 observer.on_robot_metrics(t=t, robot=j,
@@ -320,41 +339,32 @@ def test_plans_measurements_maps(recording) -> None:
             assert "Image:buffer" in ents[f"/maps/{e}/{kind}"]["temporal"]
 
 
-def _links(edges: list[dict]) -> set[tuple[str, str]]:
-    """Links of a drawn graph: every edge is split at a label node ``<prefix>u-v``."""
-    return {tuple(e["second"].rsplit(":", 1)[-1].split("-")) for e in edges
-            if "-" in e["second"]}
-
-
 def test_communication(recording) -> None:
     _, ents = recording
-    graph = ents["/comm/graph"]
-    assert {"GraphNodes:node_ids", "GraphEdges:edges"} <= graph["temporal"]
-    assert {"sim_time", "comm_round"} <= graph["timelines"]
-    edges = _column(graph, "GraphEdges:edges")
-    assert len(edges) == ROUNDS
-    assert _links(edges[0]) == {("0", "1"), ("1", "2")}  # one edge per link
-    assert all(len(row) == 2 * len(_links(row)) for row in edges)
-    union = _column(ents["/comm/union"], "GraphEdges:edges")
-    assert ("0", "2") in _links(union[-1])
-    assert ("0", "2") not in _links(union[0])
-    ids = _column(ents["/comm/union"], "GraphNodes:node_ids")[-1]
-    labels = dict(zip(ids, _column(ents["/comm/union"], "GraphNodes:labels")[-1], strict=True))
-    assert labels["0-1"] == "0.60 >"  # only 0 -> 1 got through
-    assert labels["0-2"] == "0.60 <"
-    assert labels["1"] == "r1 (attacked)"
-    # A fixed layout: robots on a circle, far apart, at the same place in every round.
-    positions = _column(graph, "GraphNodes:positions")
-    first = np.array(positions[0][:3])
-    for row in positions:
-        np.testing.assert_allclose(np.array(row[:3]), first)
-    gaps = [np.hypot(*(first[a] - first[b])) for a in range(3) for b in range(a)]
-    radius = _column(graph, "GraphNodes:radii")[0][0]
-    assert min(gaps) > 4 * radius
-    # Every round of the meeting side by side, then their union.
-    rounds = _column(ents["/comm/rounds"], "GraphNodes:labels")[-1]
-    assert [x for x in rounds if x.startswith(("round", "union"))] == [
-        *[f"round {k}" for k in range(ROUNDS)], f"union of {ROUNDS}: robust"]
+    base = "/comm/meetings/0"
+    arrows = ents[f"{base}/links/arrows"]
+    labels = _column(arrows, "Arrows2D:labels")[-1]
+    assert sorted(labels) == sorted(f"{u} -> {v}: P = 0.60" for u in range(3) for v in range(3)
+                                    if u != v)  # every directed link, both directions
+    [texts] = _column(ents[f"{base}/links/arrows/p"], "Points2D:labels")[-1:]
+    assert texts == ["0.60"] * 6
+    nodes = _column(ents[f"{base}/links/robots"], "Points2D:labels")[-1]
+    assert nodes == ["r0", "r1 (attacked)", "robot two"]
+    ring = np.array(_column(ents[f"{base}/links/robots"], "Points2D:positions")[-1])
+    gaps = [np.hypot(*(ring[a] - ring[b])) for a in range(3) for b in range(a)]
+    assert min(gaps) > 4 * _column(ents[f"{base}/links/robots"], "Points2D:radii")[-1][0]
+    # Every round of the meeting side by side, then their union; failed links drawn grey.
+    captions = [_column(ents[f"{base}/rounds/{i}/caption"], "Points2D:labels")[-1][0]
+                for i in range(ROUNDS + 1)]
+    assert captions == [*[f"round {k} (2 of 6 links)" for k in range(ROUNDS)],
+                        f"union of {ROUNDS} round(s): robust (3 links)"]
+    for i in range(ROUNDS):
+        got = _column(ents[f"{base}/rounds/{i}/realised"], "Arrows2D:labels")[-1]
+        assert sorted(got) == ["0 -> 1: P = 0.60", "1 -> 2: P = 0.60"]
+        failed = _column(ents[f"{base}/rounds/{i}/failed"], "LineStrips2D:labels")[-1]
+        assert len(failed) == 4
+    union = _column(ents[f"{base}/rounds/{ROUNDS}/realised"], "Arrows2D:labels")[-1]
+    assert "2 -> 0: P = 0.60" in union
     links = _column(ents["/comm/links"], "LineStrips3D:strips")
     assert len(links[0]) == 6  # every ordered pair has P = 0.6
     robust = [r[0] for r in _column(ents["/comm/robust"], "Scalars:scalars")]
@@ -665,35 +675,62 @@ def test_summary_tables(recording) -> None:
     text = docs[-1][0]
     lines = text.splitlines()
     assert f"s_k = {TRUE_SK[0]:.4g}, l_k = {TRUE_SK[1]:.4g}" in text  # the truth
+    assert "**Attacked:** r1" in text
     robot_rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
                   for line in lines if line.startswith("| r")}
     header = [c.strip() for c in next(li for li in lines if li.startswith("| robot ")).split("|")]
-    assert header[2:6] == ["s_k", "l_k", "err_signal", "err_length"]
+    assert header[2:6] == ["s_k", "l_k", "err(s_k)", "err(l_k)"]  # the command line's names
     for j, name in enumerate(NAMES):  # learned = after the last consensus, then the errors
         label = f"{name} (attacked)" if ATTACKED[j] else name
         learned = [1 + 0.1 * ITERATIONS + j, 2 - 0.1 * ITERATIONS + j]
         assert robot_rows[label] == [f"{v:.4g}" for v in (*learned, 0.1 * j, 0.2)]
-    assert "| rmse | 0.5 |" in text
-    assert "| err_field | 0.25 |" in text
-    meeting = next(li for li in lines if li.startswith("| 0 |"))
-    cells = [c.strip() for c in meeting.split("|")[1:-1]]
+    assert "| RMSE | 0.5 |" in text
+    assert "| err(y) | 0.25 |" in text
+    # The meeting as its record has it: subarea, planned/realised P_r and rounds, and sb^r.
+    rows = [[c.strip() for c in li.split("|")[1:-1]] for li in lines if li.startswith("| 0 |")]
+    assert rows[0] == ["0", "1", "0.93", f"{P_REALISED:.4g}", "1.2", str(ROUNDS), "0", "0.41",
+                       "2.5", "4"]
     honest = [j for j, a in enumerate(ATTACKED) if not a]
     s_final = np.mean([1 + 0.1 * ITERATIONS + j for j in honest])
-    assert cells == ["0", "0.93", f"{P_REALISED:.4g}", str(ROUNDS), "yes", "W-MSR",
-                     str(ITERATIONS), "yes", f"{s_final:.4g}",
-                     f"{np.mean([2 - 0.1 * ITERATIONS + j for j in honest]):.4g}"]
+    assert rows[1] == ["0", "W-MSR", str(ITERATIONS), "yes", "yes", f"{s_final:.4g}",
+                       f"{np.mean([2 - 0.1 * ITERATIONS + j for j in honest]):.4g}"]
+    assert max(len(r) for r in rows) <= 10  # narrow enough for the panel
 
 
-def test_final_errors_are_bars(recording) -> None:
-    path, ents = recording
-    for key, expected in (("err_signal", [0.0, 0.1, 0.2]), ("err_length", [0.2] * 3)):
-        [tensor] = _column(ents[f"/metrics/final/{key}"], "BarChart:values")[-1]
-        assert tensor["shape"] == [len(NAMES)]
-        np.testing.assert_allclose(tensor["buffer"], expected)
-    views = {v["ViewBlueprint:display_name"][0]: v for v in _blueprint(path).values()
-             if "ViewBlueprint:display_name" in v}
-    assert views["err_signal per robot (index)"]["ViewBlueprint:class_identifier"] == [
-        "BarChart"]
+def _bar_lengths(entry: dict) -> np.ndarray:
+    strips = _column(entry, "LineStrips2D:strips")[-1]
+    return np.array([s[1][0] - s[0][0] for s in strips])
+
+
+def test_final_errors_are_one_grouped_chart(recording) -> None:
+    _, ents = recording
+    bars = ents["/metrics/final/bars"]
+    names = _column(bars, "LineStrips2D:labels")[-1]
+    assert names == ["r0", "r1 (attacked)", "robot two"] * 2  # err(s_k), err(l_k) panels
+    # Bars of a panel are proportional to the values; the largest fills the panel.
+    length = _bar_lengths(bars)
+    np.testing.assert_allclose(length[:3] / length[2], [0.0, 0.5, 1.0], atol=0.01)
+    np.testing.assert_allclose(length[3:], length[3])
+    texts = _column(ents["/metrics/final/labels"], "Points2D:labels")[-1]
+    assert texts[0] == "err(s_k) (final, per robot)"
+    assert texts[1:7] == ["r0", "0", "r1 (attacked)", "0.1", "robot two", "0.2"]
+    frames = _column(ents["/metrics/final/frames"], "Boxes2D:half_sizes")[-1]
+    assert len(frames) == 2  # the attacker's bar is framed in both panels
+
+
+def test_meeting_chart_from_the_record(recording) -> None:
+    _, ents = recording
+    texts = _column(ents["/meetings/chart/labels"], "Points2D:labels")[-1]
+    assert texts[0] == "meeting 0 (sb* = 1): P_r"
+    assert texts[1:7] == ["planned at sb*", "0.93", "realised", f"{P_REALISED:.3g}",
+                          "planned at sb^r = 0", "0.41"]
+    assert texts[7] == "meeting 0: communication rounds"
+    assert texts[8:16] == ["expected at sb*", "1.2", "used", str(ROUNDS), "expected at sb^r",
+                           "2.5", "taken at sb^r", "4"]
+    length = _bar_lengths(ents["/meetings/chart/bars"])
+    np.testing.assert_allclose(length[:3] / length[:3].max() * 1.0,
+                               np.array([0.93, P_REALISED, 0.41]) / 0.93)  # P_r: scale 0..1
+    np.testing.assert_allclose(length[3:] / length[3:].max(), np.array([1.2, 3, 2.5, 4]) / 4)
 
 
 def test_default_blueprint_layout(recording) -> None:
@@ -701,23 +738,28 @@ def test_default_blueprint_layout(recording) -> None:
     bp = _blueprint(path)
     assert bp["/blueprint_panel"]["PanelBlueprint:state"] == [2]  # collapsed
     assert bp["/selection_panel"]["PanelBlueprint:state"] == [2]
-    assert bp["/time_panel"]["TimePanelBlueprint:state"] == [3]  # expanded
+    assert bp["/time_panel"]["TimePanelBlueprint:state"] == [2]  # collapsed to its controls
     views = {v["ViewBlueprint:display_name"][0]: k for k, v in bp.items()
              if "ViewBlueprint:display_name" in v}
     eye = bp[f"{views['World']}/EyeControls3D"]
     [pos], [target] = eye["EyeControls3D:position"], eye["EyeControls3D:look_target"]
-    np.testing.assert_allclose(target, [NX / 2, NY / 2, 0.0])
+    assert target[1] == pytest.approx(NY / 2)
+    assert NX / 2 < target[0] < NX  # the legend stands right of the world
     assert pos[2] > max(NX, NY)  # above the world, looking down
     np.testing.assert_allclose(pos[:2], target[:2], atol=0.1 * NY)
     assert eye["EyeControls3D:eye_up"] == [[0.0, 1.0, 0.0]]
     containers = {v["ContainerBlueprint:display_name"][0]: v for k, v in bp.items()
                   if "ContainerBlueprint:display_name" in v}
-    first_plot = containers["Plots"]["ContainerBlueprint:contents"][0]
-    assert first_plot == views["Summary"].lstrip("/")  # the Summary is the first plot tab
-    for name in ("Summary", "Map colours", "Realised links", "Union of rounds",
-                 "s_k before / after each meeting", "l_k before / after each meeting",
-                 "P_r planned / realised", "communication rounds"):
+    tabs = containers["Plots"]["ContainerBlueprint:contents"]
+    assert tabs[0] == views["Summary"].lstrip("/")  # the Summary is the first tab
+    for name in ("Summary", "Map colours", "Final errors", "Pose error", "Plan gain",
+                 "s_k of every robot: its own fit, then the agreed value, at each meeting",
+                 "meeting 0: s_k and l_k per iteration, values trimmed",
+                 "meeting 0: what W-MSR trimmed", "meeting 0: P[u -> v] of every link",
+                 "Meetings"):
         assert name in views, name
+    for name in ("Consensus", "W-MSR", "Communication", "Maps"):
+        assert name in containers, name
     # Every default view is alive on sim_time: none needs another timeline.
     assert not [v for v in views if "timeline" in v]
     # Entity filters: only a trailing /** is a wildcard; '/*' would match nothing.
@@ -727,6 +769,25 @@ def test_default_blueprint_layout(recording) -> None:
     assert not [q for q in queries if q.rstrip().endswith("/*")]
     axis = bp[f"{views['Pose error']}/TimeAxis"]
     assert any("view_range" in k for k in axis)
+
+
+def test_blueprint_opens_the_tab_asked_for(tmp_path) -> None:
+    from rmipp.sim.mission.recording.blueprint import TABS, default_blueprint
+
+    recorder = RerunRecorder(tmp_path / "t.rrd", active_tab="W-MSR")
+    drive(recorder)
+    recorder.close()
+    layout = recorder.layout()
+    assert layout.active_tab == "W-MSR"
+    assert layout.exchange_meetings == [0]
+    bp = _blueprint(tmp_path / "t.rrd")
+    [plots] = [v for v in bp.values() if v.get("ContainerBlueprint:display_name") == ["Plots"]]
+    assert plots["ContainerBlueprint:active_tab"] == [plots["ContainerBlueprint:contents"][
+        TABS.index("W-MSR")]]
+    with pytest.raises(ValueError, match="active_tab"):
+        RerunRecorder(tmp_path / "u.rrd", active_tab="Nope")
+    with pytest.raises(ValueError, match="active_tab"):
+        default_blueprint(dataclasses.replace(layout, active_tab="Nope"))
 
 
 def test_comm_round_timeline_restarts_per_meeting_and_links_clear(tmp_path) -> None:
@@ -797,7 +858,7 @@ def test_not_applicable_metrics_are_skipped(tmp_path) -> None:
         "temporal"]
     assert [r[0] for r in _column(ents["/metrics/rmse"], "Scalars:scalars")] == [0.5]
     text = _column(ents["/metrics/summary"], "TextDocument:text")[-1][0]
-    assert "| planned_rounds | n/a |" in text
+    assert "| #t plan | n/a |" in text  # the command line's name
 
 
 def _sim_rows(entry: dict, component: str = "Scalars:scalars") -> list[tuple[float, object]]:
@@ -812,31 +873,51 @@ def _sim_rows(entry: dict, component: str = "Scalars:scalars") -> list[tuple[flo
 
 
 def test_consensus_and_truth_on_sim_time(recording) -> None:
-    """Each meeting leaves before/after values at its sim_time; the truth spans the mission."""
+    """Each meeting leaves the own fit at its sim_time and the agreed value just after (a
+    step); the last value is held to the end of the mission; the truth spans the mission."""
     _, ents = recording
     values = np.stack([np.stack([1 + 0.1 * i + np.arange(3), 2 - 0.1 * i + np.arange(3)],
                                 axis=1) for i in range(ITERATIONS + 1)])
+    end = 0.2 * (POSES - 1)
+    after = MEETING_T * (1 + STEP_SHARE)  # the first meeting: a share of the time since 0
     for k, part in enumerate(("s_k", "l_k")):
         truth = _sim_rows(ents[f"/consensus/{part}/truth"])
         assert [v[0] for _, v in truth] == [TRUE_SK[k]] * len(truth)
         times = [t for t, _ in truth]
         assert times[0] == 0.0
-        assert times[-1] == pytest.approx(0.2 * (POSES - 1))
+        assert times[-1] == pytest.approx(end)
         assert times[1] == pytest.approx(MEETING_T)
         [[name]] = _column(ents[f"/consensus/{part}/truth"], "SeriesLines:names", static=True)
         assert name == f"true {part}"
         for j, robot in enumerate(NAMES):
-            rows = _sim_rows(ents[f"/consensus/{part}/{_ent(robot)}"])
-            assert [t for t, _ in rows] == pytest.approx([MEETING_T, MEETING_T])
-            assert [v[0] for _, v in rows] == pytest.approx([values[0, j, k], values[-1, j, k]])
+            entry = ents[f"/consensus/{part}/{_ent(robot)}"]
+            rows = _sim_rows(entry)
+            assert [t for t, _ in rows] == pytest.approx([MEETING_T, after, end])
+            assert [v[0] for _, v in rows] == pytest.approx(
+                [values[0, j, k], values[-1, j, k], values[-1, j, k]])
+            [[mode]] = _column(entry, "SeriesLines:interpolation_mode", static=True)
+            assert mode == rr.components.InterpolationMode.StepAfter.value  # drawn as steps
+            [[shown]] = _column(entry, "SeriesLines:names", static=True)
+            assert shown == (f"{robot} (attacked)" if ATTACKED[j] else robot)
 
 
 def test_meetings_on_sim_time(recording) -> None:
     _, ents = recording
+    markers = set()
     for entity, expected in (("/meetings/P_r/planned", 0.93),
                              ("/meetings/P_r/realised", P_REALISED),
-                             ("/meetings/rounds", ROUNDS)):
+                             ("/meetings/P_r/random", 0.41),
+                             ("/meetings/rounds/realised", ROUNDS),
+                             ("/meetings/rounds/planned", 1.2),
+                             ("/meetings/rounds/random", 4),
+                             ("/meetings/rounds/random_planned", 2.5)):
         [(t, value)] = _sim_rows(ents[entity])
         assert t == pytest.approx(MEETING_T), entity
         assert value == pytest.approx([expected]), entity
         assert "SeriesPoints:names" in ents[entity]["static"], entity
+        [[marker]] = _column(ents[entity], "SeriesPoints:markers", static=True)
+        [[size]] = _column(ents[entity], "SeriesPoints:marker_sizes", static=True)
+        markers.add((entity.rsplit("/", 2)[1], marker, size))
+    assert len(markers) == 7  # planned and realised stay apart even when equal
+
+
