@@ -584,7 +584,8 @@ def test_exchanges_change_no_number_and_match_the_definition(case):
     ex = traced.exchanges
     n, d = initial.shape
     assert ex.received.shape == ex.kept.shape == (traced.rounds, n, n, d)
-    assert not ex.received.flags.writeable and not ex.kept.flags.writeable
+    assert not ex.received.flags.writeable
+    assert not ex.kept.flags.writeable
     assert np.isnan(ex.received[:, np.arange(n), np.arange(n)]).all()  # own value: not received
     assert not (ex.kept & np.isnan(ex.received)).any()
     for t in range(traced.rounds):
