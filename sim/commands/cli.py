@@ -3,6 +3,10 @@
 Every sub-command lives in its own module under :mod:`sim.commands` and is listed in
 :data:`COMMANDS`. Bad input anywhere below raises :class:`ValueError` (or a subclass); this module
 turns it into one line on standard error and exit code 2. ``--debug`` shows the traceback.
+
+Start-up is kept short: ``rmipp --help`` loads no command module (the one-line helps are listed
+here), and ``rmipp COMMAND ...`` loads only that command's module, whose heavy libraries
+(pybullet, rerun, scipy.optimize, matplotlib) load only inside the functions that use them.
 """
 
 from __future__ import annotations
@@ -21,10 +25,21 @@ set_single_thread_environment()
 
 __all__ = ["COMMANDS", "EXIT_USAGE", "build_parser", "main"]
 
-#: Sub-command modules, in the order ``rmipp --help`` lists them.
-COMMANDS: tuple[str, ...] = (
-    "run", "validate", "scenarios", "view", "robustness", "montecarlo", "reproduce", "sweep",
-)
+#: Sub-command modules, in the order ``rmipp --help`` lists them, with the one-line help that
+#: each module's ``HELP`` repeats (a test keeps the two equal): listing loads no module.
+COMMANDS: dict[str, str] = {
+    "run": "run a scenario headless: rerun recording, result JSON, per-robot summary",
+    "validate": "check scenario files and print every problem found in each",
+    "scenarios": "list the shipped scenarios, or print one (`rmipp scenarios show NAME`)",
+    "view": "open a .rrd recording in the rerun viewer (or print how to on a headless machine)",
+    "robustness": "probability of (r,s)-robustness, expected rounds and weakest links of a "
+    "meeting",
+    "montecarlo": "run N seeded missions (resilient and non-resilient, paired) into a results "
+    "directory",
+    "reproduce": "regenerate the paper's Tables I and II and Fig. 6 (five configurations, R vs "
+    "NR)",
+    "sweep": "sweep scenario keys over values; a paired R/NR Monte Carlo at every point",
+}
 
 #: Exit code for bad input (a malformed file, an out-of-range value), as argparse uses.
 EXIT_USAGE = 2
@@ -32,15 +47,38 @@ EXIT_USAGE = 2
 log = logging.getLogger("rmipp")
 
 
-def _command_modules():
-    modules = []
-    for name in COMMANDS:
+def _command_module(name: str):
+    """The module of sub-command ``name``, or None when it is not there (yet)."""
+    try:
+        return importlib.import_module(f"rmipp.sim.commands.{name}")
+    except ModuleNotFoundError as exc:
+        if exc.name != f"rmipp.sim.commands.{name}":
+            raise
+        return None
+
+
+def _chosen(argv: Sequence[str]) -> str | None:
+    """The sub-command named in ``argv`` (the first word that is not an option), if known."""
+    word = next((a for a in argv if not a.startswith("-")), None)
+    return word if word in COMMANDS else None
+
+
+class _Version(argparse.Action):
+    """``--version``: the installed distribution's version (looked up only when asked)."""
+
+    def __init__(self, option_strings: list[str], dest: str, **kwargs: object) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="print the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: object) -> None:
+        from importlib.metadata import PackageNotFoundError, version
+
         try:
-            modules.append(importlib.import_module(f"rmipp.sim.commands.{name}"))
-        except ModuleNotFoundError as exc:  # a command whose module is not there yet
-            if exc.name != f"rmipp.sim.commands.{name}":
-                raise
-    return modules
+            number = version("rmipp")
+        except PackageNotFoundError:  # pragma: no cover - run from a source tree
+            number = "unknown (not installed)"
+        print(f"rmipp {number}")
+        parser.exit()
 
 
 def _add_common(parser: argparse.ArgumentParser, default: object) -> None:
@@ -58,15 +96,25 @@ def _add_common(parser: argparse.ArgumentParser, default: object) -> None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; given ``argv``, only the sub-command it names gets its options (and its
+    module is the only one loaded); without, every sub-command does."""
     parser = argparse.ArgumentParser(
         prog="rmipp",
         description="Resilient multi-robot informative path planning.",
     )
     _add_common(parser, False)
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for module in _command_modules():
-        cmd = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+    chosen = None if argv is None else _chosen(argv)
+    for name, text in COMMANDS.items():
+        if argv is not None and name != chosen:  # listed in --help, never parsed
+            sub.add_parser(name, help=text, description=text)
+            continue
+        module = _command_module(name)
+        if module is None:
+            continue
+        cmd = sub.add_parser(module.NAME, help=text, description=module.HELP)
         _add_common(cmd, argparse.SUPPRESS)  # also accepted after the sub-command
         module.add_arguments(cmd)
         cmd.set_defaults(_run=module.run)
@@ -74,7 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     level = logging.DEBUG if args.debug else logging.INFO if args.verbose else logging.WARNING
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")

@@ -2,7 +2,10 @@
 
 A mission or an experiment may run for minutes; finding out at the end that ``--json`` points
 under a regular file, or that the cache directory is a file, loses that work. The commands call
-:func:`check_writable` on every path they will write before they start. Partial recordings of
+:func:`check_writable` on every path they will write before they start: it creates (and
+removes) a file in the folder (in the nearest existing one when the folder is still to be
+made; checking creates no folder), so a folder that looks writable but is not (``/proc``, a
+read-only mount) is found then too. Partial recordings of
 a run killed with SIGKILL (which no handler sees) are hidden ``.part`` files next to the
 target; :func:`remove_stale_parts` clears them on the next run to the same path.
 """
@@ -12,6 +15,7 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -37,8 +41,22 @@ def _check_ancestor(path: Path, what: str) -> None:
         raise ValueError(f"{what} {path}: cannot write there: folder {ancestor} is not writable")
 
 
+def _probe(folder: Path, path: Path, what: str) -> None:
+    """Create and remove a file in ``folder`` (or its nearest existing ancestor): ValueError if
+    that fails."""
+    folder = _nearest_existing(folder)
+    try:
+        fd, name = tempfile.mkstemp(prefix=".rmipp-probe-", dir=folder)
+    except OSError as exc:
+        raise ValueError(f"{what} {path}: cannot write there: "
+                         f"{exc.strerror or exc} ({folder})") from None
+    os.close(fd)
+    os.unlink(name)
+
+
 def check_writable(path: Path, what: str) -> None:
-    """Raise ValueError unless the file ``path`` can be created (or replaced).
+    """Raise ValueError unless the file ``path`` can be created (or replaced): a file is
+    created and removed in its folder.
 
     Parameters
     ----------
@@ -53,18 +71,21 @@ def check_writable(path: Path, what: str) -> None:
     if path.exists() and not os.access(path, os.W_OK):
         raise ValueError(f"{what} {path}: the file exists and is not writable")
     _check_ancestor(path, what)
+    _probe(path.parent, path, what)
 
 
 def check_directory(path: Path, what: str) -> None:
-    """Raise ValueError unless ``path`` is (or can be created as) a writable directory."""
+    """Raise ValueError unless ``path`` is (or can be created as) a writable directory: a file
+    is created and removed in it (or in its nearest existing ancestor)."""
     path = Path(path)
     if path.exists():
         if not path.is_dir():
             raise ValueError(f"{what} {path}: is a file; expected a directory")
         if not os.access(path, os.W_OK | os.X_OK):
             raise ValueError(f"{what} {path}: directory is not writable")
-        return
-    _check_ancestor(path, what)
+    else:
+        _check_ancestor(path, what)
+    _probe(path, path, what)
 
 
 def remove_stale_parts(target: Path) -> list[Path]:

@@ -3,15 +3,32 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
+import logging
 import math
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
-__all__ = ["HELP", "NAME", "add_arguments", "format_summary", "run"]
+__all__ = [
+    "HELP",
+    "NAME",
+    "add_arguments",
+    "default_recording",
+    "format_summary",
+    "robot_roles",
+    "run",
+]
 
 NAME = "run"
 HELP = "run a scenario headless: rerun recording, result JSON, per-robot summary"
+
+#: The loggers whose progress records (``subarea k/N``, ``area k/N raced``) the meeting plan's
+#: progress shows.
+PLAN_LOGGERS = ("rmipp.planning.meetings", "rmipp.planning.meeting_search")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,10 +49,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="motion backend; default: the scenario's",
     )
     parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario key (as sweep --param, one value), e.g. motion.noise_scale=2; "
+        "repeatable",
+    )
+    parser.add_argument(
         "--out",
         type=Path,
         default=None,
-        help="recording path (.rrd); default runs/<scenario>-<seed>.rrd",
+        help="recording path (.rrd); default runs/<scenario file's stem>-<seed>.rrd",
+    )
+    parser.add_argument(
+        "--force", action="store_true",
+        help="replace the default recording even if another scenario file wrote it",
     )
     parser.add_argument("--no-record", action="store_true", help="do not write a recording")
     parser.add_argument("--json", type=Path, default=None, help="write the result as JSON here")
@@ -48,23 +77,45 @@ def _fmt(x: float | None) -> str:
     return "-" if x is None or math.isnan(x) else f"{x:.4f}"
 
 
-def format_summary(result) -> str:
+def robot_roles(result: Any) -> list[str]:
+    """Per robot: ``ATTACKED`` or ``normal``, then ``failed at T s`` or ``stuck in K area(s)``
+    from the record's fault log and stuck counts."""
+    failed = {int(e["robot"]): float(e["t"]) for e in getattr(result, "faults", [])
+              if e.get("kind") == "failure"}
+    roles = []
+    for j, r in enumerate(result.robots):
+        parts = ["ATTACKED" if r.attacked else "normal"]
+        if j in failed:
+            parts.append(f"failed {failed[j]:.0f}s")
+        elif r.stuck:
+            parts.append(f"stuck x{r.stuck}")
+        roles.append(", ".join(parts))
+    return roles
+
+
+def format_summary(result: Any) -> str:
     """A readable table: one line per robot, then the team averages and the meetings."""
+    roles = robot_roles(result)
+    width = max(10, *(len(r) + 2 for r in roles))
     lines = [
         f"scenario {result.scenario}  seed {result.seed}  rule {result.rule}  "
         f"backend {result.backend}  n={result.n} F={result.F}",
         f"true field: s_k = {result.true_signal:.4f}, l_k = {result.true_length:.4f}",
         "",
-        f"{'robot':<9}{'role':<10}{'s_k':>9}{'l_k':>9}{'err(s_k)':>10}{'err(l_k)':>10}"
+        f"{'robot':<9}{'role':<{width}}{'s_k':>9}{'l_k':>9}{'err(s_k)':>10}{'err(l_k)':>10}"
         f"{'err(y)':>9}{'rmse':>9}{'path m':>9}{'track m':>9}{'loc m':>8}",
     ]
-    for r in result.robots:
-        role = "ATTACKED" if r.attacked else "normal"
+    for r, role in zip(result.robots, roles, strict=True):
+        stopped = "failed" in role  # it stood still after its failure: no tracking to report
+        track = f"{'-':>9}{'-':>8}" if stopped else (
+            f"{r.tracking_error:>9.3f}{r.localization_error:>8.3f}")
         lines.append(
-            f"{r.name:<9}{role:<10}{r.signal:>9.3f}{r.length:>9.3f}{r.err_signal:>10.4f}"
-            f"{r.err_length:>10.4f}{r.err_field:>9.4f}{r.rmse:>9.4f}{r.path_length:>9.1f}"
-            f"{r.tracking_error:>9.3f}{r.localization_error:>8.3f}"
+            f"{r.name:<9}{role:<{width}}{r.signal:>9.3f}{r.length:>9.3f}{r.err_signal:>10.4f}"
+            f"{r.err_length:>10.4f}{r.err_field:>9.4f}{r.rmse:>9.4f}{r.path_length:>9.1f}{track}"
         )
+    if any("failed" in role for role in roles):
+        lines.append("(failed: stopped and radio silent from that time; its tracking and "
+                     "localisation errors are not shown)")
     s = result.summary
     lines += [
         "",
@@ -87,12 +138,109 @@ def format_summary(result) -> str:
     return "\n".join(lines)
 
 
-def run(args: argparse.Namespace) -> int:
-    from rmipp import scenarios as shipped
-    from rmipp.sim.mission.scenario import load_scenario, with_overrides
+def default_recording(source: Path, seed: int) -> tuple[Path, str]:
+    """The default recording path ``runs/<stem>-<seed>.rrd`` of the scenario file ``source``
+    and the recording-id prefix that names the file it came from (stem, seed, a digest of the
+    file's absolute path)."""
+    stem = source.stem
+    digest = hashlib.sha1(str(source.resolve()).encode()).hexdigest()[:8]
+    return Path("runs") / f"{stem}-{seed}.rrd", f"{stem}-{seed}-{digest}-"
 
+
+def _check_default_target(out: Path, prefix: str, legacy: set[str]) -> None:
+    """Refuse to replace ``out`` when a recording of another scenario file is there."""
+    if not out.exists():
+        return
+    try:
+        from rerun.chunk import RrdReader
+
+        ids = [s.recording_id for s in RrdReader(out).recordings()]
+    except Exception:  # unreadable, truncated or foreign: not ours to replace silently
+        ids = []
+    if ids and all(i.startswith(prefix) or i in legacy for i in ids):
+        return
+    raise ValueError(
+        f"{out} holds the recording of another scenario file (or one rmipp cannot read); "
+        "pass --out FILE.rrd to write elsewhere, or --force to replace it"
+    )
+
+
+class _PlanProgress(logging.Handler):
+    """Turns the meeting plan's progress records into ``show(done, total)`` calls."""
+
+    def __init__(self, show: Any) -> None:
+        super().__init__(logging.INFO)
+        self.show = show
+
+    def emit(self, record: logging.LogRecord) -> None:
+        msg, args = str(record.msg), record.args
+        if (msg.startswith(("subarea %d/%d", "area %d/%d raced")) and isinstance(args, tuple)
+                and len(args) >= 2):
+            self.show(int(args[0]), int(args[1]))
+
+
+@contextmanager
+def _plan_progress(show: Any, verbose: bool) -> Iterator[None]:
+    """While the block runs, the meeting plan's progress goes to ``show`` (and, unless
+    ``verbose``, its INFO records no further)."""
+    handler = _PlanProgress(show)
+    saved = []
+    for name in PLAN_LOGGERS:
+        logger = logging.getLogger(name)
+        saved.append((logger, logger.level, logger.propagate))
+        logger.addHandler(handler)
+        if logger.getEffectiveLevel() > logging.INFO:
+            logger.setLevel(logging.INFO)
+            logger.propagate = verbose
+    try:
+        yield
+    finally:
+        for logger, level, propagate in saved:
+            logger.removeHandler(handler)
+            logger.setLevel(level)
+            logger.propagate = propagate
+
+
+class _Once(logging.Filter):
+    """Drops the mission's WARNING log records that the progress lines print anyway, and
+    remembers them so that those lines say WARNING: every message is printed once."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.warned: set[str] = set()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.levelno >= logging.WARNING:
+            self.warned.add(record.getMessage())
+            return False
+        return True
+
+
+def _scenario(args: argparse.Namespace) -> tuple[Any, Path]:
+    """The scenario with ``--backend`` and ``--set`` applied, and its file."""
+    from rmipp import scenarios as shipped
+    from rmipp.sim.commands.params import parse_setting
+    from rmipp.sim.mission.scenario import ScenarioError, load_scenario, with_overrides
+
+    source = shipped.resolve(args.scenario)
     # before the heavy imports: bad files fail fast
-    scenario = load_scenario(shipped.resolve(args.scenario))
+    scenario = load_scenario(source)
+    overrides = dict(parse_setting(text) for text in args.set)
+    if len(overrides) != len(args.set):
+        raise ValueError(f"--set: a key is given twice ({', '.join(args.set)})")
+    if args.backend is not None:
+        overrides["motion.backend"] = args.backend
+    if overrides:
+        try:
+            scenario = with_overrides(scenario, overrides)
+        except ScenarioError as exc:
+            shown = ", ".join(args.set) or f"--backend {args.backend}"
+            raise ValueError(f"--set {shown}: {exc}") from None
+    return scenario, source
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario, source = _scenario(args)
     from rmipp.sim.commands.outputs import (
         check_directory,
         check_writable,
@@ -102,8 +250,6 @@ def run(args: argparse.Namespace) -> int:
     from rmipp.sim.mission.observer import NullObserver
     from rmipp.sim.mission.results import write_json
 
-    if args.backend is not None:
-        scenario = with_overrides(scenario, {"motion.backend": args.backend})
     seed = scenario.seed if args.seed is None else args.seed
     if seed < 0:
         raise ValueError(f"--seed must be a non-negative integer, got {seed}")
@@ -115,12 +261,17 @@ def run(args: argparse.Namespace) -> int:
             f"false); drop --out or enable the recording"
         )
     record = not args.no_record and scenario.recording.enabled
-    out = args.out or Path("runs") / f"{scenario.name}-{seed}.rrd"
+    default, prefix = default_recording(source, seed)
+    out = args.out or default
+    rule = args.rule or scenario.consensus.rule
     if record and out.suffix != ".rrd":
         raise ValueError(f"--out must name a .rrd file, got {out}")
     if args.json is not None and args.json.suffix != ".json":
         raise ValueError(f"--json must name a .json file, got {args.json}")
     if record:
+        if args.out is None and not args.force:
+            legacy = {f"{scenario.name}-{seed}-{r}" for r in ("", "wmsr", "linear")}
+            _check_default_target(out, prefix, legacy if source.stem == scenario.name else set())
         check_writable(out, "--out")
     if args.json is not None:
         check_writable(args.json, "--json")
@@ -133,9 +284,11 @@ def run(args: argparse.Namespace) -> int:
         from tqdm import tqdm
 
         bar = tqdm(total=1, file=sys.stderr, unit="step", ncols=100, leave=False)
+    once = _Once()
 
     def progress(text: str) -> None:
-        line = f"[{time.perf_counter() - started:7.1f}s] {text}"
+        level = "WARNING " if text in once.warned else ""
+        line = f"[{time.perf_counter() - started:7.1f}s] {level}{text}"
         if bar is not None:
             bar.write(line, file=sys.stderr)
         elif not args.no_progress:
@@ -145,22 +298,30 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.total = total
             bar.set_description_str(text[:40], refresh=False)
+            bar.set_postfix_str("", refresh=False)
             bar.update(done - bar.n)
 
+    def plan_step(done: int, total: int) -> None:
+        if bar is not None:
+            bar.set_postfix_str(f"subarea {done}/{total}" if total else "")
+
     observer = NullObserver()
+    mission_log = logging.getLogger("rmipp.sim.mission.loop")
+    if not args.no_progress:
+        mission_log.addFilter(once)
     try:
         if record:
             from rmipp.sim.mission.recording import RerunRecorder
 
             out.parent.mkdir(parents=True, exist_ok=True)
             remove_stale_parts(out)
-            observer = RerunRecorder(
-                out, recording_id=f"{scenario.name}-{seed}-{args.rule or ''}"
+            observer = RerunRecorder(out, recording_id=f"{prefix}{rule}",
+                                     name=f"{scenario.name} (seed {seed}, {rule})")
+        with _plan_progress(plan_step, verbose=bool(args.verbose or args.debug)):
+            result = run_mission(
+                scenario, seed=seed, rule=args.rule, observer=observer, progress=progress,
+                on_step=on_step,
             )
-        result = run_mission(
-            scenario, seed=seed, rule=args.rule, observer=observer, progress=progress,
-            on_step=on_step,
-        )
     except BaseException:
         abort = getattr(observer, "abort", None)
         if abort is not None:
@@ -169,6 +330,7 @@ def run(args: argparse.Namespace) -> int:
             remove_stale_parts(out)
         raise
     finally:
+        mission_log.removeFilter(once)
         if bar is not None:
             bar.close()
     observer.close()

@@ -14,13 +14,13 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
-import tomllib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from rmipp import scenarios as shipped
 from rmipp.sim.commands.montecarlo import add_experiment_arguments, experiment_options
+from rmipp.sim.commands.params import parse_param, parse_value
 from rmipp.sim.experiments.intervals import interval_note
 from rmipp.sim.experiments.runner import run_experiment
 from rmipp.sim.experiments.tables import (
@@ -95,52 +95,6 @@ def parse_plot(text: str | None) -> dict[str, str]:
     if unknown or not names:
         raise ValueError(f"--plot {text!r}: expected metrics among {', '.join(METRICS)}")
     return {n: METRIC_LABELS[n] for n in names}
-
-
-def parse_value(text: str) -> Any:
-    """A TOML scalar (number, boolean, quoted string) or an array of scalars (``[2, 4]``, for
-    ranges such as ``attack.injection``); a bare word is a string."""
-    token = text.strip()
-    if not token:
-        raise ValueError("empty value")
-    try:
-        value = tomllib.loads(f"v = {token}")["v"]
-    except tomllib.TOMLDecodeError:
-        return token
-    if isinstance(value, dict) or (
-        isinstance(value, list) and any(isinstance(v, dict | list) for v in value)
-    ):
-        raise ValueError(f"{token!r} is not a scalar or an array of scalars")
-    return value
-
-
-def _split_values(text: str) -> list[str]:
-    """Split ``V1,V2,...`` at the commas outside brackets (``[2,4],[8,16]`` -> two values)."""
-    parts, depth, current = [], 0, ""
-    for char in text:
-        depth += (char == "[") - (char == "]")
-        if char == "," and depth == 0:
-            parts.append(current)
-            current = ""
-        else:
-            current += char
-    return [*parts, current]
-
-
-def parse_param(text: str) -> tuple[str, list[Any]]:
-    """``"motion.noise_scale=0,0.5,1"`` -> ``("motion.noise_scale", [0, 0.5, 1])``;
-    ``"attack.injection=[2,4],[8,16]"`` -> ``("attack.injection", [[2, 4], [8, 16]])``."""
-    key, sep, values = text.partition("=")
-    key = key.strip()
-    if not sep or not key or not values.strip():
-        raise ValueError(f"--param {text!r}: expected KEY=V1,V2,... (e.g. motion.noise_scale=0,1)")
-    try:
-        parsed = [parse_value(v) for v in _split_values(values)]
-    except ValueError as exc:
-        raise ValueError(f"--param {key}: {exc}") from None
-    if len(set(map(repr, parsed))) != len(parsed):
-        raise ValueError(f"--param {key}: repeated values {values}")
-    return key, parsed
 
 
 def grid_points(params: Sequence[tuple[str, list[Any]]]) -> list[dict[str, Any]]:
