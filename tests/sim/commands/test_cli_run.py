@@ -206,5 +206,5 @@ def test_listed_helps_are_the_modules_own():
 
     for name, text in cli.COMMANDS.items():
         module = importlib.import_module(f"rmipp.sim.commands.{name}")
-        assert module.NAME == name
-        assert module.HELP == text, name
+        assert name == module.NAME
+        assert text == module.HELP, name
