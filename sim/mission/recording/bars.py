@@ -113,7 +113,7 @@ def log_final_errors(rec: rr.RecordingStream, entity: str, *,
                     [Bar(names[j], per_robot[key].get(j), colours[j], attacked[j])
                      for j in range(len(display))])
               for key in chart_keys(list(per_robot))]
-    log_bars(rec, entity, panels)
+    log_bars(rec, entity, panels, columns=1)
 
 
 def log_meeting_bars(rec: rr.RecordingStream, entity: str,

@@ -113,7 +113,7 @@ def _communication(facts: Layout) -> rrb.Container | rrb.View:
 
 def _maps(facts: Layout) -> rrb.Container:
     pairs = list(zip(facts.names, facts.display, strict=True))
-    cols = 2 if len(pairs) < 4 else 3
+    cols = 2 if len(pairs) < 5 else 3  # the true field and n maps
     return rrb.Vertical(
         rrb.Tabs(
             rrb.Grid(rrb.Spatial2DView(name="true field", origin="maps/true_field",

@@ -126,8 +126,9 @@ def log_wmsr_chart(rec: rr.RecordingStream, entity: str, *, values: np.ndarray,
         if truth is not None:
             ty = float(y(truth[k]))
             rec.log(f"{base}/truth", rr.LineStrips2D([[[0, ty], [w, ty]]], colors=[_TRUTH],
-                                                    radii=0.5, labels=[f"true {label}"],
-                                                    show_labels=False))
+                                                    radii=0.5),
+                    rr.Points2D([[0.75 * w, ty - 7.0]], radii=0.1, colors=[_TRUTH],
+                                labels=[f"true {label}"], show_labels=True))
         strips = [np.column_stack([x, y(values[:, j, k])]) for j in range(len(display))]
         bands = [s for s, bad in zip(strips, attacked, strict=True) if bad]
         if bands:
