@@ -1,7 +1,10 @@
 """Record a mission to a rerun ``.rrd`` file.
 
 :class:`RerunRecorder` (:mod:`.recorder`) logs the entities; :mod:`.blueprint` lays out the
-default viewer; :mod:`.scene` logs the static world; :mod:`.summary` writes the Markdown tables;
+default viewer (one tab per view, every one alive at the end of the mission); :mod:`.scene`
+logs the static world and its legend, :mod:`.marks` the plans and readings, :mod:`.meetings`
+the rounds (:mod:`.comm`), consensus (:mod:`.consensus`, :mod:`.wmsr`) and records of the
+meetings; :mod:`.bars` draws the bar charts; :mod:`.summary` writes the Markdown tables;
 :mod:`.style` holds the colours and shapes they share.
 
 Entity paths (``<name>`` is a robot name, ``<m>`` a meeting index, ``<key>`` a metric name):
@@ -32,17 +35,29 @@ maps/true_field                Image: true field (viridis, blocked cells grey)  
 maps/<name>/mean, /variance    Image: learned GP mean and variance (viridis)              maps
 maps/fused/<name>[/variance]   Image: fused map mean and variance ([fusion] on)           maps
 maps/legend                    TextDocument: colour ranges of the maps                    static
-comm/graph, comm/union         GraphNodes + GraphEdges: realised graph, union of rounds   rounds
+comm/meetings/<m>/links        Arrows2D + labels: every directed link u -> v of meeting   rounds
+                               m coloured and widened by P[u, v], colour scale
+comm/meetings/<m>/rounds/<i>   Arrows2D: realised links of round i (grey lines: failed),  rounds
+                               the last panel the union and whether it is robust
 comm/links                     LineStrips3D: u -> v half-links coloured by P[u, v];       rounds
                                cleared when driving resumes
 comm/robust, comm/edges/*      Scalars: robustness flag, realised and union edge counts   rounds
+consensus/s_k|l_k/<name>       Scalars as steps: own fit at a meeting, agreed value      meetings
+                               just after, held to the end; ``/truth``: true value
 consensus/<m>/signal/<name>    Scalars: s_k per iteration (timeline consensus_round)      meetings
 consensus/<m>/length/<name>    Scalars: l_k per iteration (timeline consensus_round)      meetings
+consensus/<m>/chart            2D chart: every robot's s_k and l_k per W-MSR iteration,   meetings
+                               red crosses on the values trimmed
+consensus/<m>/wmsr             TextDocument: values trimmed per sender, iteration 1       meetings
 consensus/<m>/log              TextLog: rule, iterations, convergence                     meetings
+meetings/chart                 2D bars: P_r and rounds at sb* and sb^r of every meeting   meetings
+meetings/P_r/*, /rounds/*      Scalars as points: the same per meeting on sim_time        meetings
 metrics/<key>, /<key>/<name>   Scalars drawn as points: team and per-robot metrics        metrics
-metrics/summary                TextDocument (Markdown): per-robot, team, meeting tables   metrics
+metrics/final                  2D bars: every robot's final errors, attacker framed       metrics
+metrics/summary                TextDocument (Markdown): truth, robots, meetings, team     metrics
 metrics/pose_error/<name>      Scalars: distance between true and estimated position      poses
 metrics/plan_gain/<name>       Scalars drawn as points: MI gain of each plan              plans
+world/legend/*                 Points, lines, a box: what the world's marks mean          static
 log                            TextLog: mission events with level                         events
 ============================== ========================================================= =====
 

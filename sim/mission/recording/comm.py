@@ -25,7 +25,7 @@ import rerun as rr
 
 from rmipp.sim.mission.recording.style import LABEL, RED, colour_map
 
-__all__ = ["MAX_PANELS", "MIN_PROBABILITY", "circle_layout", "log_round"]
+__all__ = ["MAX_PANELS", "MIN_PROBABILITY", "circle_layout", "log_round", "style_comm"]
 
 #: Rounds shown side by side in ``comm/meetings/<m>/rounds`` (the latest ones) before the union.
 MAX_PANELS = 5
@@ -35,6 +35,13 @@ _RADIUS, _SPACING, _NODE = 70.0, 220.0, 9.0  # view units: circle, panel spacing
 _SIDE = 3.5  # the two directions of a link run this far apart
 _FAILED = np.array([185, 185, 185], dtype=np.uint8)
 _CMAP = "RdYlGn"
+
+
+def style_comm(rec: rr.RecordingStream) -> None:
+    """Name the per-round series (static): robustness flag and edge counts."""
+    for entity, label in (("comm/robust", "robust"), ("comm/edges/realised", "realised"),
+                          ("comm/edges/union", "union")):
+        rec.log(entity, rr.SeriesPoints(names=[label], marker_sizes=[4.0]), static=True)
 
 
 def circle_layout(n: int, radius: float = _RADIUS) -> np.ndarray:

@@ -24,34 +24,23 @@ import rerun.blueprint as rrb
 
 from rmipp.sim.files import FILE_MODE
 from rmipp.sim.mission.observer import Obstacle
-from rmipp.sim.mission.recording.bars import log_final_errors, log_meeting_bars
+from rmipp.sim.mission.recording.bars import log_final_errors
 from rmipp.sim.mission.recording.blueprint import TABS, Layout, default_blueprint
-from rmipp.sim.mission.recording.comm import log_round
-from rmipp.sim.mission.recording.consensus import (
-    log_hold,
-    log_meeting,
-    log_outcome,
-    log_truth,
-    step_width,
-    style_series,
-)
+from rmipp.sim.mission.recording.comm import style_comm
+from rmipp.sim.mission.recording.consensus import log_hold, log_truth, style_series
 from rmipp.sim.mission.recording.maps import MapPainter, log_legend
+from rmipp.sim.mission.recording.marks import log_plan, log_readings
+from rmipp.sim.mission.recording.meetings import MeetingLog, Team
 from rmipp.sim.mission.recording.poses import PoseTrack
-from rmipp.sim.mission.recording.scene import check_meetings, log_scene, log_world_legend
+from rmipp.sim.mission.recording.scene import check_setup, log_scene, log_world_legend
 from rmipp.sim.mission.recording.style import (
-    COMM_ROUND_STRIDE,
     LEVEL_ALIASES,
     LEVELS,
     PALETTE,
-    RED,
     TEAM,
-    Z_MEAS,
-    Z_PLAN,
     check_array,
-    colour_map,
 )
-from rmipp.sim.mission.recording.summary import summary_markdown
-from rmipp.sim.mission.recording.wmsr import log_wmsr_chart, wmsr_markdown
+from rmipp.sim.mission.recording.summary import as_number, summary_markdown
 
 __all__ = ["RerunRecorder"]
 
@@ -131,22 +120,13 @@ class RerunRecorder:
         self._setup = False
         self._poses: PoseTrack | None = None
         self._truth: tuple[float, float] | None = None
-        self._learned: np.ndarray | None = None  # (n, 2) after the latest consensus
-        self._histories: dict[int, np.ndarray] = {}  # consensus history of every meeting
-        self._last_meeting, self._series_end = 0.0, 0.0  # sim_time of the step series
-        self._outcomes: dict[int, dict[str, object]] = {}  # meeting records, when reported
-        self._rounds: dict[int, list[tuple[int, np.ndarray]]] = {}  # realised graphs per meeting
-        self._consensus_next: dict[int, int] = {}
+        self._log: MeetingLog = None  # type: ignore[assignment]  # made by on_setup
         self._metric_keys: set[str] = set()  # keys with per-robot series
         self._styled: set[str] = set()
         self._t_end = 0.0
         self._links_shown, self._links_time = False, 0.0  # comm/links drawn, not yet cleared
-        self._comm_base: dict[int, int] = {}  # first comm_round of each meeting
-        self._comm_next = 0
         self._team: dict[str, float | None] = {}
         self._per_robot: dict[str, dict[int, float | None]] = {}
-        self._meetings: dict[int, dict[str, object]] = {}
-        self._exchange_meetings: set[int] = set()  # meetings with a W-MSR chart
 
     @property
     def pose_samples(self) -> int:
@@ -209,17 +189,11 @@ class RerunRecorder:
         if self._setup:
             raise RuntimeError("on_setup was already called")
         rec, n = self._rec, len(robot_names)
-        if n == 0 or len(attacked) != n:
-            raise ValueError(f"{n} robot names and {len(attacked)} attacked flags; "
-                             "expected one flag per robot and at least one robot")
-        centres = check_array("centres", centres, (None, 2))
+        centres, blocked, true_field, starts, goals = check_setup(
+            n=n, attacked=attacked, centres=centres, blocked=blocked, true_field=true_field,
+            starts=starts, goals=goals, areas=areas, subareas=subareas,
+            meeting_subareas=meeting_subareas, subarea_scores=subarea_scores)
         ncell = len(centres)
-        blocked = np.asarray(blocked, dtype=bool)
-        true_field = check_array("true_field", true_field, (ncell,))
-        if blocked.shape != (ncell,):
-            raise ValueError(f"blocked has shape {blocked.shape}; expected ({ncell},)")
-        starts, goals = check_array("starts", starts, (n, 2)), check_array("goals", goals, (n, 2))
-        check_meetings(areas, subareas, meeting_subareas, subarea_scores)
         h = float(cell_size)
         self._maps = MapPainter(centres, blocked, grid_shape, h)
         self._n = n
@@ -240,6 +214,11 @@ class RerunRecorder:
             flush_every=self._flush_every,
             trail_stride=self._stride, trail_points=self._trail_points,
             style=lambda entity, j: self._style(entity, self._display[j], self._colours[j]))
+        self._log = MeetingLog(rec, Team(self._names, self._display, self._labels, self._colours,
+                                         self._attacked, self._planned, self._truth),
+                               link_height=float(self._size[2]) + 0.3,
+                               style=lambda entity, j: self._style(entity, self._display[j],
+                                                                   self._colours[j]))
         self._setup = True
 
         w, d = (float(v) for v in world_size)
@@ -256,9 +235,7 @@ class RerunRecorder:
                     static=True)
             for entity in ("maps/true_field", *[f"maps/{name}/mean" for name in self._names]):
                 self._maps.log_scale(rec, entity, *self._mean_range)
-        for entity, label in (("comm/robust", "robust"), ("comm/edges/realised", "realised"),
-                              ("comm/edges/union", "union")):
-            rec.log(entity, rr.SeriesPoints(names=[label], marker_sizes=[4.0]), static=True)
+        style_comm(rec)
         self._log_legend()
         style_series(rec, self._names, self._display, self._colours, self._attacked,
                      self._truth is not None)
@@ -287,21 +264,13 @@ class RerunRecorder:
     def on_plan(
         self, *, t: float, area: int, robot: int, path: np.ndarray, q: np.ndarray, gain: float
     ) -> None:
-        """Log the plan as a line strip, the MI location ``q`` and its gain."""
+        """Log the plan as a line strip, the MI location ``q`` and its gain (:mod:`.marks`)."""
         self._time(t)
         j = self._robot(robot)
-        path = check_array("path", path, (None, 2))
-        q = check_array("q", q, (2,))
-        name, col = self._names[j], self._colours[j]
-        faint = (0.7 * col + 0.3 * 255).astype(np.uint8)  # thinner and lighter than the trail
-        self._rec.log(f"world/plans/{name}", rr.LineStrips3D(
-            [np.column_stack([path, np.full(len(path), Z_PLAN)])], colors=[faint], radii=0.02,
-            labels=[f"{self._display[j]} area {int(area)}"], show_labels=False))
-        self._rec.log(f"world/plans/{name}/q", rr.Points3D(
-            [[q[0], q[1], Z_PLAN]], colors=[faint], radii=0.12,
-            labels=[f"{self._display[j]} q, gain {gain:.3g}"], show_labels=False))
-        entity = f"metrics/plan_gain/{name}"
-        self._style(entity, self._display[j], col, points=True)
+        log_plan(self._rec, name=self._names[j], display=self._display[j],
+                 colour=self._colours[j], area=area, path=path, q=q, gain=gain)
+        entity = f"metrics/plan_gain/{self._names[j]}"
+        self._style(entity, self._display[j], self._colours[j], points=True)
         self._rec.log(entity, rr.Scalars(float(gain)))
 
     def on_measurements(
@@ -314,39 +283,14 @@ class RerunRecorder:
         attacked: bool,
         times: np.ndarray | None = None,
     ) -> None:
-        """Log readings as points coloured by value, each at its own time when ``times`` is given.
-
-        An attacked robot's readings sit on larger red discs, a red ring seen from above that
-        leaves the value colour visible. With ``times`` the points are sent as one column batch
-        (one row per reading), so they appear in the viewer as they were collected.
-        """
+        """Log readings as points coloured by value, each at its own time when ``times`` is
+        given; an attacked robot's on red discs (:mod:`.marks`)."""
         self._time(t)
         j = self._robot(robot)
-        pos = check_array("positions", positions, (None, 2))
-        k = len(pos)
-        vals = check_array("values", values, (k,))
-        if times is not None:
-            times = check_array("times", times, (k,))
-            if not np.isfinite(times).all():
-                raise ValueError(f"times {times!r} are not all finite; expected (k,) seconds")
-        if not k:
-            return
-        name = self._names[j]
-        value_colours = colour_map(vals, *self._mean_range)
-        layers = [(f"world/measurements/{name}", Z_MEAS, value_colours, 0.07)]
-        if attacked:
-            layers.append((f"world/measurements/{name}/attacked", Z_MEAS - 0.02,
-                           np.tile(RED, (k, 1)), 0.12))
-        for entity, z, colours, radius in layers:
-            xyz = np.column_stack([pos, np.full(k, z)])
-            if times is None:
-                self._rec.log(entity, rr.Points3D(xyz, colors=colours, radii=radius))
-            else:
-                self._t_end = max(self._t_end, float(times.max()))
-                self._rec.send_columns(
-                    entity, indexes=[rr.TimeColumn("sim_time", duration=times)],
-                    columns=rr.Points3D.columns(positions=xyz, colors=colours,
-                                                radii=np.full(k, radius)))
+        last = log_readings(self._rec, name=self._names[j], positions=positions, values=values,
+                            attacked=attacked, times=times, value_range=self._mean_range)
+        if last is not None:
+            self._t_end = max(self._t_end, last)
 
     def on_maps(self, *, t: float, robot: int, mean: np.ndarray, variance: np.ndarray) -> None:
         """Log a robot's learned mean and variance maps as colour-mapped images."""
@@ -391,36 +335,18 @@ class RerunRecorder:
         union: np.ndarray,
         robust: bool,
     ) -> None:
-        """Log the realised graph, the union so far, the link probabilities and the flag.
+        """Log the round's links, rounds and union of the meeting, and the robustness flag.
 
         The ``comm_round`` timeline value is ``COMM_ROUND_STRIDE * meeting + round`` (moved on
         if an earlier meeting ran past it), so every meeting's rounds start at a round number.
         """
-        m, k = int(meeting), int(round)
-        if k < 0 or m < 0:
-            raise ValueError(f"meeting={meeting!r}, round={round!r}; expected non-negative "
-                             "integers")
-        if m not in self._comm_base:
-            self._comm_base[m] = max(COMM_ROUND_STRIDE * m, self._comm_next)
-        seq = self._comm_base[m] + k
-        self._comm_next = max(self._comm_next, seq + 1)
-        self._time(t, comm_round=seq)
-        info = self._meetings.setdefault(m, {})
-        info["rounds"], info["robust"] = int(info.get("rounds", 0)) + 1, bool(robust)
+        self._check()
+        m = int(meeting)
+        self._time(t, comm_round=self._log.comm_round_index(m, int(round)))
         self._links_shown, self._links_time = True, float(t)
-        n, rec = self._n, self._rec
-        pos = check_array("positions", positions, (n, 2))
-        prob = check_array("probabilities", probabilities, (n, n))
-        real = np.asarray(realised, dtype=bool)
-        uni = np.asarray(union, dtype=bool)
-        for label, mat in (("realised", real), ("union", uni)):
-            if mat.shape != (n, n):
-                raise ValueError(f"{label} has shape {mat.shape}; expected ({n}, {n})")
-        history = self._rounds.setdefault(m, [])
-        history.append((k, real.copy()))
-        log_round(rec, meeting=m, labels=self._labels, colours=self._colours, positions=pos,
-                  probabilities=prob, realised=real, union=uni, robust=bool(robust),
-                  z=float(self._size[2]) + 0.3, history=history)
+        self._log.comm_round(meeting=m, round=int(round), positions=positions,
+                             probabilities=probabilities, realised=realised, union=union,
+                             robust=robust)
 
     def on_consensus(
         self,
@@ -433,40 +359,11 @@ class RerunRecorder:
         probability: float | None = None,
     ) -> None:
         """Send every robot's (s_k, l_k) history on the ``consensus_round`` timeline, and the
-        meeting's before/after values, P_r and rounds at its ``sim_time``."""
+        meeting's fits and agreed values, P_r and rounds at its ``sim_time``."""
         self._time(t)
-        vals = check_array("values", values, (None, self._n, 2))
-        m = int(meeting)
         self._rec.log("world/plans", rr.Clear(recursive=True))  # the area's plans are done
-        info = self._meetings.setdefault(m, {})
-        info["probability"] = None if probability is None else float(probability)
-        if len(vals):
-            self._learned = vals[-1].copy()
-            self._histories[m] = vals.copy()
-            width = step_width(t, self._last_meeting)
-            self._last_meeting, self._series_end = float(t), float(t) + width
-            log_meeting(self._rec, t=float(t), width=width, names=self._names, values=vals,
-                        planned=self._planned[m] if 0 <= m < len(self._planned) else None,
-                        realised=info["probability"], rounds=info.get("rounds"))
-        if self._truth is not None:
-            log_truth(self._rec, float(t), self._truth)
-        start = self._consensus_next.get(m, 0)
-        self._consensus_next[m] = start + len(vals)
-        index = [rr.TimeColumn("consensus_round", sequence=np.arange(start, start + len(vals)))]
-        for j, name in enumerate(self._names):
-            for k, quantity in enumerate(("signal", "length")):
-                entity = f"consensus/{m}/{quantity}/{name}"
-                self._style(entity, self._display[j], self._colours[j])
-                self._rec.send_columns(entity, indexes=index,
-                                       columns=rr.Scalars.columns(scalars=vals[:, j, k]))
-        self._rec.log(f"consensus/{m}/log", rr.TextLog(
-            f"meeting {m}: {rule}, {len(vals) - 1} iterations, converged={bool(converged)}",
-            level="INFO" if converged else "WARN"))
-        info = self._meetings.setdefault(m, {})
-        honest = ~np.asarray(self._attacked)
-        info.update(rule=str(rule), iterations=len(vals) - 1, converged=bool(converged),
-                    consensus=vals[-1][honest].mean(axis=0) if len(vals) and honest.any()
-                    else None)
+        self._log.consensus(t=float(t), meeting=int(meeting), values=values, rule=rule,
+                            converged=converged, probability=probability)
         self._log_summary()
 
     def on_consensus_exchanges(self, *, t: float, meeting: int, rule: str, F: int,
@@ -475,45 +372,20 @@ class RerunRecorder:
         consensus (``consensus/<m>/chart``) and report it (``consensus/<m>/wmsr``); needs the
         meeting's :meth:`on_consensus` first (the values it starts each iteration from)."""
         self._time(t)
-        m = int(meeting)
-        vals = self._histories.get(m)
-        if vals is None:
-            raise ValueError(f"meeting={meeting!r}: on_consensus_exchanges before that "
-                             "meeting's on_consensus; expected the consensus history first")
-        shape = (len(vals) - 1, self._n, self._n, 2)
-        recv = check_array("received", received, shape)
-        keep = np.asarray(kept, dtype=bool)
-        if keep.shape != shape:
-            raise ValueError(f"kept has shape {keep.shape}; expected {shape}")
-        log_wmsr_chart(self._rec, f"consensus/{m}/chart", values=vals, received=recv,
-                       kept=keep, display=self._display, colours=self._colours,
-                       attacked=self._attacked, truth=self._truth)
-        self._rec.log(f"consensus/{m}/wmsr", rr.TextDocument(wmsr_markdown(
-            meeting=m, rule=str(rule), F=int(F), display=self._display, attacked=self._attacked,
-            values=vals, received=recv, kept=keep), media_type="text/markdown"))
-        self._exchange_meetings.add(m)
+        self._log.exchange(meeting=int(meeting), rule=rule, F=F, received=received, kept=kept)
 
     def on_meeting_outcome(self, *, t: float, meeting: int,
                            outcome: Mapping[str, object]) -> None:
         """A meeting's record (the fields of :class:`~rmipp.sim.mission.results.MeetingOutcome`):
-        the sb^r figures go to ``meetings/...``, all of it to the Summary."""
+        the sb^r figures go to ``meetings/...``, all of it to the Summary and the bars."""
         self._time(t)
-        self._outcomes[int(meeting)] = dict(outcome)
-        log_outcome(self._rec, float(t), outcome)
-        log_meeting_bars(self._rec, "meetings/chart", self._outcomes)
+        self._log.outcome(t=float(t), meeting=int(meeting), outcome=outcome)
         self._log_summary()
 
     def _scalars(self, metrics: Mapping[str, float | None], robot: int | None) -> None:
         """Log numbers as points (usually one per run); None means not applicable: not plotted."""
         for key, value in metrics.items():
-            if value is None:
-                number = None
-            else:
-                try:
-                    number = float(value)
-                except (TypeError, ValueError):
-                    raise ValueError(f"metric {key!r}={value!r}; expected a number or None"
-                                     ) from None
+            number = as_number(key, value)
             part = rr.escape_entity_path_part(str(key))
             if robot is None:
                 entity = f"metrics/{part}"
@@ -535,10 +407,10 @@ class RerunRecorder:
 
     def _log_summary(self) -> None:
         """Markdown tables of everything reported so far, at the current time."""
+        mlog = self._log
         text = summary_markdown(t_end=self._t_end, labels=self._labels, per_robot=self._per_robot,
-                                team=self._team, meetings=self._meetings, planned=self._planned,
-                                truth=self._truth, learned=self._learned,
-                                outcomes=self._outcomes)
+                                team=self._team, meetings=mlog.info, planned=self._planned,
+                                truth=self._truth, learned=mlog.learned, outcomes=mlog.outcomes)
         self._rec.log("metrics/summary", rr.TextDocument(text, media_type="text/markdown"))
 
     def on_metrics(self, *, t: float, metrics: Mapping[str, float | None]) -> None:
@@ -568,18 +440,19 @@ class RerunRecorder:
     def layout(self) -> Layout:
         """What the default layout needs to know about what was recorded so far (for a
         blueprint with another tab open: ``dataclasses.replace(layout, active_tab=...)``)."""
+        if not self._setup:
+            return Layout(active_tab=self._active_tab)
+        mlog = self._log
         return Layout(
-            names=list(self._names) if self._setup else [],
-            display=list(self._display) if self._setup else [],
-            world=self._world if self._setup else (10.0, 10.0),
-            t_end=max(self._t_end, self._series_end),
-            consensus_meetings=sorted(self._consensus_next),
+            names=list(self._names), display=list(self._display), world=self._world,
+            t_end=max(self._t_end, mlog.series_end),
+            consensus_meetings=sorted(mlog.consensus_next),
             metric_keys=sorted(self._metric_keys),
-            comm_base=dict(self._comm_base),
-            comm_rounds={m: int(info.get("rounds", 1)) for m, info in self._meetings.items()},
+            comm_base=dict(mlog.comm_base),
+            comm_rounds={m: int(info.get("rounds", 1)) for m, info in mlog.info.items()},
             active_tab=self._active_tab,
-            exchange_meetings=sorted(self._exchange_meetings),
-            outcome_meetings=sorted(self._outcomes),
+            exchange_meetings=sorted(mlog.exchanges),
+            outcome_meetings=sorted(mlog.outcomes),
         )
 
     def close(self) -> None:
@@ -589,10 +462,12 @@ class RerunRecorder:
         try:
             if self._poses is not None:
                 self._poses.flush(final=True)
+            mlog = self._log
+            end = self._t_end if mlog is None else max(self._t_end, mlog.series_end)
             if self._truth is not None and self._t_end > 0:  # the reference spans the mission
-                log_truth(self._rec, max(self._t_end, self._series_end), self._truth)
-            if self._learned is not None and self._t_end > self._series_end:
-                log_hold(self._rec, self._t_end, self._names, self._learned)
+                log_truth(self._rec, end, self._truth)
+            if mlog is not None and mlog.learned is not None and self._t_end > mlog.series_end:
+                log_hold(self._rec, self._t_end, self._names, mlog.learned)
             if self._blueprint is True:
                 self._rec.send_blueprint(self.default_blueprint())
             elif self._blueprint is not False:

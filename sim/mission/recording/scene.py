@@ -23,11 +23,12 @@ from rmipp.sim.mission.recording.style import (
     RED,
     SUBAREA,
     Z_GRID,
+    check_array,
     rect,
     yaw_quaternions,
 )
 
-__all__ = ["LEGEND_OFFSET", "check_meetings", "log_scene", "log_world_legend"]
+__all__ = ["LEGEND_OFFSET", "check_meetings", "check_setup", "log_scene", "log_world_legend"]
 
 #: The world legend's marks stand this share of the world's size right of the world.
 LEGEND_OFFSET = 0.2
@@ -103,6 +104,27 @@ def log_scene(
         rec.log(ent, rr.Points3D(np.column_stack([xy, np.zeros(n)]), colors=colours,
                                  radii=0.12, labels=labels, show_labels=False),
                 static=True)
+
+
+def check_setup(*, n: int, attacked: Sequence[bool], centres: np.ndarray, blocked: np.ndarray,
+                true_field: np.ndarray, starts: np.ndarray, goals: np.ndarray,
+                areas: list[np.ndarray], subareas: list[list[np.ndarray]],
+                meeting_subareas: list[int | None], subarea_scores: list[np.ndarray],
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The static mission data checked (ValueError naming what is wrong): centres, blocked,
+    true field, starts and goals as arrays."""
+    if n == 0 or len(attacked) != n:
+        raise ValueError(f"{n} robot names and {len(attacked)} attacked flags; "
+                         "expected one flag per robot and at least one robot")
+    centres = check_array("centres", centres, (None, 2))
+    ncell = len(centres)
+    blocked = np.asarray(blocked, dtype=bool)
+    true_field = check_array("true_field", true_field, (ncell,))
+    if blocked.shape != (ncell,):
+        raise ValueError(f"blocked has shape {blocked.shape}; expected ({ncell},)")
+    starts, goals = check_array("starts", starts, (n, 2)), check_array("goals", goals, (n, 2))
+    check_meetings(areas, subareas, meeting_subareas, subarea_scores)
+    return centres, blocked, true_field, starts, goals
 
 
 def check_meetings(

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["METRIC_NAMES", "display_name", "summary_markdown"]
+__all__ = ["METRIC_NAMES", "as_number", "display_name", "summary_markdown"]
 
 #: How the command line names the metrics (``rmipp run``, the experiment tables).
 METRIC_NAMES: dict[str, str] = {
@@ -47,6 +47,16 @@ MAIN = ("err_signal", "err_length", "err_field", "rmse")
 def display_name(key: str) -> str:
     """The command line's name of a metric key (the key itself when it has none)."""
     return METRIC_NAMES.get(key, key)
+
+
+def as_number(key: str, value: object) -> float | None:
+    """A reported metric as a float (None: not applicable); ValueError for anything else."""
+    if value is None:
+        return None
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"metric {key!r}={value!r}; expected a number or None") from None
 
 
 def _cell(v: object) -> str:
