@@ -64,20 +64,16 @@ def _chosen(argv: Sequence[str]) -> str | None:
 
 
 class _Version(argparse.Action):
-    """``--version``: the installed distribution's version (looked up only when asked)."""
+    """``--version``: the installed distribution's version (``rmipp.__version__``)."""
 
     def __init__(self, option_strings: list[str], dest: str, **kwargs: object) -> None:
         super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
                          help="print the version and exit")
 
     def __call__(self, parser: argparse.ArgumentParser, *args: object) -> None:
-        from importlib.metadata import PackageNotFoundError, version
+        from rmipp import __version__
 
-        try:
-            number = version("rmipp")
-        except PackageNotFoundError:  # pragma: no cover - run from a source tree
-            number = "unknown (not installed)"
-        print(f"rmipp {number}")
+        print(f"rmipp {__version__}")
         parser.exit()
 
 
