@@ -6,7 +6,8 @@ Usage::
     .venv/bin/python scripts/render_docs.py paper_n6_f2 --out docs/img/paper_n6_f2 --seed 3
 
 writes ``<out>-<tab>.png`` for every tab of :data:`rmipp.sim.mission.recording.blueprint.TABS`
-(``--tabs`` picks some) and keeps the recording as ``<out>.rrd`` with ``--keep``. The viewer
+(``--tabs`` picks some; a 128-colour palette, small files for the docs) and keeps the
+recording as ``<out>.rrd`` with ``--keep``. The viewer
 loads the recording once (``render_recording.render_tabs``); each tab is a blueprint sent to
 it. Needs Debian's ``chromium`` (``apt-get install -y chromium``).
 """
@@ -37,6 +38,15 @@ def slug(tab: str) -> str:
     return tab.lower().replace(" ", "_").replace("-", "")
 
 
+def shrink(path: Path, colours: int) -> None:
+    """Rewrite the PNG at ``path`` with a palette of ``colours`` (a third of the size)."""
+    from PIL import Image
+
+    with Image.open(path) as image:
+        small = image.convert("RGB").quantize(colors=colours, method=Image.Quantize.MEDIANCUT)
+    small.save(path, optimize=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     from rmipp import scenarios as shipped
     from rmipp.sim.mission.loop import run_mission
@@ -51,6 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tabs", default=",".join(TABS), help="comma-separated tab names")
     parser.add_argument("--wait", type=float, default=50.0)
     parser.add_argument("--keep", action="store_true", help="keep the recording as <out>.rrd")
+    parser.add_argument("--colours", type=int, default=128,
+                        help="palette size of the written PNGs (0: keep full colour)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     tabs = [t.strip() for t in args.tabs.split(",") if t.strip()]
@@ -71,6 +83,9 @@ def main(argv: list[str] | None = None) -> int:
                  default_blueprint(dataclasses.replace(layout, active_tab=t)) for t in tabs}
         args.out.parent.mkdir(parents=True, exist_ok=True)
         _renderer().render_tabs(rrd, shots, wait=args.wait)
+        if args.colours:
+            for path in shots:
+                shrink(path, args.colours)
         if args.keep:
             shutil.copy(rrd, args.out.with_suffix(".rrd"))
     return 0

@@ -73,7 +73,8 @@ def test_quickstart_recording_holds_the_mission(quickstart_run):
     normal = next(r.name for r in result.robots if not r.attacked)
     attacked = next(r.name for r in result.robots if r.attacked)
     expected = [
-        "/world/obstacles", "/world/grid", "/maps/true_field", "/comm/graph", "/log",
+        "/world/obstacles", "/world/grid", "/maps/true_field", "/log",
+        "/comm/meetings/0/links/arrows",
         f"/world/robots/{normal}", f"/world/robots/{normal}/estimate",
         f"/world/plans/{normal}", f"/world/trails/{normal}",
         f"/world/measurements/{normal}", f"/world/measurements/{attacked}/attacked",

@@ -28,7 +28,9 @@ from rmipp.sim.mission.recording.summary import MAIN, display_name
 __all__ = ["Bar", "Panel", "chart_keys", "log_bars", "log_final_errors", "log_meeting_bars"]
 
 #: Bar length at full scale, bar thickness, gap between bars, title height, column width.
-_WIDTH, _BAR, _GAP, _TITLE, _COLUMN = 220.0, 14.0, 6.0, 26.0, 420.0
+_WIDTH, _BAR, _GAP, _TITLE, _COLUMN = 220.0, 14.0, 6.0, 34.0, 420.0
+#: The viewer draws a label just below its point: the anchors sit this much higher.
+_LIFT = 0.5 * _BAR
 PLANNED = np.array([120, 120, 120], dtype=np.uint8)
 REALISED = np.array([30, 110, 220], dtype=np.uint8)
 RANDOM = np.array([200, 90, 20], dtype=np.uint8)
@@ -69,7 +71,7 @@ def log_bars(rec: rr.RecordingStream, entity: str, panels: list[Panel], *,
         x0, y0 = (k % columns) * _COLUMN, (k // columns) * height
         values = [abs(float(b.value)) for b in panel.bars if _finite(b.value)]
         top = panel.top or (max(values) if values and max(values) > 0 else 1.0)
-        at.append([x0 + 0.5 * _WIDTH, y0 + 4.0])
+        at.append([x0 + 0.5 * _WIDTH, y0])
         texts.append(panel.title)
         text_colours.append(LABEL)
         for j, bar in enumerate(panel.bars):
@@ -81,7 +83,7 @@ def log_bars(rec: rr.RecordingStream, entity: str, panels: list[Panel], *,
             names.append(bar.name)
             if bar.framed:
                 frames.append([[x0 - 3.0, y - 0.5 * _BAR - 3.0], [length + 6.0, _BAR + 6.0]])
-            at += [[x0 - 70.0, y], [x0 + length + 28.0, y]]
+            at += [[x0 - 70.0, y - _LIFT], [x0 + length + 28.0, y - _LIFT]]
             texts += [bar.name, f"{float(bar.value):.3g}" if ok else "n/a"]
             text_colours += [RED if bar.framed else LABEL, LABEL]
     if not strips:

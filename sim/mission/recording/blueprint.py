@@ -100,8 +100,12 @@ def _consensus(facts: Layout, mission: rrb.TimeAxis) -> list[rrb.View | rrb.Cont
 
 def _communication(facts: Layout) -> rrb.Container | rrb.View:
     tabs = [rrb.Vertical(
-        rrb.Spatial2DView(name=f"meeting {m}: P[u -> v] of every link",
-                          origin=f"comm/meetings/{m}/links", background=FLOOR),
+        rrb.Horizontal(
+            rrb.Spatial2DView(name=f"meeting {m}: P[u -> v] of every link",
+                              origin=f"comm/meetings/{m}/links", background=FLOOR),
+            rrb.TextDocumentView(name=f"meeting {m}: P[u -> v] and the rounds realising it",
+                                 origin=f"comm/meetings/{m}/table"),
+            column_shares=[1, 1]),
         rrb.Spatial2DView(name=f"meeting {m}: the rounds (arrows realised, grey failed) "
                           "and their union", origin=f"comm/meetings/{m}/rounds",
                           background=FLOOR),

@@ -10,9 +10,12 @@ entities of that meeting (so that every meeting stays visible at the end of the 
   circle (robot i at the same place in every meeting and every recording, clockwise from the
   top); the two directions of a link run side by side, and each label sits a third of the way
   from the sender, so that no two labels share a place (not even where diagonals cross);
+  (up to :data:`LABELLED` robots; with more, the table carries the numbers);
 * ``comm/meetings/<m>/rounds``: the rounds side by side (the last :data:`MAX_PANELS`), realised
   links as arrows coloured by P, links that failed in that round as thin grey lines, then the
   union of the rounds and whether it is robust;
+* ``comm/meetings/<m>/table``: the same as a Markdown matrix, P[u -> v] in row u, column v,
+  with the rounds in which the link was realised;
 * ``comm/links``: the link probabilities as half-links in the world (u -> v drawn from u to the
   midpoint, thick when realised), cleared when driving resumes, and ``comm/robust``,
   ``comm/edges/*``: the robustness flag and edge counts per round (timeline ``comm_round``).
@@ -25,7 +28,11 @@ import rerun as rr
 
 from rmipp.sim.mission.recording.style import LABEL, RED, colour_map
 
-__all__ = ["MAX_PANELS", "MIN_PROBABILITY", "circle_layout", "log_round", "style_comm"]
+__all__ = ["LABELLED", "MAX_PANELS", "MIN_PROBABILITY", "circle_layout", "link_table",
+           "log_round", "style_comm"]
+
+#: Teams up to this size get the probability written beside every arrow.
+LABELLED = 5
 
 #: Rounds shown side by side in ``comm/meetings/<m>/rounds`` (the latest ones) before the union.
 MAX_PANELS = 5
@@ -110,6 +117,28 @@ def _scale(rec: rr.RecordingStream, entity: str, at: np.ndarray) -> None:
         labels=[f"{q:.2f}" for q in ticks] + ["P[u -> v]"], show_labels=True))
 
 
+def link_table(labels: list[str], prob: np.ndarray, history: list[tuple[int, np.ndarray]],
+               robust: bool) -> str:
+    """Markdown: P[u -> v] in row u (sender), column v (receiver), and the rounds of
+    ``history`` in which the link was realised (``-``: none)."""
+    n = len(labels)
+    head = ["from \\ to", *labels]
+    rows = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    for u in range(n):
+        cells = [labels[u]]
+        for v in range(n):
+            if u == v:
+                cells.append("")
+                continue
+            got = [str(k) for k, mat in history if mat[u, v]]
+            cells.append(f"{prob[u, v]:.2f} ({','.join(got) if got else '-'})")
+        rows.append("| " + " | ".join(cells) + " |")
+    verdict = "robust" if robust else "not robust"
+    return "\n\n".join([
+        f"P[u -> v] at the robots' positions; in parentheses the rounds that realised the link. "
+        f"After {len(history)} round(s) the union is {verdict}.", "\n".join(rows)])
+
+
 def log_round(
     rec: rr.RecordingStream,
     *,
@@ -139,7 +168,9 @@ def log_round(
     base = f"comm/meetings/{int(meeting)}"
     pairs = [(int(u), int(v)) for u, v in zip(*np.nonzero(likely | (real & off)), strict=True)]
     _nodes(rec, f"{base}/links", ring, labels, colours)
-    _arrows(rec, f"{base}/links/arrows", ring, pairs, prob, labelled=True)
+    _arrows(rec, f"{base}/links/arrows", ring, pairs, prob, labelled=n <= LABELLED)
+    rec.log(f"{base}/table", rr.TextDocument(link_table(labels, prob, history, robust),
+                                             media_type="text/markdown"))
     _scale(rec, f"{base}/links/scale", np.array([_RADIUS + 45.0, -_RADIUS]))
     _caption(rec, f"{base}/links/caption", np.array([0.0, -_RADIUS - 30.0]),
              f"meeting {meeting}: link probabilities at the robots' positions")

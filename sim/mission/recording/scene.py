@@ -31,7 +31,7 @@ from rmipp.sim.mission.recording.style import (
 __all__ = ["LEGEND_OFFSET", "check_meetings", "check_setup", "log_scene", "log_world_legend"]
 
 #: The world legend's marks stand this share of the world's size right of the world.
-LEGEND_OFFSET = 0.2
+LEGEND_OFFSET = 0.3
 
 
 def log_scene(

@@ -365,6 +365,12 @@ def test_communication(recording) -> None:
         assert len(failed) == 4
     union = _column(ents[f"{base}/rounds/{ROUNDS}/realised"], "Arrows2D:labels")[-1]
     assert "2 -> 0: P = 0.60" in union
+    [table] = _column(ents[f"{base}/table"], "TextDocument:text")[-1]
+    rows = {li.split("|")[1].strip(): [c.strip() for c in li.split("|")[2:-1]]
+            for li in table.splitlines() if li.startswith("| r")}
+    assert rows["r0"] == ["", "0.60 (0,1,2)", "0.60 (-)"]  # sender row, receiver column
+    assert rows["r1 (attacked)"] == ["0.60 (-)", "", "0.60 (0,1,2)"]
+    assert "union is robust" in table
     links = _column(ents["/comm/links"], "LineStrips3D:strips")
     assert len(links[0]) == 6  # every ordered pair has P = 0.6
     robust = [r[0] for r in _column(ents["/comm/robust"], "Scalars:scalars")]
