@@ -122,10 +122,10 @@ def link_table(labels: list[str], prob: np.ndarray, history: list[tuple[int, np.
     """Markdown: P[u -> v] in row u (sender), column v (receiver), and the rounds of
     ``history`` in which the link was realised (``-``: none)."""
     n = len(labels)
-    head = ["from \\ to", *labels]
+    head = ["from \\ to", *map(str, range(n))]  # narrow columns: the rows name the robots
     rows = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for u in range(n):
-        cells = [labels[u]]
+        cells = [f"{u}: {labels[u]}"]
         for v in range(n):
             if u == v:
                 cells.append("")

@@ -367,9 +367,10 @@ def test_communication(recording) -> None:
     assert "2 -> 0: P = 0.60" in union
     [table] = _column(ents[f"{base}/table"], "TextDocument:text")[-1]
     rows = {li.split("|")[1].strip(): [c.strip() for c in li.split("|")[2:-1]]
-            for li in table.splitlines() if li.startswith("| r")}
-    assert rows["r0"] == ["", "0.60 (0,1,2)", "0.60 (-)"]  # sender row, receiver column
-    assert rows["r1 (attacked)"] == ["0.60 (-)", "", "0.60 (0,1,2)"]
+            for li in table.splitlines() if li.startswith("| ")}
+    assert rows["from \\ to"] == ["0", "1", "2"]
+    assert rows["0: r0"] == ["", "0.60 (0,1,2)", "0.60 (-)"]  # sender row, receiver column
+    assert rows["1: r1 (attacked)"] == ["0.60 (-)", "", "0.60 (0,1,2)"]
     assert "union is robust" in table
     links = _column(ents["/comm/links"], "LineStrips3D:strips")
     assert len(links[0]) == 6  # every ordered pair has P = 0.6
