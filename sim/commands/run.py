@@ -71,6 +71,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--no-progress", action="store_true", help="no progress bar or stage lines on stderr"
     )
+    from rmipp.sim.commands.validate import add_work_limit
+
+    add_work_limit(parser)
 
 
 def _fmt(x: float | None) -> str:
@@ -241,6 +244,9 @@ def _scenario(args: argparse.Namespace) -> tuple[Any, Path]:
 
 def run(args: argparse.Namespace) -> int:
     scenario, source = _scenario(args)
+    from rmipp.sim.commands.validate import refuse_work
+
+    refuse_work(scenario, args.max_hours)  # only with --max-hours or RMIPP_WORK_LIMIT_HOURS
     from rmipp.sim.commands.outputs import (
         check_directory,
         check_writable,
