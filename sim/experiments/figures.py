@@ -99,20 +99,18 @@ def initial_knowledge(scenario: Scenario, seed: int, robot: int = 0) -> NDArray[
 
     Conditioned on the shared pilot measurements of ``seed`` under the prior hyperparameters
     (``[knowledge]``), i.e. what every robot knows before its first own reading. Uses the
-    mission's offline set-up so that the pilot cells and readings are exactly those of the run.
+    mission's offline set-up (:func:`rmipp.sim.mission.loop.prepare_mission`) so that the
+    pilot cells and readings are exactly those of the run.
     """
-    from rmipp.sim.mission.loop import _Mission  # the set-up only; no public hook emits this map
+    from rmipp.sim.mission.loop import prepare_mission
 
-    mission = _Mission(scenario, int(seed), "wmsr", NullObserver(), None)
+    offline, state = prepare_mission(scenario, int(seed))
     try:
-        mission.setup()
-        state = mission.robots[robot]
-        mean = mission.posterior(state).predict(mission.grid.centres, return_var=False)
+        posterior = state.robots[robot].posterior()
+        mean = posterior.predict(offline.world.grid.centres, return_var=False)
         return np.asarray(mean, dtype=float)
     finally:
-        world = getattr(mission, "world", None)
-        if world is not None:
-            world.close()
+        state.close()
 
 
 @dataclass(frozen=True)

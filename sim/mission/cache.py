@@ -2,16 +2,17 @@
 
 The communication GPs and the meeting plan (Algorithm 1, lines 1-8) belong to the world, the
 radio and the team, not to the field of one run: Monte Carlo runs of one scenario over many
-field seeds share them. :func:`offline` memoises them in this process (a small FIFO cache keyed
-by :func:`world_key`); :func:`cache_directory` is where :class:`CommunicationMap` also stores
-its maps on disk.
+field seeds share them. :func:`offline` memoises them in this process (a small least recently
+used cache keyed by :func:`world_key`), and the per-seed products beside them (the true field at
+the free cells, the oracle fit); :func:`cache_directory` is where :class:`CommunicationMap` also
+stores its maps on disk.
 """
 
 from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,9 @@ def cache_directory() -> Path:
 
 
 def offline(kind: str, key: str, build: Callable[[], Any]) -> Any:
-    """Memoise a world-level offline computation in this process (small FIFO cache).
+    """Memoise a world-level offline computation in this process (a small cache that forgets
+    the least recently used entry first, so that the products every run of a world reads are
+    kept while per-seed entries come and go).
 
     Parameters
     ----------
@@ -40,11 +43,12 @@ def offline(kind: str, key: str, build: Callable[[], Any]) -> Any:
     key : the settings it depends on, usually :func:`world_key`.
     build : computes the value on a miss.
     """
-    entry = _OFFLINE_CACHE.get((kind, key))
+    entry = _OFFLINE_CACHE.pop((kind, key), None)
     if entry is None:
-        entry = _OFFLINE_CACHE[(kind, key)] = build()
-        while len(_OFFLINE_CACHE) > _OFFLINE_CACHE_SIZE:
-            _OFFLINE_CACHE.pop(next(iter(_OFFLINE_CACHE)))
+        entry = build()
+    _OFFLINE_CACHE[(kind, key)] = entry  # the most recently used last
+    while len(_OFFLINE_CACHE) > _OFFLINE_CACHE_SIZE:
+        _OFFLINE_CACHE.pop(next(iter(_OFFLINE_CACHE)))
     return entry
 
 
@@ -70,8 +74,14 @@ def clear() -> None:
     _OFFLINE_CACHE.clear()
 
 
-def world_key(scenario: Scenario, *tables: str, extra: tuple[Any, ...] = ()) -> str:
-    """Cache key of offline results: the named scenario tables and the scenario seed."""
-    data = scenario_to_dict(scenario)
-    parts = [data[t] for t in tables] + [scenario.seed, *extra]
+def world_key(
+    scenario: Scenario | Mapping[str, Any], *tables: str, extra: tuple[Any, ...] = ()
+) -> str:
+    """Cache key of offline results: the named scenario tables, the scenario seed and ``extra``.
+
+    ``scenario`` may also be its plain data (:func:`scenario_to_dict`), changed where the key
+    must not depend on a setting.
+    """
+    data = scenario if isinstance(scenario, Mapping) else scenario_to_dict(scenario)
+    parts = [data[t] for t in tables] + [data["seed"], *extra]
     return json.dumps(parts, sort_keys=True, default=str)

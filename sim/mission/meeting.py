@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,16 +29,19 @@ from rmipp.resilience.consensus import (
 )
 from rmipp.resilience.probability import probability_rs_robust
 from rmipp.resilience.robustness import is_rs_robust
+from rmipp.sim.mission.faults import Roster
+from rmipp.sim.mission.report import Reporter
 from rmipp.sim.mission.results import MeetingOutcome
 from rmipp.sim.mission.scenario import Scenario
+from rmipp.sim.mission.state import MissionState, Offline
 from rmipp.sim.physics.comms import ObstacleCounter, RadioModel
 
 __all__ = [
     "RetryOutcome",
     "capped_rounds",
-    "hold_meeting",
     "hyperparameter_consensus",
     "make_attacker",
+    "meet",
     "meeting_outcome",
     "rounds_until_robust",
 ]
@@ -229,131 +231,149 @@ def _expand(present: NDArray[np.intp], mat: NDArray, n: int) -> NDArray:
     return full
 
 
-def hold_meeting(m: Any, area: int) -> None:
+def meet(off: Offline, st: MissionState, area: int, report: Reporter) -> None:
     """Algorithm 1, line 12, at the end of ``area``: retried rounds among the robots present,
-    then consensus on (s_k, l_k), recorded in the result and shown to the observer.
+    then consensus on (s_k, l_k), recorded in ``st.meetings`` and shown to the observer.
 
-    ``m`` is the running mission (:class:`rmipp.sim.mission.loop._Mission`). Its
-    :class:`~rmipp.sim.mission.faults.MissionFaults` say who is present, how many attackers
-    can be tolerated among them (F' <= F, with an event when F' < F) and how many rounds the
-    radio is dark; without faults that is the whole team, F and none, and the meeting is the
-    paper's. Absent robots keep their estimate; the observer sees full-team arrays in which
-    they have no links and a constant consensus history.
+    The faults' :meth:`~rmipp.sim.mission.faults.MissionFaults.roster` says who is present,
+    how many attackers can be tolerated among them (F' <= F, with a warning when F' < F) and
+    how many rounds the radio is dark; without faults that is the whole team, F and none, and
+    the meeting is the paper's. Absent robots keep their estimate; a listening observer sees
+    full-team arrays in which they have no links and a constant consensus history.
     """
-    present, f_eff, dark = m.faults.meeting(m, area)
-    k, n = len(present), m.n
-    rng = np.random.default_rng(m.streams["rounds"].spawn(1)[0])
-    positions = m.poses[present, :2].copy()
-    result, rule, actual = None, m.rule, math.nan
+    roster = st.faults.roster(area, report.warner(st.t))
+    present = roster.present
+    k, n = len(present), off.n
+    rng = np.random.default_rng(st.next_seed(off.streams, "rounds"))
+    positions = st.poses[present, :2].copy()
+    result, rule, actual = None, off.rule, math.nan
     retry = RetryOutcome(0, False, np.zeros((k, k), dtype=bool))
     if k >= 2:
-        with m.timer("communication"):
-            retry, actual = _communicate(m, area, present, positions, rng, f_eff, dark)
-        with m.timer("consensus"):
-            result, rule = _consensus(m, area, present, positions, retry.union, rng, f_eff)
+        with st.timer("communication"):
+            retry, actual = _communicate(off, st, area, roster, positions, rng, report)
+        with st.timer("consensus"):
+            result, rule = _consensus(off, st, area, roster, positions, retry.union, rng,
+                                      report)
     else:
-        m.event(f"meeting {area}: {k} robot(s) present, no consensus possible", "WARN")
+        report.event(f"meeting {area}: {k} robot(s) present, no consensus possible", "WARN",
+                     t=st.t)
     union = _expand(present, retry.union, n)
-    if m.fusion is not None:  # beyond the paper: blocks of readings flood the union
-        m.fusion.on_meeting(area, m.robots, union)
-    history = np.array([[[r.hyper.signal, r.hyper.length] for r in m.robots]])
-    if result is not None:
-        history = np.repeat(history, len(result.history), axis=0)
-        history[:, present] = np.asarray(result.history)
-    m.obs.on_consensus(t=m.t, meeting=area, values=history, rule=rule,
-                       converged=bool(result is not None and result.converged),
-                       probability=float(actual))
-    choice = m._choice(area)
-    random = None if choice is None else choice.scores[m.random_subareas[area]]
+    if st.fusion is not None:  # beyond the paper: blocks of readings flood the union
+        st.fusion.on_meeting(area, st.robots, union)
+    if report.listening:
+        report.observer.on_consensus(
+            t=st.t, meeting=area, values=_history(st, present, result), rule=rule,
+            converged=bool(result is not None and result.converged), probability=float(actual),
+        )
+    choice = off.world.meeting(area)
+    random = None if choice is None else choice.scores[off.random_subareas[area]]
     random_realised = None
     if random is not None:
         # What meeting at sb^r would have cost: the same retry protocol at its best sampled
         # placement (the counterfactual of paper Table II).
-        spot = m.grid.centres[random.placements[random.best]]
-        random_realised = _retry(m, spot, rng, m.r).rounds
-    m.meetings.append(meeting_outcome(area, choice, random, random_realised, retry, actual,
-                                      result, rule, cap=float(m.sc.consensus.max_rounds)))
-    m.faults.after_meeting(m, area, present, f_eff, dark, retry)
+        spot = off.world.grid.centres[random.placements[random.best]]
+        random_realised = _retry(off, st, spot, rng, off.F + 1).rounds
+    outcome = meeting_outcome(area, choice, random, random_realised, retry, actual, result,
+                              rule, cap=float(off.scenario.consensus.max_rounds))
+    st.meetings.append(outcome)
+    st.faults.after_meeting(area, roster, outcome)
     value = [math.nan, math.nan] if result is None else result.consensus_value
     who = f"{k} of {n} present, " if k < n else ""
-    m.event(
+    report.event(
         f"meeting {area}: {who}{retry.rounds} round(s), robust={retry.robust}, "
-        f"P_r={actual:.3f}, {rule} -> s_k={value[0]:.3f} l_k={value[1]:.3f}"
+        f"P_r={actual:.3f}, {rule} -> s_k={value[0]:.3f} l_k={value[1]:.3f}",
+        t=st.t,
     )
 
 
+def _history(st: MissionState, present: NDArray[np.intp],
+             result: ConsensusResult | None) -> NDArray[np.float64]:
+    """Every robot's (s_k, l_k) at every consensus iteration (full team; the absent constant)."""
+    history = np.array([[[r.hyper.signal, r.hyper.length] for r in st.robots]])
+    if result is not None:
+        history = np.repeat(history, len(result.history), axis=0)
+        history[:, present] = np.asarray(result.history)
+    return history
+
+
 def _retry(
-    m: Any,
+    off: Offline,
+    st: MissionState,
     positions: NDArray[np.float64],
     rng: np.random.Generator,
     r: int,
     *,
-    meeting: int | None = None,
-    true_p: NDArray[np.float64] | None = None,
-    present: NDArray[np.intp] | None = None,
+    observe: tuple[int, Roster, NDArray[np.float64], Reporter] | None = None,
     dark: int = 0,
 ) -> RetryOutcome:
-    """The retry protocol at ``positions``; with ``meeting``, every round is observed as
-    full-team arrays (``true_p``: the link probabilities there, shown with each round)."""
+    """The retry protocol at ``positions``; with ``observe = (meeting, roster, true_p,
+    report)``, every round goes to the observer as full-team arrays (``true_p``: the link
+    probabilities among the robots present, shown with each round)."""
     on_round = None
-    if meeting is not None and present is not None and true_p is not None:
-        n, where = m.n, present
-        full_pos = m.poses[:, :2].copy() if len(where) < n else positions
+    if observe is not None:
+        meeting, roster, true_p, report = observe
+        n, where = off.n, roster.present
+        full_pos = st.poses[:, :2].copy() if len(where) < n else positions
         full_p = _expand(where, true_p, n)
 
-        def on_round(k: int, realised, union, robust: bool) -> None:
-            m.obs.on_comm_round(
-                t=m.t, meeting=meeting, round=k, positions=full_pos, probabilities=full_p,
+        def on_round(k: int, realised: NDArray[np.bool_], union: NDArray[np.bool_],
+                     robust: bool) -> None:
+            report.observer.on_comm_round(
+                t=st.t, meeting=meeting, round=k, positions=full_pos, probabilities=full_p,
                 realised=_expand(where, realised, n), union=_expand(where, union, n),
                 robust=robust,
             )
 
     return rounds_until_robust(
-        m.radio, positions, m.world.count_obstacles, rng, cap=m.sc.consensus.max_rounds, r=r,
-        s=r, on_round=on_round, dark=dark,
+        off.world.radio, positions, st.world.count_obstacles, rng,
+        cap=off.scenario.consensus.max_rounds, r=r, s=r, on_round=on_round, dark=dark,
     )
 
 
 def _communicate(
-    m: Any, area: int, present: NDArray[np.intp], positions: NDArray[np.float64],
-    rng: np.random.Generator, f_eff: int, dark: int,
+    off: Offline, st: MissionState, area: int, roster: Roster, positions: NDArray[np.float64],
+    rng: np.random.Generator, report: Reporter,
 ) -> tuple[RetryOutcome, float]:
     """Retried rounds among the present robots and the realised P_r there (eq. 6, true radio)."""
-    sc, r = m.sc, f_eff + 1
-    true_p = m.radio.probability_matrix(positions, m.world.count_obstacles)
-    retry = _retry(m, positions, rng, r, meeting=area, true_p=true_p, present=present, dark=dark)
+    pl, r = off.scenario.planning, roster.tolerated + 1
+    true_p = off.world.radio.probability_matrix(positions, st.world.count_obstacles)
+    observe = (area, roster, true_p, report) if report.listening else None
+    retry = _retry(off, st, positions, rng, r, observe=observe, dark=roster.dark)
     actual = probability_rs_robust(
-        true_p, r, r, method=sc.planning.probability_method,
-        samples=sc.planning.probability_samples, seed=rng,
+        true_p, r, r, method=pl.probability_method, samples=pl.probability_samples, seed=rng,
     ).value
     if not retry.robust:
-        m.event(
+        report.event(
             f"meeting {area}: union not ({r},{r})-robust after {retry.rounds} rounds; "
             "consensus proceeds on the union it has",
             "WARN",
+            t=st.t,
         )
     return retry, float(actual)
 
 
 def _consensus(
-    m: Any, area: int, present: NDArray[np.intp], positions: NDArray[np.float64],
-    union: NDArray[np.bool_], rng: np.random.Generator, f_eff: int,
+    off: Offline, st: MissionState, area: int, roster: Roster, positions: NDArray[np.float64],
+    union: NDArray[np.bool_], rng: np.random.Generator, report: Reporter,
 ) -> tuple[ConsensusResult | None, str]:
     """W-MSR (or linear) consensus among the present robots on (s_k, l_k); each adopts its
     final value. More attackers present than F' is settled by the faults (None: skipped)."""
-    initial = np.array([[m.robots[i].hyper.signal, m.robots[i].hyper.length] for i in present])
-    attacked = [m.attacked[i] for i in present]
-    if sum(attacked) > f_eff and not m.sc.attack.beyond_tolerance:
-        if not m.faults.unprotected_consensus(m, area, sum(attacked), f_eff):
-            return None, m.rule
+    sc, present, f_eff = off.scenario, roster.present, roster.tolerated
+    initial = np.array([[st.robots[i].hyper.signal, st.robots[i].hyper.length]
+                        for i in present])
+    attacked = [off.attacked[i] for i in present]
+    if sum(attacked) > f_eff and not sc.attack.beyond_tolerance:
+        if not st.faults.unprotected(area, sum(attacked), f_eff, sc.attack.behaviour,
+                                     report.warner(st.t)):
+            return None, off.rule
         attacked = [False] * len(present)  # "paper" attackers follow the protocol
     result, rule = hyperparameter_consensus(
-        m.sc, initial, attacked, m.rule, union,
-        lambda: m.radio.sample_graph(positions, m.world.count_obstacles, rng),
-        seed=int(m.streams["consensus"].spawn(1)[0].generate_state(1)[0]), F=f_eff,
+        sc, initial, attacked, off.rule, union,
+        lambda: off.world.radio.sample_graph(positions, st.world.count_obstacles, rng),
+        seed=int(st.next_seed(off.streams, "consensus").generate_state(1)[0]), F=f_eff,
     )
     for i, (signal, length) in zip(present, result.final, strict=True):
-        robot = m.robots[i]
+        robot = st.robots[i]
         robot.hyper = robot.hyper.replace(signal=float(max(signal, 1e-3)),
                                           length=float(max(length, 1e-3)))
     return result, rule

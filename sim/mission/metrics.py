@@ -19,20 +19,17 @@ every location", see ``docs/experiments.md``):
 
 from __future__ import annotations
 
-import time
-from collections.abc import Iterator
-from contextlib import contextmanager
-
 import numpy as np
 from numpy.typing import NDArray
 
 from rmipp.planning.gp import GPPosterior
 from rmipp.planning.scores import map_scores
-from rmipp.sim.mission.oracle import OracleFit
-from rmipp.sim.mission.results import RobotOutcome
-from rmipp.sim.mission.setup import RobotState
+from rmipp.sim.mission.oracle import OracleFit, oracle_fit
+from rmipp.sim.mission.report import Reporter
+from rmipp.sim.mission.results import MissionResult, RobotOutcome
+from rmipp.sim.mission.state import MissionState, Offline, RobotState
 
-__all__ = ["ERRORS", "Timer", "robot_errors", "score_robot"]
+__all__ = ["ERRORS", "mission_result", "robot_errors", "score_robot", "score_team"]
 
 #: The per-robot errors the observer receives at the end of a mission.
 ERRORS = (
@@ -47,21 +44,6 @@ ERRORS = (
     "smse",
     "nlpd",
 )
-
-
-class Timer:
-    """Wall-clock seconds per mission stage (reported only, never used in a decision)."""
-
-    def __init__(self) -> None:
-        self.seconds: dict[str, float] = {}
-
-    @contextmanager
-    def __call__(self, stage: str) -> Iterator[None]:
-        start = time.perf_counter()
-        try:
-            yield
-        finally:
-            self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - start
 
 
 def score_robot(
@@ -118,3 +100,52 @@ def score_robot(
 def robot_errors(outcome: RobotOutcome) -> dict[str, float]:
     """The :data:`ERRORS` of one robot's outcome, by name."""
     return {key: float(getattr(outcome, key)) for key in ERRORS}
+
+
+def score_team(
+    off: Offline, st: MissionState, report: Reporter
+) -> tuple[list[RobotOutcome], OracleFit]:
+    """err(s_k), err(l_k), err(y) of every robot (paper Section IV) and the oracle fit they
+    are also compared with; every robot's errors go to a listening observer."""
+    cells = off.world.grid.centres[off.world.free]
+    with st.timer("oracle"):
+        oracle = oracle_fit(off.scenario, off.seed, cells, off.truth, off.true_signal,
+                            off.true_length)
+    outcomes = []
+    for i, robot in enumerate(st.robots):
+        outcome = score_robot(robot, robot.posterior(), cells, off.truth, off.true_signal,
+                              off.true_length, oracle)
+        outcomes.append(outcome)
+        if report.listening:
+            report.observer.on_robot_metrics(t=st.t, robot=i, metrics=robot_errors(outcome))
+    return outcomes, oracle
+
+
+def mission_result(off: Offline, st: MissionState, report: Reporter) -> MissionResult:
+    """The record of the run (:func:`score_team` and the meetings so far); the team metrics go
+    to a listening observer."""
+    robots, oracle = score_team(off, st, report)
+    observer = report.observer if report.listening else None
+    result = MissionResult(
+        scenario=off.scenario.name,
+        seed=off.seed,
+        rule=off.rule,
+        backend=off.scenario.motion.backend,
+        n=off.n,
+        F=off.F,
+        attackers=list(off.attackers),
+        true_signal=float(off.true_signal),
+        true_length=float(off.true_length),
+        robots=robots,
+        meetings=st.meetings,
+        comm_map_error=off.world.comm_error,
+        sim_time=float(st.t),
+        oracle_signal=oracle.signal,
+        oracle_length=oracle.length,
+        timings=dict(st.timer.seconds),
+        faults=list(st.faults.log),
+        fusion=None if st.fusion is None else st.fusion.finish(st.robots, observer, st.t),
+    )
+    if report.listening:
+        report.observer.on_metrics(t=st.t, metrics=result.summary)
+    return result

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping, Sequence
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -27,6 +27,7 @@ __all__ = [
     "MissionObserver",
     "NullObserver",
     "Obstacle",
+    "is_listening",
 ]
 
 log = logging.getLogger(__name__)
@@ -193,8 +194,26 @@ class FusedMapObserver(Protocol):
         ...
 
 
+def is_listening(observer: object) -> bool:
+    """Whether ``observer`` wants the mission's reports: its ``listening`` attribute, True when
+    it has none. The mission computes what only an observer reads (the true field at every
+    cell, the maps) for a listening one only; the numbers are the same either way."""
+    return bool(getattr(observer, "listening", True))
+
+
 class NullObserver:
-    """An observer that does nothing: the default when recording is off."""
+    """An observer that does nothing: the default when recording is off.
+
+    It does not listen (:attr:`listening` is False); a subclass, which overrides the methods
+    it wants, listens unless it sets ``listening = False`` itself.
+    """
+
+    listening: ClassVar[bool] = False
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "listening" not in cls.__dict__:
+            cls.listening = True
 
     def on_setup(
         self,
@@ -309,6 +328,11 @@ class ComposedObserver:
                     "expected an object implementing MissionObserver"
                 )
         self.observers: tuple[MissionObserver, ...] = tuple(observers)
+
+    @property
+    def listening(self) -> bool:
+        """Whether any of the observers listens (:func:`is_listening`)."""
+        return any(is_listening(obs) for obs in self.observers)
 
     def _fan(self, method: str, kwargs: dict[str, Any]) -> None:
         for obs in self.observers:

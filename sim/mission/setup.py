@@ -1,100 +1,55 @@
-"""Building a mission: the world, the field, the communication map, the meeting plan, the team.
+"""The offline products of a mission: the world's grid, communication map and meeting plan,
+and the run's own draws (Algorithm 1, lines 1-8).
 
-These are the offline steps of the paper's Algorithm 1 (lines 1-8) and the initial state of the
-online part: the true field is drawn, the communication GPs are learned from a pilot survey of
-the true radio (paper III-B, eq. 7), the meeting subarea of each area is chosen (eq. 9), and every
-robot starts with the shared pilot readings, the prior hyperparameters, a drive, a pose
-estimator, a sensor and (when compromised) a false-data injection (paper III-A).
-
-Randomness comes from one :class:`numpy.random.SeedSequence` split into the named
-:data:`STREAMS`, so that recording, timing or the order of evaluation never change the numbers.
+These are the offline steps of the paper's Algorithm 1 and the draws of a run that stay fixed
+afterwards: the communication GPs are learned from a pilot survey of the true radio (paper III-B,
+eq. 7), the meeting subarea of each area is chosen (eq. 9), the true field is drawn and its values
+at the free cells kept (what err(y) is scored against), and sb^r of every meeting is drawn (Table
+II). :func:`build_offline` puts them into the frozen record of :mod:`rmipp.sim.mission.state`.
+What belongs to the world is built once per process and shared by every run
+(:mod:`rmipp.sim.mission.cache`, and on disk).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
-from dataclasses import dataclass, field
-
 import numpy as np
 from numpy.typing import NDArray
 
-from rmipp.planning.gp import Hyperparameters
+from rmipp.planning.gp import squared_distances
 from rmipp.planning.grid import Grid
-from rmipp.planning.meetings import AreaMeeting, MeetingPlan, select_meetings
+from rmipp.planning.meetings import MeetingPlan, select_meetings
 from rmipp.sim.mission.cache import cache_directory, entries, offline, world_key
 from rmipp.sim.mission.plan_cache import cached_plan, link_arrays, plan_key
-from rmipp.sim.mission.scenario import Scenario
+from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
+from rmipp.sim.mission.state import Offline, RobotState, Streams, WorldProducts
+from rmipp.sim.mission.team import controller_params
+from rmipp.sim.mission.venue import attacker_indices
 from rmipp.sim.physics.comms import CommunicationMap, RadioModel
-from rmipp.sim.physics.control import ControllerParams
-from rmipp.sim.physics.field import FalseDataInjection, GaussianField, Sensor
-from rmipp.sim.physics.localization import PoseEstimator
-from rmipp.sim.physics.robot import DriveParams, OdometryNoise, make_robot
+from rmipp.sim.physics.field import GaussianField
 from rmipp.sim.physics.world import World
 
 __all__ = [
-    "INITIAL_POSE_VARIANCE",
-    "ODOMETRY_FLOOR",
-    "SLIP_FLOOR",
-    "STREAMS",
-    "RobotState",
-    "Team",
-    "build_team",
+    "RobotState",  # defined in rmipp.sim.mission.state; importable here as before
+    "build_offline",
+    "cell_distances",
     "comm_map",
+    "draw_field",
+    "free_truth",
     "meeting_arguments",
     "meeting_plan",
+    "new_world",
     "offline_products",
     "radio_model",
     "random_subareas",
-    "spawn_streams",
+    "world_grid",
 ]
 
-#: Floor of the localisation filter's odometry noise model (alpha_i, rad^2/rad or m^2/m) and
-#: of its wheel slip (relative, per metre): the physics wheels slip about 1 % at zero noise.
-ODOMETRY_FLOOR = 1e-4
-SLIP_FLOOR = 0.01
-#: Variance of the initial pose estimate (m^2 and rad^2): starts are known.
-INITIAL_POSE_VARIANCE = 1e-4
 
-#: Named random streams of a mission, spawned in this order from ``SeedSequence(seed)``.
-STREAMS = (
-    "field",
-    "knowledge",
-    "meetings",
-    "survey",
-    "rounds",
-    "consensus",
-    "fits",
-    "robots",
-)
-
-
-def spawn_streams(seed: int) -> dict[str, np.random.SeedSequence]:
-    """One child :class:`~numpy.random.SeedSequence` of ``seed`` per name of :data:`STREAMS`."""
-    children = np.random.SeedSequence(seed).spawn(len(STREAMS))
-    return dict(zip(STREAMS, children, strict=True))
-
-
-@dataclass
-class RobotState:
-    """What one robot knows: its own readings and its current hyperparameter estimate."""
-
-    name: str
-    attacked: bool
-    hyper: Hyperparameters
-    positions: list[NDArray[np.float64]] = field(default_factory=list)
-    values: list[NDArray[np.float64]] = field(default_factory=list)
-    own_readings: int = 0
-    fits_converged: int = 0
-    fits_fallback: int = 0
-    stuck: int = 0
-    distance: float = 0.0
-    tracking: list[float] = field(default_factory=list)
-    localization: list[float] = field(default_factory=list)
-
-    def data(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """All readings so far: (k, 2) estimated positions and (k,) values."""
-        return np.concatenate(self.positions), np.concatenate(self.values)
+def new_world(scenario: Scenario) -> World:
+    """A simulated world with the scenario's obstacles (its own PyBullet client)."""
+    sc = scenario
+    return World([o.to_box() for o in sc.world.obstacles], size=tuple(sc.world.size),
+                 time_step=sc.motion.time_step)
 
 
 def radio_model(scenario: Scenario) -> RadioModel:
@@ -136,7 +91,23 @@ def comm_map(
         )
         return comm, comm_map_error(scenario, grid, world, radio, comm)
 
-    return offline("comm_map", world_key(scenario, "world", "radio", "survey"), build)
+    return offline("comm_map", comm_map_key(scenario), build)
+
+
+def comm_map_key(scenario: Scenario) -> str:
+    """The in-process cache key of the communication map: world, radio, survey, seed."""
+    return world_key(scenario, "world", "radio", "survey")
+
+
+def grid_key(scenario: Scenario) -> str:
+    """The in-process cache key of the grid and the cell distances: the world and the seed."""
+    return world_key(scenario, "world")
+
+
+def world_grid(scenario: Scenario) -> Grid:
+    """The grid G_d of the scenario's world, built once per process."""
+    grid: Grid = offline("grid", grid_key(scenario), scenario.grid)
+    return grid
 
 
 def comm_map_error(
@@ -203,11 +174,16 @@ def meeting_plan(
             key, directory, lambda: select_meetings(grid, comm.link_probability, **arguments)
         )
 
-    # Where the team meets within the plan (planning.meeting, .placement) does not change it.
-    neutral = dataclasses.replace(scenario.planning, meeting="planned", placement="best")
-    key = world_key(dataclasses.replace(scenario, planning=neutral), "world", "team", "radio",
-                    "survey", "planning", extra=(F,))
-    return offline("meetings", key, build)
+    return offline("meetings", meeting_plan_key(scenario, F), build)
+
+
+def meeting_plan_key(scenario: Scenario, F: int) -> str:
+    """The in-process cache key of the meeting plan: what it depends on, but not where the
+    team meets within it (``planning.meeting``, ``planning.placement``)."""
+    data = scenario_to_dict(scenario)
+    data["planning"] = {**data["planning"], "meeting": "planned", "placement": "best"}
+    return world_key(data, "world", "team", "radio", "survey", "planning",
+                     extra=(F,))
 
 
 def offline_products(scenario: Scenario) -> dict[tuple[str, str], object]:
@@ -220,19 +196,16 @@ def offline_products(scenario: Scenario) -> dict[tuple[str, str], object]:
     plan again. Deterministic: the same scenario gives the same products.
     """
     sc = scenario
-    key = world_key(sc, "world")
-    grid: Grid = offline("grid", key, sc.grid)
     kinds = ("grid", "comm_map", "meetings")
-    with World([o.to_box() for o in sc.world.obstacles], size=tuple(sc.world.size),
-               time_step=sc.motion.time_step) as world:
+    grid = world_grid(sc)
+    with new_world(sc) as world:
         comm, _ = comm_map(sc, grid, world, radio_model(sc))
         if sc.planning.areas > 1:
             meeting_plan(sc, grid, comm, sc.team.n, sc.consensus.F)
     wanted = {
-        ("grid", key),
-        ("comm_map", world_key(sc, "world", "radio", "survey")),
-        ("meetings", world_key(sc, "world", "team", "radio", "survey", "planning",
-                               extra=(sc.consensus.F,))),
+        ("grid", grid_key(sc)),
+        ("comm_map", comm_map_key(sc)),
+        ("meetings", meeting_plan_key(sc, sc.consensus.F)),
     }
     return {k: v for k, v in entries(kinds).items() if k in wanted}
 
@@ -247,98 +220,62 @@ def random_subareas(plan: MeetingPlan | None, stream: np.random.SeedSequence) ->
     return chosen
 
 
-def area_meeting(plan: MeetingPlan | None, area: int) -> AreaMeeting | None:
-    """The planned meeting at the end of ``area``; None for the last area (or no plan)."""
-    if plan is None or area >= len(plan.meetings):
+def cell_distances(scenario: Scenario, grid: Grid) -> NDArray[np.float64] | None:
+    """Squared distances between the cell centres (read-only, built once per world and
+    process) for the exact information gains; None with local gains
+    (``planning.gain_approximation``, Krause et al. 2008 section 5.2), which need no N x N
+    matrix."""
+    if scenario.planning.local_gains(grid.n_cells):
         return None
-    return plan.meetings[area]
+
+    def build() -> NDArray[np.float64]:
+        d2 = squared_distances(grid.centres)
+        d2.setflags(write=False)  # shared by every run of this world in the process
+        return d2
+
+    distances: NDArray[np.float64] = offline("cell_sqdist", grid_key(scenario), build)
+    return distances
 
 
-# --------------------------------------------------------------------------- the team
-@dataclass
-class Team:
-    """The robots of a mission: knowledge, drives, pose estimators, sensors, injections."""
+def free_truth(scenario: Scenario, seed: int, field: GaussianField,
+               grid: Grid) -> NDArray[np.float64]:
+    """The true field at the free cells (what err(y) is scored against), read-only.
 
-    robots: list[RobotState]
-    sensors: list[Sensor]
-    injections: dict[int, FalseDataInjection]
-    drivers: list
-    estimators: list[PoseEstimator]
-    controller: ControllerParams
-    poses: NDArray[np.float64]
-    est_poses: NDArray[np.float64]
-
-
-def build_team(
-    scenario: Scenario,
-    names: list[str],
-    attacked: list[bool],
-    truth: GaussianField,
-    grid: Grid,
-    world: World,
-    streams: dict[str, np.random.SeedSequence],
-) -> Team:
-    """Every robot at its start with the shared pilot readings and the prior hyperparameters.
-
-    The pilot readings (``[knowledge] pilot_measurements``, drawn from the ``knowledge`` stream)
-    are what every robot knows before its first own reading (paper Fig. 6b). Per robot the
-    ``robots`` stream is split into motion (odometry noise), localisation fixes, sensor noise
-    and injection (paper III-A: m + epsilon, epsilon ~ U(a, b)).
+    It depends on the world, the ``[field]`` table and the seed only, so the runs of one seed
+    (R and NR, and configurations that share world and field) compute it once per process.
     """
-    sc, n = scenario, len(names)
-    free = grid.free_indices
-    rng = np.random.default_rng(streams["knowledge"])
-    k = min(sc.knowledge.pilot_measurements, len(free))
-    cells = rng.choice(free, size=k, replace=False) if k else np.zeros(0, np.intp)
-    pilot_x = grid.centres[cells]
-    pilot_sensor = Sensor(truth, sc.field.noise, rng)
-    pilot_y = pilot_sensor.measure(pilot_x) if k else np.zeros(0)
-    prior = Hyperparameters(
-        sc.knowledge.prior_signal, sc.knowledge.prior_length, sc.knowledge.prior_noise
+
+    def build() -> NDArray[np.float64]:
+        values = field.value(grid.centres[grid.free_indices])
+        values.setflags(write=False)
+        return values
+
+    return offline("truth", world_key(scenario, "world", "field", extra=(seed,)), build)
+
+
+def draw_field(scenario: Scenario, streams: Streams) -> tuple[GaussianField, float, float]:
+    """The run's true field and the (s_k, l_k) it is drawn with (paper eq. 3), from the
+    ``field`` stream."""
+    rng = np.random.default_rng(streams.root("field"))
+    signal, length = scenario.field.draw(rng)
+    field = GaussianField(signal, length, rng=rng, n_features=scenario.field.features)
+    return field, signal, length
+
+
+def build_offline(scenario: Scenario, seed: int, rule: str, products: WorldProducts,
+                  drawn: tuple[GaussianField, float, float]) -> Offline:
+    """The run's frozen record: the world's ``products``, the ``drawn`` field (from
+    :func:`draw_field`), its values at the free cells, the attackers and sb^r."""
+    sc, streams = scenario, Streams(seed)
+    field, signal, length = drawn
+    n = sc.team.n
+    attackers = attacker_indices(sc, seed)
+    return Offline(
+        scenario=sc, seed=seed, rule=rule, streams=streams,
+        names=tuple(f"robot{i}" for i in range(n)), attackers=attackers,
+        attacked=tuple(i in set(attackers) for i in range(n)), world=products, field=field,
+        true_signal=signal, true_length=length,
+        truth=free_truth(sc, seed, field, products.grid),
+        random_subareas=tuple(random_subareas(products.plan, streams.root("meetings"))),
+        controller=controller_params(sc),
     )
-    robots = [
-        RobotState(name, att, prior, [pilot_x.copy()], [pilot_y.copy()])
-        for name, att in zip(names, attacked, strict=True)
-    ]
-    robot_seqs = [seq.spawn(4) for seq in streams["robots"].spawn(n)]
-    motion_rngs, fix_rngs, sensor_rngs, attack_rngs = (
-        [np.random.default_rng(seqs[k]) for seqs in robot_seqs] for k in range(4)
-    )
-    sensors = [Sensor(truth, sc.field.noise, r) for r in sensor_rngs]
-    lo_eps, hi_eps = sc.attack.injection
-    injections = {
-        i: FalseDataInjection(lo_eps, hi_eps, attack_rngs[i]) for i in range(n) if attacked[i]
-    }
-    starts = np.asarray(sc.team.start_positions, dtype=float)
-    poses = np.column_stack([starts, np.zeros(n)])
-    mo = sc.motion
-    noise = OdometryNoise(*mo.odometry_alpha, wheel_slip=mo.wheel_slip, scale=mo.noise_scale)
-    # The filter's model of the odometry error: the configured noise plus a floor, so that
-    # position fixes are never ignored (the physics wheels slip about 1 % even at zero noise).
-    believed = OdometryNoise(
-        *(a * mo.noise_scale + ODOMETRY_FLOOR for a in mo.odometry_alpha),
-        wheel_slip=math.hypot(mo.wheel_slip * math.sqrt(mo.noise_scale), SLIP_FLOOR),
-    )
-    params = DriveParams(max_speed=sc.team.speed)
-    drivers = [
-        make_robot(
-            mo.backend, world, poses[i], params=params, odometry_noise=noise, rng=motion_rngs[i]
-        )
-        for i in range(n)
-    ]
-    estimators = [
-        PoseEstimator(
-            poses[i], INITIAL_POSE_VARIANCE, odometry_noise=believed,
-            fix_rate=sc.localization.fix_rate, fix_std=sc.localization.fix_std,
-            rng=fix_rngs[i], kind=sc.localization.kind,
-        )
-        for i in range(n)
-    ]
-    controller = ControllerParams(
-        lookahead=mo.lookahead,
-        max_speed=sc.team.speed,
-        max_turn_rate=mo.max_turn_rate,
-        arrival_tolerance=mo.arrival_tolerance,
-    )
-    return Team(robots, sensors, injections, drivers, estimators, controller, poses,
-                poses.copy())

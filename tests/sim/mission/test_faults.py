@@ -136,6 +136,8 @@ def test_faults_round_trip_through_the_scenario_dict():
 class _Watcher:
     """Keeps what a mission shows its observer at the meetings."""
 
+    listening = True  # (else the NullObserver it delegates to would answer False)
+
     def __init__(self):
         from rmipp.sim.mission.observer import NullObserver
 

@@ -15,6 +15,7 @@ import pytest
 from rmipp.sim.mission import fork
 from rmipp.sim.mission.loop import run_mission
 from rmipp.sim.mission.observer import NullObserver
+from rmipp.sim.mission.report import Reporter
 from rmipp.sim.mission.scenario import load_scenario, with_overrides
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -48,7 +49,7 @@ def test_a_resumed_run_equals_a_run_from_the_start(name, overrides) -> None:
         expected = {rule: _alone(sc, seed, rule) for rule in ("wmsr", "linear")}
         fork.clear()
         first = _numbers(run_mission(sc, seed=seed, rule="wmsr"))
-        assert fork._SLOT, "the first run saves its first area"
+        assert fork.saved() is not None, "the first run saves its first area"
         resumed = _numbers(run_mission(sc, seed=seed, rule="linear"))
         again = _numbers(run_mission(sc, seed=seed, rule="wmsr"))  # the slot is reusable
         assert (first, resumed, again) == (expected["wmsr"], expected["linear"],
@@ -78,11 +79,40 @@ def test_observed_or_physics_runs_never_fork() -> None:
     run_mission(sc, seed=2, observer=Observer())
     run_mission(sc, seed=2, progress=lambda text: None)
     run_mission(sc, seed=2, on_step=lambda done, total, text: None)
-    assert not fork._SLOT
+    assert fork.saved() is None
     physics = with_overrides(sc, {"motion.backend": "physics"})
-    mission_types = fork.can_fork(type("M", (), {"sc": physics, "obs": NullObserver(),
-                                                 "quiet": True, "on_step": None})())
-    assert not mission_types
+    assert not fork.can_fork(physics, Reporter(NullObserver()))
+    assert fork.can_fork(sc, Reporter(NullObserver()))
+    assert not fork.can_fork(with_overrides(sc, {"planning.areas": 1}), Reporter(NullObserver()))
+
+
+def test_a_resumed_run_shares_the_offline_record_and_copies_the_state() -> None:
+    sc = _scenario("quickstart")
+    fork.clear()
+    run_mission(sc, seed=5, rule="wmsr")
+    saved = fork.saved()
+    assert saved is not None
+    linear = with_overrides(sc, {"consensus.rule": "linear"})
+    resumed = fork.restore(linear, 5, "linear")
+    assert resumed is not None
+    offline, state = resumed
+    try:
+        assert (offline.scenario, offline.rule) == (linear, "linear")
+        assert offline.world is saved.offline.world
+        assert offline.field is saved.offline.field
+        assert offline.truth is saved.offline.truth
+        assert state is not saved.state
+        assert state.robots is not saved.state.robots
+        for a, b in zip(state.robots, saved.state.robots, strict=True):
+            assert a.hyper == b.hyper
+            assert a.own_readings == b.own_readings
+            assert all(np.array_equal(x, y) for x, y in zip(a.values, b.values, strict=True))
+        assert state.sensors[0].field is offline.field  # the shared field, not a copy
+        assert state.world.steps == saved.steps
+        assert fork.restore(sc, 6, "linear") is None  # another seed
+    finally:
+        state.close()
+    fork.clear()
 
 
 def _closures(obj, path, seen, found) -> None:
@@ -112,9 +142,10 @@ def test_the_saved_state_holds_no_closure(overrides) -> None:
     the fusion's offset recorder had as a closure)."""
     fork.clear()
     run_mission(_scenario("quickstart", **overrides), seed=1, rule="wmsr")
-    _, saved, _ = fork._SLOT[0]
-    shared = {id(saved[name]) for name in fork._SHARED if name in saved}
+    saved = fork.saved()
+    assert saved is not None
+    shared = set(fork._shared(saved.offline))
     found: list[str] = []
-    _closures({k: v for k, v in saved.items() if id(v) not in shared}, "", shared, found)
+    _closures(saved.state, "state", shared, found)
     fork.clear()
     assert found == []

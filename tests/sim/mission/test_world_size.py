@@ -73,13 +73,13 @@ def test_the_oracle_fits_a_seeded_subset_of_a_big_world(monkeypatch):
 
 
 def test_a_mission_with_local_gains_runs_without_the_cell_distances(monkeypatch):
-    from rmipp.sim.mission import loop
+    from rmipp.sim.mission import setup, stages
 
-    def no_distances(self):
+    def no_distances(*args, **kwargs):
         raise AssertionError("the local gains built the N x N cell distances")
 
-    monkeypatch.setattr(loop._Mission, "_cell_sqdist", no_distances)
-    monkeypatch.setattr(loop._Mission, "covariance", no_distances)
+    monkeypatch.setattr(setup, "squared_distances", no_distances)
+    monkeypatch.setattr(stages, "prior_covariance", no_distances)
     sc = with_overrides(load_scenario(ROOT / "scenarios" / "quickstart.toml"), {
         "motion.backend": "kinematic", "planning.gain_approximation": "local",
         "motion.max_area_time": 20.0, "planning.probability_samples": 300,
