@@ -60,6 +60,7 @@ __all__ = [
     "execute",
     "jsonable",
     "line_key",
+    "parsed",
     "prepare_offline",
     "read_results",
     "run_experiment",
@@ -93,21 +94,37 @@ def jsonable(obj: Any) -> Any:
     return obj
 
 
+#: The last scenario parsed in this process, by its canonical JSON (see :func:`parsed`).
+_PARSED: dict[str, Scenario] = {}
+
+
+def parsed(scenario: Mapping[str, Any]) -> Scenario:
+    """The :class:`Scenario` of plain data, parsed once for the runs that share it.
+
+    The runs of a seed (its rules), and the seeds a worker runs one after the other, carry the
+    same scenario data: the last parse of this process is kept (a scenario is immutable), so
+    that validation, with its reachability search, runs once rather than once per run.
+    """
+    key = json.dumps(scenario, sort_keys=True, default=str)
+    found = _PARSED.get(key)
+    if found is None:
+        found = parse_scenario(scenario, source=f"<experiment {scenario.get('name', '?')}>")
+        _PARSED.clear()
+        _PARSED[key] = found
+    return found
+
+
 def run_task(
     scenario: Mapping[str, Any], seed: int, rule: str
 ) -> tuple[dict[str, Any], dict[str, float]]:
     """Run one mission: ``(MissionResult.numbers(), timings)``.
 
-    The scenario arrives as plain data (picklable, identical on every executor). Maps are not
-    logged (no observer looks at them; the numbers do not depend on it).
+    The scenario arrives as plain data (picklable, identical on every executor). No observer
+    listens, so no map or other observer-only product is computed.
     """
     from rmipp.sim.mission.loop import run_mission  # heavy imports stay in the worker
-    from rmipp.sim.mission.scenario import with_overrides
 
-    sc = parse_scenario(scenario, source=f"<experiment {scenario.get('name', '?')}>")
-    if sc.recording.maps_every_area:
-        sc = with_overrides(sc, {"recording.maps_every_area": False})
-    result = run_mission(sc, seed=seed, rule=rule)
+    result = run_mission(parsed(scenario), seed=seed, rule=rule)
     return result.numbers(), dict(result.timings)
 
 
@@ -310,9 +327,11 @@ def _run_inline(task: TaskFunction, jobs: Sequence[Job]) -> Iterator[Outcome]:
 def execute_seed(task: TaskFunction, jobs: Sequence[Job]) -> list[Outcome]:
     """:func:`execute` every job of one seed (its rules), in order, in this process.
 
-    The runs of one seed share its field, so what the mission memoises per field (the oracle's
-    full-field fit, :mod:`rmipp.sim.mission.oracle`, about a third of a kinematic mission) is
-    computed once for all rules instead of once in every worker that draws one of them.
+    The runs of one seed share its field, so what the mission keeps per seed is computed once
+    for all rules instead of once in every worker that draws one of them: the parsed scenario
+    (:func:`parsed`), the first area (:mod:`rmipp.sim.mission.fork`: kinematic runs resume the
+    other rule's state before the first meeting), the true field at the free cells and the
+    oracle's full-field fit (:mod:`rmipp.sim.mission.oracle`).
     """
     return [execute(task, *job) for job in jobs]
 

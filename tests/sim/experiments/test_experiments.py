@@ -355,3 +355,30 @@ def test_montecarlo_command_bad_rules(cli, tmp_path, capsys):
     code = cli(["montecarlo", str(QUICKSTART), "--runs", "1", "--rules", "wmsr,nope"])
     assert code == 2
     assert "--rules" in capsys.readouterr().err
+
+
+def test_the_rules_of_a_seed_parse_the_scenario_once(scenario, cache_dir, monkeypatch):
+    """run_task keeps the last parsed scenario; the records are those of run_mission on it
+    (maps on in the scenario, as they are: no observer listens, so none is computed)."""
+    from rmipp.sim.experiments import runner
+    from rmipp.sim.mission.loop import run_mission
+
+    parses = []
+    parse = runner.parse_scenario
+
+    def counting(data, source="<string>"):
+        parses.append(source)
+        return parse(data, source=source)
+
+    monkeypatch.setattr(runner, "parse_scenario", counting)
+    monkeypatch.setattr(runner, "_PARSED", {})
+    maps_on = with_overrides(scenario, {"recording.maps_every_area": True})
+    data = scenario_to_dict(maps_on)
+    lines = runner.execute_seed(run_task, [(data, 5, "wmsr"), (data, 5, "linear")])
+    assert len(parses) == 1
+    for (line, _), rule in zip(lines, ("wmsr", "linear"), strict=True):
+        direct = run_mission(maps_on, seed=5, rule=rule).numbers()
+        assert line["record"] == json.loads(json.dumps(runner.jsonable(direct)))
+    other = scenario_to_dict(with_overrides(scenario, {"field.noise": 0.1}))
+    runner.execute_seed(run_task, [(other, 5, "wmsr")])
+    assert len(parses) == 2  # another scenario is parsed anew

@@ -231,3 +231,67 @@ def test_a_fault_mission_records_to_a_valid_recording(tmp_path):
     entities = {chunk.entity_path for chunk in RrdReader(path).stream()}
     assert any(e.startswith("/consensus/0/") for e in entities)
     assert any(e.startswith("/consensus/1/") for e in entities)
+
+
+# ------------------------------------------------------------------ the hooks on their own
+def _faults(table: dict, n: int = 5, F: int = 2):
+    from rmipp.sim.mission.faults import MissionFaults
+
+    config = parse_scenario({"faults": table}).faults
+    return MissionFaults(config, [f"r{i}" for i in range(n)], F, max_rounds=10)
+
+
+def test_without_faults_every_hook_returns_its_input():
+    faults, warned = _faults({}), []
+    paths = [np.arange(3) + i for i in range(5)]
+    poses = np.zeros((5, 3))
+    out, stuck = faults.before_drive(0, 5.0, paths, poses, poses.copy(), warned.append)
+    assert out is paths
+    assert stuck == []
+    readings = [[(np.zeros(2), np.zeros(2), 1.0)] for _ in range(5)]
+    assert faults.after_drive(9.0, readings, poses, poses, warned.append) is readings
+    roster = faults.roster(0, warned.append)
+    assert roster.present.tolist() == list(range(5))
+    assert (roster.tolerated, roster.dark) == (2, 0)
+    assert warned == []
+    assert faults.log == []
+
+
+def test_a_failure_inside_a_drive_keeps_the_readings_before_it_and_the_pose_there():
+    faults, warned = _faults({"failures": [{"robot": 1, "time": 4.0}]}), []
+    poses, est = np.ones((5, 3)), np.full((5, 3), 2.0)
+    early = (np.array([3.0, 3.0]), np.array([3.1, 3.0]), 3.0)
+    late = (np.array([6.0, 6.0]), np.array([6.1, 6.0]), 6.0)
+    readings = [[] for _ in range(5)]
+    readings[1] = [early, late]
+    kept = faults.after_drive(8.0, readings, poses, est, warned.append)
+    assert kept[1] == [early]
+    assert readings[1] == [early, late]  # the input is not changed
+    after_poses, after_est = np.zeros((5, 3)), np.zeros((5, 3))
+    faults.hold(after_poses, after_est)
+    assert after_poses[1, :2].tolist() == [3.0, 3.0]
+    assert after_est[1, :2].tolist() == [3.1, 3.0]
+    assert not after_poses[[0, 2, 3, 4]].any()
+    assert [e["kind"] for e in faults.log] == ["failure"]
+    assert len(warned) == 1
+    # from now on the failed robot stays at its first cell
+    paths = [np.arange(4) for _ in range(5)]
+    out, _ = faults.before_drive(1, 8.0, paths, poses, est, warned.append)
+    assert out[1].tolist() == [0]
+    assert all(out[k].tolist() == [0, 1, 2, 3] for k in (0, 2, 3, 4))
+
+
+@pytest.mark.parametrize("failed", [0, 1, 2, 3])
+def test_the_roster_tolerates_what_the_robots_present_can(failed):
+    """F' = min(F, floor((k - 1) / 2)) against the smallest k with k >= 2F' + 1 by search."""
+    failures = [{"robot": i, "time": 0.0} for i in range(failed)]
+    faults, warned = _faults({"failures": failures} if failures else {}, n=5, F=2), []
+    paths = [np.arange(2) for _ in range(5)]
+    poses = np.zeros((5, 3))
+    faults.before_drive(0, 1.0, paths, poses, poses, warned.append)
+    roster = faults.roster(0, warned.append)
+    k = 5 - failed
+    assert roster.present.tolist() == list(range(failed, 5))
+    expected = max(f for f in range(0, 3) if k >= 2 * f + 1 or f == 0)
+    assert roster.tolerated == expected
+    assert any("can no longer be tolerated" in w for w in warned) == (expected < 2)

@@ -54,3 +54,20 @@ def test_preloaded_products_replace_the_build_and_change_no_number(scenario, mon
     monkeypatch.setattr(setup, "select_meetings", refuse)
     assert run_mission(scenario, seed=3).numbers() == fresh
     cache.clear()
+
+
+def test_the_process_cache_forgets_the_least_recently_used_first(monkeypatch):
+    """Against a model: an ordered list where a hit moves the entry to the end."""
+    monkeypatch.setattr(cache, "_OFFLINE_CACHE", {})
+    monkeypatch.setattr(cache, "_OFFLINE_CACHE_SIZE", 3)
+    builds: list[str] = []
+    model: list[str] = []
+    for key in ["a", "b", "a", "c", "d", "a", "b", "e", "a", "c"]:
+        value = cache.offline("kind", key, lambda key=key: builds.append(key) or key.upper())
+        assert value == key.upper()
+        if key in model:
+            model.remove(key)
+        model.append(key)
+        del model[:-3]
+        assert [k for _, k in cache.entries()] == model
+    assert builds == ["a", "b", "c", "d", "b", "e", "c"]
