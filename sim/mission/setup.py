@@ -23,6 +23,7 @@ from rmipp.sim.mission.plan_cache import cached_plan, link_arrays, plan_key
 from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
 from rmipp.sim.mission.state import Offline, RobotState, Streams, WorldProducts
 from rmipp.sim.mission.team import controller_params
+from rmipp.sim.mission.truth import free_truth
 from rmipp.sim.mission.venue import attacker_indices
 from rmipp.sim.physics.comms import CommunicationMap, RadioModel
 from rmipp.sim.physics.field import GaussianField
@@ -34,7 +35,6 @@ __all__ = [
     "cell_distances",
     "comm_map",
     "draw_field",
-    "free_truth",
     "meeting_arguments",
     "meeting_plan",
     "new_world",
@@ -235,22 +235,6 @@ def cell_distances(scenario: Scenario, grid: Grid) -> NDArray[np.float64] | None
 
     distances: NDArray[np.float64] = offline("cell_sqdist", grid_key(scenario), build)
     return distances
-
-
-def free_truth(scenario: Scenario, seed: int, field: GaussianField,
-               grid: Grid) -> NDArray[np.float64]:
-    """The true field at the free cells (what err(y) is scored against), read-only.
-
-    It depends on the world, the ``[field]`` table and the seed only, so the runs of one seed
-    (R and NR, and configurations that share world and field) compute it once per process.
-    """
-
-    def build() -> NDArray[np.float64]:
-        values = field.value(grid.centres[grid.free_indices])
-        values.setflags(write=False)
-        return values
-
-    return offline("truth", world_key(scenario, "world", "field", extra=(seed,)), build)
 
 
 def draw_field(scenario: Scenario, streams: Streams) -> tuple[GaussianField, float, float]:
