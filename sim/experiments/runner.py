@@ -23,32 +23,38 @@ Everything an experiment produces lives in one directory:
 
 Executors: ``workers=1`` runs in this process; ``workers > 1`` uses a local process pool
 (``spawn`` context: a PyBullet client must never be inherited through ``fork``); ``scheduler``
-sends the same tasks to a Dask distributed cluster (the ``cluster`` extra). A task is the
-picklable function :func:`execute` of (task function, scenario dict, seed, rule).
+sends the same tasks to a Dask distributed cluster (the ``cluster`` extra)
+(:mod:`rmipp.sim.experiments.executors`). A task is the picklable function :func:`execute` of
+(task function, scenario dict, seed, rule) (:mod:`rmipp.sim.experiments.tasks`).
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import gzip
 import json
 import logging
-import math
-import multiprocessing
 import os
 import time
-import traceback
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from contextlib import closing, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-from rmipp.sim.experiments.processes import LOCK_NAME, DirectoryLock, die_with_parent
+from rmipp.sim.experiments.executors import (
+    by_seed,
+    execute_seed,
+    offline_of,
+    prepare_offline,
+    run_dask,
+    run_inline,
+    run_pool,
+)
+from rmipp.sim.experiments.processes import LOCK_NAME, DirectoryLock
+from rmipp.sim.experiments.tasks import TaskFunction, execute, jsonable, line_key, parsed, run_task
 from rmipp.sim.files import atomic_write_text
-from rmipp.sim.mission.scenario import Scenario, parse_scenario, scenario_to_dict
+from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
 from rmipp.sim.progress import Progress
-from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
 
 __all__ = [
     "MANIFEST",
@@ -57,7 +63,10 @@ __all__ = [
     "TIMINGS",
     "ExperimentResult",
     "Progress",
+    "TaskFunction",
+    "by_seed",
     "execute",
+    "execute_seed",
     "jsonable",
     "line_key",
     "parsed",
@@ -78,94 +87,6 @@ TIMINGS = "timings.jsonl"
 
 #: Manifest format version.
 FORMAT = 1
-
-TaskFunction = Callable[[Mapping[str, Any], int, str], tuple[dict[str, Any], dict[str, float]]]
-
-
-# ------------------------------------------------------------------------------ tasks
-def jsonable(obj: Any) -> Any:
-    """``obj`` with NaN as ``None`` and infinities as ``"inf"`` / ``"-inf"`` (strict JSON)."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [jsonable(v) for v in obj]
-    return obj
-
-
-#: The last scenario parsed in this process, by its canonical JSON (see :func:`parsed`).
-_PARSED: dict[str, Scenario] = {}
-
-
-def parsed(scenario: Mapping[str, Any]) -> Scenario:
-    """The :class:`Scenario` of plain data, parsed once for the runs that share it.
-
-    The runs of a seed (its rules), and the seeds a worker runs one after the other, carry the
-    same scenario data: the last parse of this process is kept (a scenario is immutable), so
-    that validation, with its reachability search, runs once rather than once per run.
-    """
-    key = json.dumps(scenario, sort_keys=True, default=str)
-    found = _PARSED.get(key)
-    if found is None:
-        found = parse_scenario(scenario, source=f"<experiment {scenario.get('name', '?')}>")
-        _PARSED.clear()
-        _PARSED[key] = found
-    return found
-
-
-def run_task(
-    scenario: Mapping[str, Any], seed: int, rule: str
-) -> tuple[dict[str, Any], dict[str, float]]:
-    """Run one mission: ``(MissionResult.numbers(), timings)``.
-
-    The scenario arrives as plain data (picklable, identical on every executor). No observer
-    listens, so no map or other observer-only product is computed.
-    """
-    from rmipp.sim.mission.loop import run_mission  # heavy imports stay in the worker
-
-    result = run_mission(parsed(scenario), seed=seed, rule=rule)
-    return result.numbers(), dict(result.timings)
-
-
-def line_key(seed: int, rule: str) -> str:
-    """The key of a (seed, rule) run in the results file."""
-    return f"{int(seed)}/{rule}"
-
-
-def execute(
-    task: TaskFunction, scenario: Mapping[str, Any], seed: int, rule: str
-) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Run ``task`` and turn its outcome, or its exception, into a results line.
-
-    Returns ``(line, timing)``: the deterministic results line and the wall-clock record.
-    """
-    set_single_thread_environment()
-    start = time.perf_counter()
-    line: dict[str, Any] = {
-        "key": line_key(seed, rule),
-        "scenario": scenario.get("name"),
-        "seed": int(seed),
-        "rule": rule,
-    }
-    stages: dict[str, float] = {}
-    try:
-        record, stages = task(scenario, seed, rule)
-        line |= {"status": "ok", "record": jsonable(record)}
-    except Exception as exc:  # a failing run is recorded and the experiment goes on
-        line |= {
-            "status": "error",
-            "error": f"{type(exc).__name__}: {exc}",
-            "traceback": "".join(traceback.format_exception(exc)),
-        }
-    timing = {
-        "key": line["key"],
-        "seconds": time.perf_counter() - start,
-        "stages": stages,
-        "pid": os.getpid(),
-    }
-    return line, timing
-
 
 def _dumps(obj: Mapping[str, Any]) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
@@ -263,161 +184,6 @@ def _differing_keys(a: Mapping[str, Any], b: Mapping[str, Any], prefix: str = ""
     return out
 
 
-# ------------------------------------------------------------------------------ executors
-def _worker_init(
-    parent_pid: int | None = None, offline: Mapping[tuple[str, str], Any] | None = None
-) -> None:
-    set_single_thread_environment(force=True)
-    limit_loaded_blas()
-    if parent_pid is not None:  # a local pool worker: never outlive the experiment
-        die_with_parent(parent_pid)
-    if offline:
-        from rmipp.sim.mission.cache import preload
-
-        preload(dict(offline))
-
-
-def _offline_of(scenario: Mapping[str, Any]) -> dict[tuple[str, str], Any]:
-    """The offline products (grid, comm GPs, meeting plan) of one scenario, one BLAS thread."""
-    from threadpoolctl import threadpool_limits
-
-    from rmipp.sim.mission.setup import offline_products
-
-    set_single_thread_environment()
-    with threadpool_limits(limits=1, user_api="blas"):
-        sc = parse_scenario(scenario, source=f"<experiment {scenario.get('name', '?')}>")
-        return offline_products(sc)
-
-
-def prepare_offline(
-    scenarios: Sequence[Scenario], *, workers: int = 1
-) -> dict[tuple[str, str], Any]:
-    """Build the offline products of several scenarios once, ``workers`` at a time.
-
-    The result goes to :func:`run_experiment` (``offline=``): its worker processes start with
-    the meeting plans and communication maps instead of each building them again. With
-    ``workers > 1`` the scenarios are prepared in parallel in a ``spawn`` process pool.
-    """
-    dicts = [scenario_to_dict(sc) for sc in scenarios]
-    merged: dict[tuple[str, str], Any] = {}
-    if workers <= 1 or len(dicts) <= 1:
-        for d in dicts:
-            merged.update(_offline_of(d))
-        return merged
-    set_single_thread_environment()
-    context = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(
-        max_workers=min(workers, len(dicts)), mp_context=context, initializer=_worker_init,
-        initargs=(os.getpid(),),
-    ) as pool:
-        for items in pool.map(_offline_of, dicts):
-            merged.update(items)
-    return merged
-
-
-Job = tuple[Mapping[str, Any], int, str]
-Outcome = tuple[dict[str, Any], dict[str, Any]]
-
-
-def _run_inline(task: TaskFunction, jobs: Sequence[Job]) -> Iterator[Outcome]:
-    for scenario, seed, rule in jobs:
-        yield execute(task, scenario, seed, rule)
-
-
-def execute_seed(task: TaskFunction, jobs: Sequence[Job]) -> list[Outcome]:
-    """:func:`execute` every job of one seed (its rules), in order, in this process.
-
-    The runs of one seed share its field, so what the mission keeps per seed is computed once
-    for all rules instead of once in every worker that draws one of them: the parsed scenario
-    (:func:`parsed`), the first area (:mod:`rmipp.sim.mission.fork`: kinematic runs resume the
-    other rule's state before the first meeting), the true field at the free cells and the
-    oracle's full-field fit (:mod:`rmipp.sim.mission.oracle`).
-    """
-    return [execute(task, *job) for job in jobs]
-
-
-def by_seed(jobs: Sequence[Job]) -> list[list[Job]]:
-    """``jobs`` grouped by seed, in the order of first appearance (rules keep their order)."""
-    groups: dict[int, list[Job]] = {}
-    for job in jobs:
-        groups.setdefault(int(job[1]), []).append(job)
-    return list(groups.values())
-
-
-def _run_pool(
-    task: TaskFunction,
-    jobs: Sequence[Job],
-    workers: int,
-    offline: Mapping[tuple[str, str], Any] | None = None,
-) -> Iterator[Outcome]:
-    # The spawned children inherit this environment: one BLAS thread each.
-    set_single_thread_environment()
-    context = multiprocessing.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(
-        max_workers=workers, mp_context=context, initializer=_worker_init,
-        initargs=(os.getpid(), dict(offline) if offline else None),
-    )
-    # One task per seed: its rules run one after the other in one worker (execute_seed).
-    futures = [pool.submit(execute_seed, task, group) for group in by_seed(jobs)]
-    finished = False
-    try:
-        for future in cf.as_completed(futures):
-            yield from future.result()
-        finished = True
-    finally:
-        for future in futures:
-            future.cancel()
-        if not finished:  # interrupted, or the consumer stopped: do not wait for running runs
-            _terminate_workers(pool)
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _terminate_workers(pool: cf.ProcessPoolExecutor) -> None:
-    """SIGTERM to the pool's worker processes, so that shutting the pool down does not wait
-    for runs nobody will record (``ProcessPoolExecutor.terminate_workers`` from Python 3.14)."""
-    terminate = getattr(pool, "terminate_workers", None)
-    if terminate is not None:  # pragma: no cover - Python >= 3.14
-        terminate()
-        return
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
-        with suppress(ProcessLookupError, ValueError, AttributeError):
-            process.terminate()
-
-
-def _run_dask(
-    task: TaskFunction,
-    jobs: Sequence[Job],
-    address: str,
-    offline: Mapping[tuple[str, str], Any] | None = None,
-) -> Iterator[Outcome]:
-    try:
-        from distributed import Client, as_completed
-    except ImportError as exc:  # pragma: no cover - depends on the installed extras
-        raise ValueError(
-            "--scheduler needs dask.distributed: install the 'cluster' extra "
-            "(pip install 'rmipp[cluster]')"
-        ) from exc
-    try:
-        client = Client(address, timeout="20s")
-    except (OSError, TimeoutError) as exc:
-        raise ValueError(f"--scheduler {address}: cannot connect ({exc})") from None
-    try:
-        client.run(_worker_init, None, dict(offline) if offline else None)
-        tag = f"{os.getpid()}-{time.time_ns()}"
-        futures = [
-            client.submit(execute, task, *job, pure=False, key=f"rmipp-{seed}-{rule}-{tag}")
-            for job in jobs
-            for seed, rule in [job[1:]]
-        ]
-        try:
-            for future in as_completed(futures):
-                yield future.result()
-        finally:
-            client.cancel(futures)
-    finally:
-        client.close()
-
-
 # ------------------------------------------------------------------------------ experiment
 @dataclass(frozen=True)
 class ExperimentResult:
@@ -496,22 +262,7 @@ def run_experiment(
     ExperimentResult
         ``lines`` in canonical order (when ``complete``) or in file order.
     """
-    if runs < 1:
-        raise ValueError(f"--runs must be at least 1, got {runs}")
-    if seed_start < 0:
-        raise ValueError(f"--seed-start must be a non-negative integer, got {seed_start}")
-    rules = tuple(rules)
-    bad = [r for r in rules if r not in RULES]
-    if bad or not rules:
-        raise ValueError(
-            f"rules must be among {', '.join(RULES)}, got {', '.join(rules) or 'none'}"
-        )
-    if len(set(rules)) != len(rules):
-        raise ValueError(f"rules must not repeat, got {', '.join(rules)}")
-    workers = (os.cpu_count() or 1) if workers is None else int(workers)
-    if workers < 1:
-        raise ValueError(f"--workers must be at least 1, got {workers}")
-
+    rules, workers = _checked_settings(runs, seed_start, rules, workers)
     directory = Path(out)
     results = directory / RESULTS
     manifest_path = directory / MANIFEST
@@ -554,6 +305,27 @@ def run_experiment(
         raise
     lock.release()
     return outcome
+
+
+def _checked_settings(runs: int, seed_start: int, rules: Sequence[str],
+                      workers: int | None) -> tuple[tuple[str, ...], int]:
+    """The rules and the worker count of an experiment, or ValueError naming a bad setting."""
+    if runs < 1:
+        raise ValueError(f"--runs must be at least 1, got {runs}")
+    if seed_start < 0:
+        raise ValueError(f"--seed-start must be a non-negative integer, got {seed_start}")
+    rules = tuple(rules)
+    bad = [r for r in rules if r not in RULES]
+    if bad or not rules:
+        raise ValueError(
+            f"rules must be among {', '.join(RULES)}, got {', '.join(rules) or 'none'}"
+        )
+    if len(set(rules)) != len(rules):
+        raise ValueError(f"rules must not repeat, got {', '.join(rules)}")
+    count = (os.cpu_count() or 1) if workers is None else int(workers)
+    if count < 1:
+        raise ValueError(f"--workers must be at least 1, got {count}")
+    return rules, count
 
 
 def _remove_fresh(directory: Path, *, created: bool) -> None:
@@ -601,14 +373,14 @@ def _run_experiment_locked(
         if offline is None and task is run_task and not inline:
             bar.note("building the offline plan (communication map, meeting plan) once")
             built = time.monotonic()
-            offline = _offline_of(scenario_dict)
+            offline = offline_of(scenario_dict)
             bar.note(f"offline plan ready in {time.monotonic() - built:.1f} s")
         if scheduler:
-            outcomes = _run_dask(task, todo, scheduler, offline)
+            outcomes = run_dask(task, todo, scheduler, offline)
         elif inline:
-            outcomes = _run_inline(task, todo)
+            outcomes = run_inline(task, todo)
         else:
-            outcomes = _run_pool(task, todo, min(workers, len(by_seed(todo))), offline)
+            outcomes = run_pool(task, todo, min(workers, len(by_seed(todo))), offline)
         with (
             closing(outcomes),
             results.open("a") as res_fh,

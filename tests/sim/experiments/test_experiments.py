@@ -360,18 +360,18 @@ def test_montecarlo_command_bad_rules(cli, tmp_path, capsys):
 def test_the_rules_of_a_seed_parse_the_scenario_once(scenario, cache_dir, monkeypatch):
     """run_task keeps the last parsed scenario; the records are those of run_mission on it
     (maps on in the scenario, as they are: no observer listens, so none is computed)."""
-    from rmipp.sim.experiments import runner
+    from rmipp.sim.experiments import runner, tasks
     from rmipp.sim.mission.loop import run_mission
 
     parses = []
-    parse = runner.parse_scenario
+    parse = tasks.parse_scenario
 
     def counting(data, source="<string>"):
         parses.append(source)
         return parse(data, source=source)
 
-    monkeypatch.setattr(runner, "parse_scenario", counting)
-    monkeypatch.setattr(runner, "_PARSED", {})
+    monkeypatch.setattr(tasks, "parse_scenario", counting)
+    monkeypatch.setattr(tasks, "_PARSED", {})
     maps_on = with_overrides(scenario, {"recording.maps_every_area": True})
     data = scenario_to_dict(maps_on)
     lines = runner.execute_seed(run_task, [(data, 5, "wmsr"), (data, 5, "linear")])

@@ -150,7 +150,7 @@ def _no_cluster(task, jobs, address, *rest):
 
 
 def test_a_failed_scheduler_start_leaves_nothing_behind(tmp_path, monkeypatch):
-    monkeypatch.setattr(runner, "_run_dask", _no_cluster)
+    monkeypatch.setattr(runner, "run_dask", _no_cluster)
     out = tmp_path / "new" / "exp"
     with pytest.raises(ValueError, match="cannot connect"):
         run_experiment(SCENARIO, runs=1, out=out, scheduler="tcp://127.0.0.1:9",
@@ -163,7 +163,7 @@ def test_a_failed_scheduler_start_leaves_nothing_behind(tmp_path, monkeypatch):
 
 
 def test_a_failed_start_in_an_existing_empty_folder_keeps_the_folder(tmp_path, monkeypatch):
-    monkeypatch.setattr(runner, "_run_dask", _no_cluster)
+    monkeypatch.setattr(runner, "run_dask", _no_cluster)
     out = tmp_path / "exp"
     out.mkdir()
     with pytest.raises(ValueError, match="cannot connect"):
@@ -179,7 +179,7 @@ def test_a_failed_resume_keeps_the_experiment(tmp_path, monkeypatch):
     out = tmp_path / "exp"
     run_experiment(SCENARIO, runs=1, out=out, workers=1, task=quick_task, progress=False)
     before = (out / RESULTS).read_bytes()
-    monkeypatch.setattr(runner, "_run_dask", _no_cluster)
+    monkeypatch.setattr(runner, "run_dask", _no_cluster)
     with pytest.raises(ValueError, match="cannot connect"):
         run_experiment(SCENARIO, runs=2, out=out, scheduler="tcp://127.0.0.1:9", resume=True,
                        task=quick_task, progress=False)
