@@ -14,11 +14,13 @@ import json
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
 
 __all__ = ["cache_directory", "clear", "entries", "offline", "preload", "world_key"]
+
+T = TypeVar("T")
 
 #: Offline results (communication maps, meeting plans) by kind and key; see :func:`offline`.
 _OFFLINE_CACHE: dict[tuple[str, str], Any] = {}
@@ -32,7 +34,7 @@ def cache_directory() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "rmipp"
 
 
-def offline(kind: str, key: str, build: Callable[[], Any]) -> Any:
+def offline(kind: str, key: str, build: Callable[[], T]) -> T:
     """Memoise a world-level offline computation in this process (a small cache that forgets
     the least recently used entry first, so that the products every run of a world reads are
     kept while per-seed entries come and go).
@@ -43,7 +45,7 @@ def offline(kind: str, key: str, build: Callable[[], Any]) -> Any:
     key : the settings it depends on, usually :func:`world_key`.
     build : computes the value on a miss.
     """
-    entry = _OFFLINE_CACHE.pop((kind, key), None)
+    entry: T | None = _OFFLINE_CACHE.pop((kind, key), None)
     if entry is None:
         entry = build()
     _OFFLINE_CACHE[(kind, key)] = entry  # the most recently used last

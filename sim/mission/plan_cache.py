@@ -37,6 +37,7 @@ from rmipp.planning.grid import Grid
 from rmipp.planning.meeting_io import FORMAT, plan_from_arrays, plan_to_arrays
 from rmipp.planning.meetings import MeetingPlan
 from rmipp.sim.files import atomic_file
+from rmipp.sim.physics.comms import CommunicationMap
 
 __all__ = ["CODE_MODULES", "KEY_VERSION", "cached_plan", "code_fingerprint", "link_arrays",
            "plan_key", "plan_path"]
@@ -118,7 +119,7 @@ def plan_key(
     return h.hexdigest()
 
 
-def link_arrays(comm: Any) -> np.ndarray | tuple[np.ndarray, ...]:
+def link_arrays(comm: CommunicationMap) -> np.ndarray | tuple[np.ndarray, ...]:
     """What a meeting plan's key hashes of a communication map: its N x N matrix ``p`` when it
     keeps one, else the arrays its on-demand probabilities come from (the pilot weights and
     offsets, targets, observations, hyperparameters and mean)."""

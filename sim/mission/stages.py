@@ -22,7 +22,7 @@ hook in before and after the drive (:class:`~rmipp.sim.mission.faults.MissionFau
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +37,7 @@ from rmipp.sim.mission.venue import meeting_cells
 from rmipp.sim.physics.control import DriveReport, drive
 
 __all__ = [
+    "GainModel",
     "drive_area",
     "fit_team",
     "gain_model",
@@ -71,17 +72,25 @@ def prior_covariance(
     return cov
 
 
-def gain_model(off: Offline, robots: list[RobotState]) -> dict[str, list[Any]]:
-    """The planner's view of every robot's prior: N x N covariances (exact gains) or local
-    gain functions (``planning.gain_approximation``, Krause et al. 2008 section 5.2)."""
+@dataclass(frozen=True)
+class GainModel:
+    """The planner's view of every robot's prior: exactly one of the two is set."""
+
+    covariances: list[NDArray[np.float64]] | None = None
+    gains: list[LocalGains] | None = None
+
+
+def gain_model(off: Offline, robots: list[RobotState]) -> GainModel:
+    """Every robot's prior for the planner: N x N covariances (exact gains) or local gain
+    functions (``planning.gain_approximation``, Krause et al. 2008 section 5.2)."""
     world = off.world
     if world.cell_sqdist is not None:
         memo: dict[tuple[float, float, float], NDArray[np.float64]] = {}
-        return {"covariances": [prior_covariance(world.cell_sqdist, r.hyper, memo)
-                                for r in robots]}
+        return GainModel(covariances=[prior_covariance(world.cell_sqdist, r.hyper, memo)
+                                      for r in robots])
     radius = off.scenario.planning.gain_radius
-    return {"gains": [LocalGains(world.grid.centres, r.hyper.signal, r.hyper.length,
-                                 r.hyper.noise, radius=radius) for r in robots]}
+    return GainModel(gains=[LocalGains(world.grid.centres, r.hyper.signal, r.hyper.length,
+                                       r.hyper.noise, radius=radius) for r in robots])
 
 
 def start_cells(world: WorldProducts, est_poses: NDArray[np.float64]) -> Path:
@@ -129,12 +138,14 @@ def plan_area(off: Offline, st: MissionState, area: int, report: Reporter) -> li
     with st.timer("planning"):
         starts = start_cells(world, st.est_poses)
         goals = goal_cells(off, st, area, starts)
+        model = gain_model(off, st.robots)
         team = plan_team(
             world.grid,
             starts=starts,
             goals=goals,
             area_cells=world.areas[area],
-            **gain_model(off, st.robots),
+            covariances=model.covariances,
+            gains=model.gains,
             sensed=[sensed_cells(world, r) for r in st.robots],
             alpha=off.scenario.planning.alpha,
             budget=off.budget,
