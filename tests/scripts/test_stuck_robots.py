@@ -51,10 +51,10 @@ def test_manifest_scenario_reads_back_its_infinities(stuck, tmp_path):
 @pytest.fixture
 def without_reach(monkeypatch):
     """The mission's controller as it was before ``stuck_reach`` (a reach no robot attains)."""
-    from rmipp.sim.mission import setup
+    from rmipp.sim.mission import team
 
-    monkeypatch.setattr(setup, "ControllerParams", functools.partial(PursuitParams,
-                                                                     stuck_reach=1e-9))
+    monkeypatch.setattr(team, "ControllerParams", functools.partial(PursuitParams,
+                                                                    stuck_reach=1e-9))
 
 
 def test_replay_finds_the_livelock_that_stuck_reach_prevents(stuck, tmp_path, monkeypatch,
