@@ -25,8 +25,8 @@ from numpy.typing import NDArray
 
 from rmipp.planning.grid import Grid
 from rmipp.sim.files import atomic_file
+from rmipp.sim.fingerprint import source_fingerprint
 from rmipp.sim.mission.cache import cache_directory, offline, world_key
-from rmipp.sim.mission.plan_cache import code_fingerprint
 from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
 from rmipp.sim.physics.field import GaussianField
 
@@ -47,7 +47,7 @@ def truth_key(scenario: Scenario, seed: int, cells: NDArray[np.float64]) -> str:
     field_table = scenario_to_dict(scenario)["field"]
     h.update(json.dumps([TRUTH_KEY_VERSION, field_table, int(seed)], sort_keys=True,
                         default=str).encode())
-    h.update(code_fingerprint(_CODE).encode())
+    h.update(source_fingerprint(_CODE).encode())
     a = np.ascontiguousarray(cells, dtype="<f8")
     h.update(repr(a.shape).encode())
     h.update(a.tobytes())
