@@ -30,6 +30,7 @@ from rmipp.resilience.consensus import (
 from rmipp.resilience.probability import probability_rs_robust
 from rmipp.resilience.robustness import is_rs_robust
 from rmipp.sim.mission.faults import Roster
+from rmipp.sim.mission.observer import observes, report_exchanges, report_outcome
 from rmipp.sim.mission.report import Reporter
 from rmipp.sim.mission.results import MeetingOutcome
 from rmipp.sim.mission.scenario import Scenario
@@ -133,6 +134,7 @@ def hyperparameter_consensus(
     sample_graph: Callable[[], NDArray[np.bool_]],
     seed: int,
     F: int | None = None,
+    exchanges: bool = False,
 ) -> tuple[ConsensusResult, str]:
     """Consensus of the team on (s_k, l_k) after the retry rounds (Algorithm 1, line 12).
 
@@ -141,7 +143,8 @@ def hyperparameter_consensus(
     window, every iteration draws a fresh graph (``sample_graph``) and W-MSR becomes the
     sliding-window SW-MSR of Saldana et al. 2017. Compromised robots act as ``[attack]
     behaviour`` says, starting from their own (corrupted) estimates. ``F`` (default
-    ``[consensus] F``) is the number of values W-MSR trims on each side.
+    ``[consensus] F``) is the number of values W-MSR trims on each side; ``exchanges`` also
+    records what every robot received and kept (for an observer; no number changes).
 
     Returns
     -------
@@ -178,6 +181,7 @@ def hyperparameter_consensus(
         tol=sc.consensus.tolerance,
         seed=seed,
         beyond_tolerance=sc.attack.beyond_tolerance,
+        exchanges=exchanges,
     )
     return result, used
 
@@ -265,6 +269,10 @@ def meet(off: Offline, st: MissionState, area: int, report: Reporter) -> None:
             t=st.t, meeting=area, values=_history(st, present, result), rule=rule,
             converged=bool(result is not None and result.converged), probability=float(actual),
         )
+        if result is not None:
+            report_exchanges(report.observer, t=st.t, meeting=area, rule=rule,
+                             F=roster.tolerated, exchanges=result.exchanges, present=present,
+                             n=n)
     choice = off.world.meeting(area)
     random = None if choice is None else choice.scores[off.random_subareas[area]]
     random_realised = None
@@ -276,6 +284,8 @@ def meet(off: Offline, st: MissionState, area: int, report: Reporter) -> None:
     outcome = meeting_outcome(area, choice, random, random_realised, retry, actual, result,
                               rule, cap=float(off.scenario.consensus.max_rounds))
     st.meetings.append(outcome)
+    if report.listening:
+        report_outcome(report.observer, t=st.t, meeting=area, outcome=outcome)
     st.faults.after_meeting(area, roster, outcome)
     value = [math.nan, math.nan] if result is None else result.consensus_value
     who = f"{k} of {n} present, " if k < n else ""
@@ -371,6 +381,7 @@ def _consensus(
         sc, initial, attacked, off.rule, union,
         lambda: off.world.radio.sample_graph(positions, st.world.count_obstacles, rng),
         seed=int(st.next_seed(off.streams, "consensus").generate_state(1)[0]), F=f_eff,
+        exchanges=report.listening and observes(report.observer, "on_consensus_exchanges"),
     )
     for i, (signal, length) in zip(present, result.final, strict=True):
         robot = st.robots[i]
