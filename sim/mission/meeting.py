@@ -30,7 +30,6 @@ from rmipp.resilience.consensus import (
 from rmipp.resilience.probability import probability_rs_robust
 from rmipp.resilience.robustness import is_rs_robust
 from rmipp.sim.mission.faults import Roster
-from rmipp.sim.mission.observer import observes, report_exchanges, report_outcome
 from rmipp.sim.mission.report import Reporter
 from rmipp.sim.mission.results import MeetingOutcome
 from rmipp.sim.mission.scenario import Scenario
@@ -269,10 +268,9 @@ def meet(off: Offline, st: MissionState, area: int, report: Reporter) -> None:
             t=st.t, meeting=area, values=_history(st, present, result), rule=rule,
             converged=bool(result is not None and result.converged), probability=float(actual),
         )
-        if result is not None:
-            report_exchanges(report.observer, t=st.t, meeting=area, rule=rule,
-                             F=roster.tolerated, exchanges=result.exchanges, present=present,
-                             n=n)
+    if result is not None:
+        report.consensus_exchanges(t=st.t, meeting=area, rule=rule, F=roster.tolerated,
+                                   exchanges=result.exchanges, present=present, n=n)
     choice = off.world.meeting(area)
     random = None if choice is None else choice.scores[off.random_subareas[area]]
     random_realised = None
@@ -284,8 +282,7 @@ def meet(off: Offline, st: MissionState, area: int, report: Reporter) -> None:
     outcome = meeting_outcome(area, choice, random, random_realised, retry, actual, result,
                               rule, cap=float(off.scenario.consensus.max_rounds))
     st.meetings.append(outcome)
-    if report.listening:
-        report_outcome(report.observer, t=st.t, meeting=area, outcome=outcome)
+    report.meeting_outcome(t=st.t, meeting=area, outcome=outcome)
     st.faults.after_meeting(area, roster, outcome)
     value = [math.nan, math.nan] if result is None else result.consensus_value
     who = f"{k} of {n} present, " if k < n else ""
@@ -381,7 +378,7 @@ def _consensus(
         sc, initial, attacked, off.rule, union,
         lambda: off.world.radio.sample_graph(positions, st.world.count_obstacles, rng),
         seed=int(st.next_seed(off.streams, "consensus").generate_state(1)[0]), F=f_eff,
-        exchanges=report.listening and observes(report.observer, "on_consensus_exchanges"),
+        exchanges=report.wants("on_consensus_exchanges"),
     )
     for i, (signal, length) in zip(present, result.final, strict=True):
         robot = st.robots[i]

@@ -1,12 +1,14 @@
 """What a mission tells the outside while it runs: events, progress, steps, and its observer.
 
 The stages of the loop report through one :class:`Reporter`: an event goes to the ``logging``
-log, the progress callback and the observer (:meth:`Reporter.event`); a new stage of the mission
-to the step callback (:meth:`Reporter.step`); everything else to the observer directly
-(:attr:`Reporter.observer`), but only when it listens (:attr:`Reporter.listening`, from
-:func:`rmipp.sim.mission.observer.is_listening`): what only an observer would read (the true
-field at every cell, the maps, the full-team arrays of a meeting) is not computed for one that
-does not. None of it changes a number of the mission.
+log (:data:`EVENT_LOGGER`), the progress callback and the observer (:meth:`Reporter.event`); a
+new stage of the mission to the step callback (:meth:`Reporter.step`); everything else to the
+observer directly (:attr:`Reporter.observer`) or through the optional hooks
+(:meth:`Reporter.consensus_exchanges`, :meth:`Reporter.meeting_outcome`), but only when it
+listens (:attr:`Reporter.listening`, from :func:`rmipp.sim.mission.observer.is_listening`):
+what only an observer would read (the true field at every cell, the maps, the full-team arrays
+of a meeting, the consensus exchanges) is not computed for one that does not. None of it
+changes a number of the mission.
 
 The observer hears nothing before ``on_setup``: events that happen earlier (building the
 communication map and the meeting plan) are kept and sent right after it
@@ -19,11 +21,24 @@ import logging
 from collections.abc import Callable
 from typing import Any
 
-from rmipp.sim.mission.observer import MissionObserver, is_listening
+import numpy as np
+from numpy.typing import NDArray
 
-__all__ = ["ProgressCallback", "Reporter", "StepCallback"]
+from rmipp.resilience.consensus import Exchanges
+from rmipp.sim.mission.observer import (
+    MissionObserver,
+    is_listening,
+    observes,
+    report_exchanges,
+    report_outcome,
+)
+from rmipp.sim.mission.results import MeetingOutcome
 
-log = logging.getLogger(__name__)
+__all__ = ["EVENT_LOGGER", "ProgressCallback", "Reporter", "StepCallback"]
+
+#: The mission's event log keeps the name it has always had (the command line filters it).
+EVENT_LOGGER = "rmipp.sim.mission.loop"
+log = logging.getLogger(EVENT_LOGGER)
 
 #: ``progress(text)``: a short text at every stage.
 ProgressCallback = Callable[[str], None]
@@ -95,6 +110,24 @@ class Reporter:
         self.steps_done = self.steps_total
         if self.on_step is not None:
             self.on_step(self.steps_done, self.steps_total, "done")
+
+    def wants(self, method: str) -> bool:
+        """Whether a listening observer has the optional observer ``method``."""
+        return self.listening and observes(self.observer, method)
+
+    def consensus_exchanges(self, *, t: float, meeting: int, rule: str, F: int,
+                            exchanges: Exchanges | None, present: NDArray[np.intp],
+                            n: int) -> None:
+        """What every robot received and kept in a meeting's consensus, as full-team arrays,
+        to an observer with ``on_consensus_exchanges``."""
+        if self.listening:
+            report_exchanges(self.observer, t=t, meeting=meeting, rule=rule, F=F,
+                             exchanges=exchanges, present=present, n=n)
+
+    def meeting_outcome(self, *, t: float, meeting: int, outcome: MeetingOutcome) -> None:
+        """A meeting's record, to an observer with ``on_meeting_outcome``."""
+        if self.listening:
+            report_outcome(self.observer, t=t, meeting=meeting, outcome=outcome)
 
     def setup(self, scene: Callable[[], dict[str, Any]]) -> None:
         """Send the static scene (``scene()``, built only for a listening observer), then the

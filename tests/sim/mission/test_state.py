@@ -128,9 +128,10 @@ def test_a_reporter_without_listener_builds_no_scene():
     assert not Reporter(NullObserver(), progress=lambda text: None).silent
 
 
-def test_an_absent_observer_costs_no_field_at_every_cell(monkeypatch):
+def test_an_absent_observer_costs_no_field_at_every_cell(monkeypatch, tmp_path):
     """The true field at every cell goes to a listening observer only, and the truth at the
     free cells is evaluated once for the two rules of a seed."""
+    monkeypatch.setenv("RMIPP_CACHE", str(tmp_path))  # no truth of this seed on disk yet
     sc = _quickstart()
     offline, state = prepare_mission(sc, 0)
     n_cells, n_free = offline.world.grid.n_cells, len(offline.world.free)
