@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -33,6 +33,7 @@ __all__ = [
     "MissionObserver",
     "NullObserver",
     "Obstacle",
+    "is_listening",
     "observes",
     "report_exchanges",
     "report_outcome",
@@ -202,6 +203,13 @@ class FusedMapObserver(Protocol):
         ...
 
 
+def is_listening(observer: object) -> bool:
+    """Whether ``observer`` wants the mission's reports: its ``listening`` attribute, True when
+    it has none. The mission computes what only an observer reads (the true field at every
+    cell, the maps) for a listening one only; the numbers are the same either way."""
+    return bool(getattr(observer, "listening", True))
+
+
 @runtime_checkable
 class ConsensusExchangeObserver(Protocol):
     """The optional observer method that sees inside every consensus iteration.
@@ -296,7 +304,18 @@ def report_exchanges(
 
 
 class NullObserver:
-    """An observer that does nothing: the default when recording is off."""
+    """An observer that does nothing: the default when recording is off.
+
+    It does not listen (:attr:`listening` is False); a subclass, which overrides the methods
+    it wants, listens unless it sets ``listening = False`` itself.
+    """
+
+    listening: ClassVar[bool] = False
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "listening" not in cls.__dict__:
+            cls.listening = True
 
     def on_setup(
         self,
@@ -411,6 +430,11 @@ class ComposedObserver:
                     "expected an object implementing MissionObserver"
                 )
         self.observers: tuple[MissionObserver, ...] = tuple(observers)
+
+    @property
+    def listening(self) -> bool:
+        """Whether any of the observers listens (:func:`is_listening`)."""
+        return any(is_listening(obs) for obs in self.observers)
 
     def _fan(self, method: str, kwargs: dict[str, Any]) -> None:
         for obs in self.observers:
