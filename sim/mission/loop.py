@@ -57,7 +57,8 @@ from rmipp.planning.gp import (
 from rmipp.planning.grid import Grid
 from rmipp.planning.local_information import LocalGains
 from rmipp.planning.meetings import AreaMeeting, assign_goals
-from rmipp.planning.paths import plan_team
+from rmipp.planning.planners import AreaRequest, TravelTime
+from rmipp.planning.planners import plan_area as plan_with
 from rmipp.sim.mission import fork
 from rmipp.sim.mission.cache import cache_directory, offline, world_key
 from rmipp.sim.mission.faults import MissionFaults
@@ -324,16 +325,22 @@ class _Mission:
             starts = self.grid.index_of(np.clip(self.est_poses[:, :2], self.lo, self.hi - 1e-9))
             starts = np.array([self._nearest_free(c) for c in starts])
             goals = self.goals_for(area, starts)
-            team = plan_team(
+            sc = self.sc
+            request = AreaRequest(
                 self.grid,
                 starts=starts,
                 goals=goals,
                 area_cells=self.areas[area],
                 **self.gain_model(),
                 sensed=[self.sensed_cells(r) for r in self.robots],
-                alpha=self.sc.planning.alpha,
-                budget=None if math.isinf(self.sc.planning.budget) else self.sc.planning.budget,
+                alpha=sc.planning.alpha,
+                budget=None if math.isinf(sc.planning.budget) else sc.planning.budget,
+                time_limit=sc.motion.max_area_time,  # the time to the meeting
+                travel=TravelTime(sc.team.speed, sc.motion.max_turn_rate),
+                # the planner's stream: grandchild (len(STREAMS), area) of SeedSequence(seed)
+                seed=np.random.SeedSequence(self.seed, spawn_key=(len(STREAMS), area)),
             )
+            team = plan_with(sc.planning.planner, request)  # [planning] planner
         for k, rp in enumerate(team.robots):
             q = self.grid.centres[rp.q] if rp.q is not None else self.grid.centres[rp.goal]
             self.obs.on_plan(

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from rmipp.planning.planners import PLANNERS
 from rmipp.sim.mission.scenario.checks import (
     _Budget,
     _Choice,
@@ -65,6 +66,12 @@ class PlanningConfig:
     gain_radius : float
         Neighbourhood radius of the local gains, in length scales (> 0). Default 4.0 (largest
         gain error about 2e-3 nats against the exact gains in the tests).
+    planner : str
+        How each area's paths are planned (:mod:`rmipp.planning.planners`): ``"paper"``
+        (default: one highest-MI cell per robot, paper III-D), ``"budgeted"`` (paths filled
+        with MI-chosen legs until the area's budget, ``budget`` and the time to the meeting
+        ``motion.max_area_time`` at ``team.speed``, is used), ``"lawnmower"`` (boustrophedon
+        strips within the budget) or ``"random"`` (seeded random waypoints within it).
     """
 
     areas: int = field(default=3, metadata=_meta(_Int(1)))
@@ -85,6 +92,7 @@ class PlanningConfig:
         default="auto", metadata=_meta(_Choice("auto", "exact", "local"))
     )
     gain_radius: float = field(default=4.0, metadata=_meta(_Real(0.0, lo_open=True)))
+    planner: str = field(default="paper", metadata=_meta(_Choice(*PLANNERS)))
 
     def local_gains(self, cells: int) -> bool:
         """Whether a world of ``cells`` grid cells plans with the local gains."""
