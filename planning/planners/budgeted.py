@@ -34,8 +34,10 @@ returned path always fits both; a candidate is screened first with a lower bound
 
 from __future__ import annotations
 
+import heapq
 import logging
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,6 +52,8 @@ logger = logging.getLogger(__name__)
 
 #: Stop growing a path when the best leg adds fewer nats per metre than this.
 DEFAULT_MIN_RATE = 1e-3
+#: Detours are charged at least this many cells (a free re-route still has to gain).
+_MIN_DETOUR = 0.1
 #: Legs evaluated exactly per batch, and batches per step at most.
 _BATCH = 16
 _MAX_BATCHES = 4
@@ -130,40 +134,58 @@ def _information(request: AreaRequest, k: int, sensed: NDArray[np.intp], criteri
                                 np.asarray(request.area_cells), sensed)
 
 
-class _PathGrower:
-    """One robot's path, grown leg by leg (the single-robot step of the module doc)."""
+@dataclass(frozen=True, eq=False)
+class _Leg:
+    rate: float
+    cell: int
+    cells: NDArray[np.intp]
+    length: float
 
-    def __init__(self, request: AreaRequest, k: int, info, spent: float,
-                 min_rate: float) -> None:
+
+class _Robot:
+    """One robot's growing path and its own view of the information (its prior)."""
+
+    def __init__(self, request: AreaRequest, k: int, info) -> None:
         self.req, self.k, self.info = request, k, info
-        # variance reduction is in units of the prior variance: the threshold scales with it
-        self.min_rate = min_rate * (info.scale if getattr(info, "criterion", "mi") == "variance"
-                                    else 1.0)
         self.graph = request.graph
         self.start, self.goal = int(request.starts[k]), int(request.goals[k])
         self.to_goal = self.graph.distances(self.goal)  # the motion graph is symmetric
-        self.limit = request.allowance(k, spent)
-        self.spent = spent
-        self.area = np.zeros(request.grid.n_cells, dtype=bool)
-        self.area[request.area_cells] = True
         self.route: list[int] = [self.start]
         self.length = 0.0
         self.waypoints: list[int] = []
         self.gains: list[float] = []
-        self.gain = info.commit([self.start])
+        self.gain = 0.0
+        self.area = np.zeros(request.grid.n_cells, dtype=bool)
+        self.area[request.area_cells] = True
+        # variance reduction is in units of the prior variance: the threshold scales with it
+        self.rate_unit = info.scale if getattr(info, "criterion", "mi") == "variance" else 1.0
 
-    def _time_ok(self, cells: list[int]) -> bool:
-        limit = self.req.time_limit
-        return limit is None or self.req.seconds(np.asarray(cells)) <= limit + 1e-9
+    @property
+    def end(self) -> int:
+        return self.route[-1]
 
-    def _screen(self, end: int) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray]:
-        """Feasible candidates in order of their bound, with their leg lengths and bounds."""
-        dist = self.graph.distances(end)
+    def committed(self) -> float:
+        """Metres this robot is bound to: its path so far and the way on to its goal."""
+        return self.length + float(self.to_goal[self.end])
+
+    def goal_leg(self, cell: int) -> NDArray[np.intp]:
+        """The shortest way from ``cell`` to the goal (read off the goal's search tree, the
+        graph being symmetric, so that screening and the chosen legs agree)."""
+        return self.graph.leg(self.goal, cell)[::-1].copy()
+
+    def _screen(self, remaining: float, base: float):
+        """Feasible candidates in order of their rate bound, with their detours and bounds.
+
+        A candidate c's detour is ``d(e, c) + d(c, t) - d(e, t)``; its gain bound the single
+        gains summed along both legs (each leg's tree path) less the exact gain ``base`` of
+        the way ``e -> t`` it replaces.
+        """
+        dist = self.graph.distances(self.end)
         single = self.info.gains()
         single = np.where(np.isfinite(single), np.maximum(single, 0.0), 0.0)
-        bound = tree_sums(self.graph.predecessors(end), single, end)
-        remaining = self.limit - self.length
-        tol = 1e-9 * max(1.0, self.limit if math.isfinite(self.limit) else 1.0)
+        bound = (tree_sums(self.graph.predecessors(self.end), single, self.end)
+                 + tree_sums(self.graph.predecessors(self.goal), single, self.goal) - base)
+        tol = 1e-9 * max(1.0, remaining if math.isfinite(remaining) else 1.0)
         with np.errstate(invalid="ignore"):
             ok = self.area & ~self.info.sensed & np.isfinite(dist)
             ok &= dist + self.to_goal <= remaining + tol
@@ -172,42 +194,59 @@ class _PathGrower:
                 spm = self.req.travel.seconds_per_metre()
                 ok &= so_far + spm * (dist + self.to_goal) <= self.req.time_limit + 1e-9
         cand = np.flatnonzero(ok)
-        rate_bound = bound[cand] / dist[cand]
+        detour = np.maximum(dist[cand] + self.to_goal[cand] - self.to_goal[self.end],
+                            _MIN_DETOUR * self.req.grid.cell_size)
+        rate_bound = bound[cand] / detour
         order = np.argsort(-rate_bound, kind="stable")
-        return cand[order], dist[cand[order]], rate_bound[order]
+        return cand[order], detour[order], rate_bound[order]
 
-    def step(self) -> bool:
-        """Append the best leg; False when none fits or adds at least ``min_rate``."""
-        end = self.route[-1]
-        cand, dist, bound = self._screen(end)
-        best: tuple[float, int, NDArray[np.intp], float] | None = None
+    def _time_ok(self, leg: NDArray[np.intp], onward: NDArray[np.intp]) -> bool:
+        if self.req.time_limit is None:
+            return True
+        full = np.concatenate([self.route, leg[1:], onward[1:]])
+        return self.req.seconds(full) <= self.req.time_limit + 1e-9
+
+    def best_leg(self, remaining: float, min_rate: float) -> _Leg | None:
+        """The waypoint whose insertion before the goal adds the most information per metre
+        of detour, its path still reaching the goal within ``remaining`` metres (from the
+        current end) and the time limit; None if none adds ``min_rate`` (times the rate
+        unit). The gain is exact: the cells of ``e -> c -> t`` against those of ``e -> t``."""
+        base = self.info.gain(self.goal_leg(self.end))
+        cand, detour, bound = self._screen(remaining, base)
+        dist = self.graph.distances(self.end)
+        best: _Leg | None = None
         for b in range(_MAX_BATCHES):
             lo, hi = b * _BATCH, min((b + 1) * _BATCH, len(cand))
-            if lo >= hi or (best is not None and best[0] >= bound[lo]):
+            if lo >= hi or (best is not None and best.rate >= bound[lo]):
                 break
-            legs = [self.graph.leg(end, int(c)) for c in cand[lo:hi]]
-            rates = self.info.gain_many(legs) / dist[lo:hi]
+            legs = [self.graph.leg(self.end, int(c)) for c in cand[lo:hi]]
+            onward = [self.goal_leg(int(c)) for c in cand[lo:hi]]
+            both = [np.concatenate([leg, rest]) for leg, rest in zip(legs, onward, strict=True)]
+            rates = (self.info.gain_many(both) - base) / detour[lo:hi]
             for i in np.argsort(-rates, kind="stable").tolist():
-                if best is not None and rates[i] <= best[0]:
+                if best is not None and rates[i] <= best.rate:
                     break
-                full = [*self.route, *legs[i][1:].tolist(),
-                        *self.graph.leg(int(cand[lo + i]), self.goal)[1:].tolist()]
-                if self._time_ok(full):
-                    best = (float(rates[i]), int(cand[lo + i]), legs[i], float(dist[lo + i]))
+                c = int(cand[lo + i])
+                if self._time_ok(legs[i], onward[i]):
+                    best = _Leg(float(rates[i]), c, legs[i], float(dist[c]))
                     break
-        if best is None or best[0] < self.min_rate:
-            return False
-        _, c, leg, length = best
-        self.gains.append(self.info.commit(leg))
-        self.route.extend(leg[1:].tolist())
-        self.length += length
-        self.waypoints.append(c)
-        return True
+        if best is None or best.rate < min_rate * self.rate_unit:
+            return None
+        return best
+
+    def extend(self, leg: _Leg, gain: float) -> None:
+        self.gains.append(gain)
+        self.route.extend(leg.cells[1:].tolist())
+        self.length += leg.length
+        self.waypoints.append(leg.cell)
+
+    def cells(self) -> NDArray[np.intp]:
+        """The whole path: the route so far and the shortest way on to the goal."""
+        return np.concatenate([self.route, self.goal_leg(self.end)[1:]]).astype(np.intp)
 
     def finish(self) -> RobotPlan:
-        last = self.graph.leg(self.route[-1], self.goal)
-        self.gain += sum(self.gains) + self.info.gain(last)
-        cells = np.array([*self.route, *last[1:].tolist()], dtype=np.intp)
+        cells = self.cells()
+        self.gain += sum(self.gains) + self.info.gain(cells)
         cost = path_length(self.req.grid, cells)
         flags = () if self.waypoints else (PlanFlag.DIRECT,)
         q = self.waypoints[int(np.argmax(self.gains))] if self.waypoints else None
@@ -215,8 +254,62 @@ class _PathGrower:
                          flags)
 
 
-def plan_budgeted(request: AreaRequest, *, criterion: str = "variance",
-                  min_rate: float = DEFAULT_MIN_RATE) -> AreaPlan:
+def _sequential(request: AreaRequest, criterion: str, min_rate: float) -> list[_Robot]:
+    """Singh et al.'s sequential allocation: robot k plans alone given the paths before it,
+    within its allowance of the team budget (:meth:`AreaRequest.allowance`)."""
+    robots: list[_Robot] = []
+    spent = 0.0
+    for k in range(request.n):
+        sensed = np.concatenate([request.own_sensed(k), *(r.cells() for r in robots)])
+        robot = _Robot(request, k, _information(request, k, sensed.astype(np.intp), criterion))
+        robot.gain = robot.info.commit([robot.start])
+        limit = request.allowance(k, spent)
+        while (leg := robot.best_leg(limit - robot.length, min_rate)) is not None:
+            robot.extend(leg, robot.info.commit(leg.cells))
+        spent += robot.committed()
+        robots.append(robot)
+    return robots
+
+
+def _team(request: AreaRequest, criterion: str, min_rate: float) -> list[_Robot]:
+    """The team's cost-benefit greedy: the best leg of any robot, lazily (module doc)."""
+    robots = [_Robot(request, k, _information(request, k, request.own_sensed(k), criterion))
+              for k in range(request.n)]
+    for robot in robots:  # every robot senses where it starts
+        for other in robots:
+            value = other.info.commit([robot.start])
+            robot.gain += value if other is robot else 0.0
+    gamma = math.inf if request.budget is None else float(request.budget)
+    committed = [r.committed() for r in robots]
+
+    def remaining(k: int) -> float:
+        return gamma - (sum(committed) - committed[k]) - robots[k].length
+
+    version = 0
+    heap = [(-math.inf, k, -1) for k in range(request.n)]  # unevaluated: popped first
+    heapq.heapify(heap)
+    while heap:
+        _, k, seen = heapq.heappop(heap)
+        robot = robots[k]
+        leg = robot.best_leg(remaining(k), min_rate)
+        if leg is None:
+            continue  # sensed cells and spent metres only grow: this robot is done
+        if seen != version and heap and -heap[0][0] > leg.rate:
+            heapq.heappush(heap, (-leg.rate, k, version))  # fresh now; another may beat it
+            continue
+        gain = 0.0
+        for other in robots:  # every robot will know the cells this leg senses
+            value = other.info.commit(leg.cells)
+            gain = value if other is robot else gain
+        robot.extend(leg, gain)
+        committed[k] = robot.committed()
+        version += 1
+        heapq.heappush(heap, (-leg.rate, k, version - 1))  # its old rate bounds its next
+    return robots
+
+
+def plan_budgeted(request: AreaRequest, *, allocation: str = "team",
+                  criterion: str = "variance", min_rate: float = DEFAULT_MIN_RATE) -> AreaPlan:
     """Budgeted informative paths for the team over one area (module doc).
 
     Parameters
@@ -258,21 +351,13 @@ def plan_budgeted(request: AreaRequest, *, criterion: str = "variance",
         raise ValueError(f"min_rate must be a finite number >= 0 nats per metre, "
                          f"got {min_rate!r}")
     request.check_budgets()
-    plans: list[RobotPlan] = []
-    shared: list[NDArray[np.intp]] = []
-    waypoints: list[NDArray[np.intp]] = []
-    spent = 0.0
-    for k in range(request.n):
-        sensed = np.concatenate([request.own_sensed(k), *shared]).astype(np.intp)
-        info = _information(request, k, sensed, criterion)
-        grower = _PathGrower(request, k, info, spent, min_rate)
-        while grower.step():
-            pass
-        plan = grower.finish()
-        logger.debug("robot %d: %d waypoints, %.2f m, gain %.3f", k, len(grower.waypoints),
-                     plan.cost, plan.gain)
-        spent += plan.cost
-        shared.append(plan.cells)
-        plans.append(plan)
-        waypoints.append(np.array(grower.waypoints, dtype=np.intp))
-    return AreaPlan(tuple(plans), "budgeted", tuple(waypoints))
+    grow = {"team": _team, "sequential": _sequential}.get(allocation)
+    if grow is None:
+        raise ValueError(f"allocation {allocation!r}: expected 'team' or 'sequential'")
+    robots = grow(request, criterion, min_rate)
+    plans = tuple(robot.finish() for robot in robots)
+    for robot, plan in zip(robots, plans, strict=True):
+        logger.debug("robot %d: %d waypoints, %.2f m, gain %.3f", robot.k,
+                     len(robot.waypoints), plan.cost, plan.gain)
+    return AreaPlan(plans, "budgeted",
+                    tuple(np.array(r.waypoints, dtype=np.intp) for r in robots))

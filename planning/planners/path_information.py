@@ -152,19 +152,32 @@ class PathInformation:
             cond[a, :] = 0.0
             cond[:, a] = 0.0
         self.cond = np.asfortranarray(cond)
+        self._gains: NDArray[np.float64] | None = None
+        if self.criterion == "variance":
+            self._column_norms()
         return True
+
+    def _column_norms(self) -> None:
+        """``colsq[j] = sum over targets t of C_tj^2`` (the single gains' numerators)."""
+        self.colsq = np.einsum("i,ij,ij->j", self.targets.astype(float), self.cond, self.cond)
 
     # ------------------------------------------------------------------ queries
     def gains(self) -> NDArray[np.float64]:
-        """Gain of sensing each cell alone next, shape (N,); -inf where sensed."""
+        """Gain of sensing each cell alone next, shape (N,); -inf where sensed (read-only,
+        kept until the next :meth:`commit`)."""
+        if self._gains is None:
+            self._gains = self._single_gains()
+            self._gains.setflags(write=False)
+        return self._gains
+
+    def _single_gains(self) -> NDArray[np.float64]:
         out = np.full(self.n, -np.inf)
         u = ~self.sensed
         diag = np.maximum(np.diag(self.cond)[u], _FLOOR)
         if self.criterion == "mi":
             out[u] = 0.5 * (np.log(diag) + np.log(np.maximum(np.diag(self.prec)[u], _FLOOR)))
         else:
-            rows = self.cond[self.targets][:, u]
-            out[u] = np.einsum("ij,ij->j", rows, rows) / diag
+            out[u] = self.colsq[u] / diag
         return out
 
     def new_cells(self, cells: ArrayLike) -> NDArray[np.intp]:
@@ -200,35 +213,63 @@ class PathInformation:
                 sign, logdet = np.linalg.slogdet(mat)
                 out += 0.5 * np.where(sign > 0, logdet, np.log(_FLOOR))
             return out
-        cross = self.cond[self.targets][:, pad] * real[None, :, :]  # (T, K, w), padding zero
-        moment = np.einsum("tki,tkj->kij", cross, cross)
+        # rows of C (symmetric) for every cell of every set, target columns only, padding zero
+        cross = self.cond.T[pad] * (real[:, :, None] * self.targets[None, None, :])
+        moment = cross @ cross.transpose(0, 2, 1)  # C_BT C_TB, (K, w, w)
         return np.trace(np.linalg.solve(block, moment), axis1=1, axis2=2)
 
     # ------------------------------------------------------------------ updates
     def commit(self, cells: ArrayLike) -> float:
-        """Add the unsensed cells of ``cells`` to A, one at a time; returns their gain.
+        """Add the unsensed cells B of ``cells`` to A; returns their gain.
 
-        Each cell y: the covariance given A + y is ``C - C_y C_y^T / C_yy`` and (``"mi"``)
-        the precision of U - y is ``Q - Q_y Q_y^T / Q_yy`` (block inverse; Krause 2008
-        section 5).
+        One block update per call (Schur complements, Krause 2008 section 5 for one cell):
+        the covariance given A + B is ``C - C_B inv(C_BB) C_B^T`` and (``"mi"``) the
+        precision of U - B is ``Q - Q_B inv(Q_BB) Q_B^T``.
         """
+        new = self.new_cells(cells)
+        if new.size == 0:
+            return 0.0
+        w, logdet_c = _whiten(self.cond, new)
         total = 0.0
-        for y in self.new_cells(cells).tolist():
-            c = self.cond[:, y].copy()
-            if self.criterion == "variance":
-                t = c[self.targets]
-                total += float(t @ t) / max(c[y], _FLOOR)
-            if self.prec is not None:
-                q = self.prec[:, y].copy()
-                total += 0.5 * (np.log(max(c[y], _FLOOR)) + np.log(max(q[y], _FLOOR)))
-                if q[y] > 0.0:
-                    self.prec = blas.dger(-1.0 / q[y], q, q, a=self.prec, overwrite_a=1)
-                self.prec[y, :] = 0.0
-                self.prec[:, y] = 0.0
-            if c[y] > 0.0:
-                self.cond = blas.dger(-1.0 / c[y], c, c, a=self.cond, overwrite_a=1)
-            self.cond[y, :] = 0.0
-            self.cond[:, y] = 0.0
-            self.sensed[y] = True
+        if self.criterion == "variance":
+            total = float(np.einsum("ij,ij->", w[:, self.targets], w[:, self.targets]))
+        if self.prec is not None:
+            wq, logdet_q = _whiten(self.prec, new)
+            total = 0.5 * (logdet_c + logdet_q)
+            self.prec = _downdate(self.prec, wq)
+            self.prec[new, :] = 0.0
+            self.prec[:, new] = 0.0
+        if self.criterion == "variance":
+            # sum_t (C_tj - (W^T W)_tj)^2 = colsq_j - 2 sum_i W_ij (W_T C_T)_ij
+            #                                + sum_i W_ij (W_T W_T^T W)_ij,  W_T = W's targets
+            w_t = w * self.targets
+            cross = w_t @ self.cond
+            self.colsq += np.einsum("ij,ij->j", w, (w_t @ w_t.T) @ w - 2.0 * cross)
+        self.cond = _downdate(self.cond, w)
+        self.cond[new, :] = 0.0
+        self.cond[:, new] = 0.0
+        self.sensed[new] = True
+        self._gains = None
+        if self.criterion == "variance":
+            self.colsq[new] = 0.0
         return total
 
+
+def _downdate(mat: NDArray[np.float64], w: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``mat - w^T w`` in place (one BLAS rank-k update of the Fortran-ordered matrix)."""
+    wt = np.asfortranarray(w.T)
+    return blas.dgemm(-1.0, wt, wt, beta=1.0, c=mat, trans_b=1, overwrite_c=1)
+
+
+def _whiten(mat: NDArray[np.float64], cells: NDArray[np.intp]) -> tuple[NDArray, float]:
+    """``W = inv(L) M_B^T`` with ``L L^T = M_BB`` (so ``W^T W = M_B inv(M_BB) M_B^T``) and
+    log det M_BB; a jitter of up to 1e-4 of the block's mean diagonal if it is not numerically
+    positive definite."""
+    block = mat[np.ix_(cells, cells)]
+    scale = max(float(np.mean(np.diag(block))), _FLOOR)
+    for eps in _JITTERS:
+        chol, info = lapack.dpotrf(block + eps * scale * np.eye(len(cells)), lower=1, clean=1)
+        if info == 0:
+            w = solve_triangular(chol, mat[:, cells].T, lower=True, check_finite=False)
+            return w, 2.0 * float(np.log(np.diag(chol)).sum())
+    raise ValueError("a block of the conditional covariance is not positive definite")

@@ -7,6 +7,7 @@ sums of the budgeted planner's screening against walking each path.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import networkx as nx
@@ -135,10 +136,10 @@ def test_motion_graph_matches_networkx():
         assert np.isinf(np.delete(got, list(want))).all()
         for target in (10, 58, 94):
             leg = graph.leg(source, target)
-            assert leg[0] == source and leg[-1] == target
-            assert all(grid.graph.has_edge(u, v) for u, v in zip(leg[:-1], leg[1:], strict=True))
-            length = sum(grid.graph.edges[u, v]["weight"] for u, v in zip(leg[:-1], leg[1:],
-                                                                           strict=True))
+            assert leg[0] == source
+            assert leg[-1] == target
+            assert all(grid.graph.has_edge(u, v) for u, v in itertools.pairwise(leg))
+            length = sum(grid.graph.edges[u, v]["weight"] for u, v in itertools.pairwise(leg))
             assert length == pytest.approx(want[target], abs=1e-12)
     assert graph.route([0, 0, 10]).tolist() == graph.leg(0, 10).tolist()
     with pytest.raises(ValueError, match="not a free cell"):
@@ -176,7 +177,7 @@ def test_travel_time_of_simple_paths():
     assert travel.seconds(gentle) == pytest.approx(
         1.1 * (1 + math.sqrt(2)) / 0.5 + (math.pi / 4) / 1.5 + 5)
     assert travel.seconds([[1.0, 1.0]]) == 0.0
-    with pytest.raises(ValueError, match="TravelTime.speed must be a finite number > 0"):
+    with pytest.raises(ValueError, match=r"TravelTime\.speed must be a finite number > 0"):
         TravelTime(0.0)
     with pytest.raises(ValueError, match="stretch must be a finite number >= 1"):
         TravelTime(0.5, stretch=0.9)
