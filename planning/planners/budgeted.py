@@ -50,8 +50,8 @@ __all__ = ["DEFAULT_MIN_RATE", "LocalPathInformation", "plan_budgeted"]
 
 logger = logging.getLogger(__name__)
 
-#: Stop growing a path when the best leg adds fewer nats per metre than this.
-DEFAULT_MIN_RATE = 1e-3
+#: Stop growing a path when the best leg adds less than this per metre (0: use the budget).
+DEFAULT_MIN_RATE = 0.0
 #: Detours are charged at least this many cells (a free re-route still has to gain).
 _MIN_DETOUR = 0.1
 #: Legs evaluated exactly per batch, and batches per step at most.
@@ -155,6 +155,7 @@ class _Robot:
         self.waypoints: list[int] = []
         self.gains: list[float] = []
         self.gain = 0.0
+        self.pending: list[NDArray[np.intp]] = []
         self.area = np.zeros(request.grid.n_cells, dtype=bool)
         self.area[request.area_cells] = True
         # variance reduction is in units of the prior variance: the threshold scales with it
@@ -167,6 +168,13 @@ class _Robot:
     def committed(self) -> float:
         """Metres this robot is bound to: its path so far and the way on to its goal."""
         return self.length + float(self.to_goal[self.end])
+
+    def sync(self) -> None:
+        """Commit the cells other robots' legs sense since this robot last planned (one block
+        update for all of them: a robot that has stopped planning never pays for them)."""
+        if self.pending:
+            self.info.commit(np.concatenate(self.pending))
+            self.pending.clear()
 
     def goal_leg(self, cell: int) -> NDArray[np.intp]:
         """The shortest way from ``cell`` to the goal (read off the goal's search tree, the
@@ -273,12 +281,12 @@ def _sequential(request: AreaRequest, criterion: str, min_rate: float) -> list[_
 
 def _team(request: AreaRequest, criterion: str, min_rate: float) -> list[_Robot]:
     """The team's cost-benefit greedy: the best leg of any robot, lazily (module doc)."""
+    starts = np.asarray(request.starts)
     robots = [_Robot(request, k, _information(request, k, request.own_sensed(k), criterion))
               for k in range(request.n)]
     for robot in robots:  # every robot senses where it starts
-        for other in robots:
-            value = other.info.commit([robot.start])
-            robot.gain += value if other is robot else 0.0
+        robot.gain = robot.info.commit([robot.start])
+        robot.pending.append(starts)
     gamma = math.inf if request.budget is None else float(request.budget)
     committed = [r.committed() for r in robots]
 
@@ -291,17 +299,17 @@ def _team(request: AreaRequest, criterion: str, min_rate: float) -> list[_Robot]
     while heap:
         _, k, seen = heapq.heappop(heap)
         robot = robots[k]
+        robot.sync()
         leg = robot.best_leg(remaining(k), min_rate)
         if leg is None:
             continue  # sensed cells and spent metres only grow: this robot is done
         if seen != version and heap and -heap[0][0] > leg.rate:
             heapq.heappush(heap, (-leg.rate, k, version))  # fresh now; another may beat it
             continue
-        gain = 0.0
         for other in robots:  # every robot will know the cells this leg senses
-            value = other.info.commit(leg.cells)
-            gain = value if other is robot else gain
-        robot.extend(leg, gain)
+            if other is not robot:
+                other.pending.append(leg.cells)  # applied when it plans next
+        robot.extend(leg, robot.info.commit(leg.cells))
         committed[k] = robot.committed()
         version += 1
         heapq.heappush(heap, (-leg.rate, k, version - 1))  # its old rate bounds its next
