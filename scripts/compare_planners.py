@@ -76,7 +76,7 @@ class Readings(NullObserver):
         post = condition(x, y, Hyperparameters(self.hyper[0], self.hyper[1], noise))
         cells = self.centres[self.free]
         err = post.predict(cells, return_var=False) - self.truth[self.free]
-        distinct = len(np.unique(np.round(x).astype(int), axis=0))
+        distinct = len(np.unique(np.floor(x).astype(int), axis=0))  # 1 m cells
         return float(np.sqrt(np.mean(err**2))), distinct
 
 
