@@ -9,8 +9,9 @@ cell). The scenario key ``[planning] planner`` names one of :data:`PLANNERS`:
     one highest-MI cell per robot and area, the paper's planner
     (:mod:`~rmipp.planning.planners.paper`);
 ``"budgeted"``
-    paths filled with MI-chosen legs until the area's travel budget is used
-    (:mod:`~rmipp.planning.planners.budgeted`, Singh et al. 2009 sequential allocation);
+    paths filled with the legs that add the most information per metre until the area's
+    travel budget is used (:mod:`~rmipp.planning.planners.budgeted`: a cost-benefit greedy for
+    submodular orienteering over the team, Singh et al. 2009 sequential allocation optional);
 ``"lawnmower"``
     boustrophedon strips per robot within the budget (:mod:`~rmipp.planning.planners.lawnmower`);
 ``"random"``

@@ -1,35 +1,45 @@
 """The budgeted informative planner: paths that spend the area's travel budget on information.
 
-Sequential allocation (Singh, Krause, Guestrin and Kaiser, "Efficient informative sensing using
-multiple robots", JAIR 34:707-755, 2009, section 4): the robots plan one after another, each a
-single-robot path that maximises the information of its cells given everything the robots
-before it will sense (their whole paths) and its own readings so far; Singh et al. show that
-this greedy sequence keeps a single-path approximation factor eta at 1 + eta for the team.
-The single-robot step is a path-constrained cost-benefit greedy for submodular orienteering
-(the generalised cost-benefit rule of Zhang and Vorobeychik, "Submodular optimization with
-routing constraints", AAAI 2016; the cost-benefit greedy of Leskovec et al., KDD 2007): the
-path grows from the start, each step appending the shortest leg to the waypoint c that
-maximises
+Each robot's path grows from its start by waypoints, each joined to the previous one by a
+shortest leg of the motion graph, and ends with the shortest way to its meeting cell. The
+next waypoint is an insertion before the goal, chosen by the cost-benefit rule of submodular
+orienteering (the generalised cost-benefit greedy of Zhang and Vorobeychik, "Submodular
+optimization with routing constraints", AAAI 2016; Leskovec et al., "Cost-effective outbreak
+detection in networks", KDD 2007): the cell c of the area that maximises
 
-    (F(A + cells of the leg) - F(A)) / length of the leg,            F: Krause 2008 MI,
+    (F(A + cells of e -> c -> t) - F(A + cells of e -> t)) / (d(e, c) + d(c, t) - d(e, t)),
 
-among the area's cells from which the robot can still reach its meeting cell within its
-allowance and its time limit; it then drives the shortest path to the meeting cell. The leg's
-gain is the mutual information of every new cell it passes (the mission reads at every
-planned cell), computed jointly (:class:`~rmipp.planning.planners.path_information.
-PathInformation`), so the planner values the whole path, not only its waypoints.
+the information the path gains per metre of detour, e the path's current end, t the goal, F
+the information of a set of cells given the robot's sensed set A
+(:mod:`~rmipp.planning.planners.path_information`: the reduction of the predictive variance
+over the free cells by default, or Krause's mutual information), among the cells from which
+the goal stays within the budgets. Every cell a leg passes counts (the mission reads at every
+planned cell), jointly, so the planner values the whole path, not only its waypoints; the way
+on to the goal is valued too, so a detour that the robot has to drive anyway is cheap.
 
-Screening: the sum of the single-cell gains along a leg bounds its joint gain from above when
-the gains are submodular (mutual information is so approximately, Krause 2008 section 4);
-the legs are evaluated exactly in order of that bound, in batches, until the best exact rate
-beats the next bound. The path stops growing when no reachable cell adds at least
-``min_rate`` nats per metre.
+Allocation. ``"team"`` (default): the robots share the team's budget and extend in the order
+of their best rates, one leg at a time: the team's greedy over every robot's next leg, with
+the lazy evaluations of Leskovec et al. (a robot's last rate bounds its next one when F is
+submodular), each robot valuing its legs with its own prior and readings and knowing every
+cell the others' legs will sense. ``"sequential"``: Singh, Krause, Guestrin and Kaiser's
+sequential allocation ("Efficient informative sensing using multiple robots", JAIR
+34:707-755, 2009, section 4): robot k plans its whole path given the paths of robots 0..k-1,
+within its allowance (:meth:`~rmipp.planning.planners.request.AreaRequest.allowance`); their
+bound turns a single-path approximation factor eta into 1 + eta for the team (the cost-benefit
+single-path step here has no such factor: it is a heuristic).
+
+Screening: the single-cell gains summed along both legs bound a candidate's joint gain from
+above when F is submodular (the variance reduction approximately, Das and Kempe 2008; mutual
+information approximately, Krause 2008 section 4); the candidates are evaluated exactly in
+order of that bound, in batches, until the best exact rate beats the next bound.
 
 Budgets (:class:`~rmipp.planning.planners.request.AreaRequest`): the team's gamma of paper
-eq. 10 shared as in :meth:`~rmipp.planning.planners.request.AreaRequest.allowance`, and each
-robot's time to the meeting under the :class:`~rmipp.planning.planners.motion.TravelTime`
-model. Every accepted leg is checked on the full path (start, legs, way to the goal), so the
-returned path always fits both; a candidate is screened first with a lower bound of its time.
+eq. 10 per area and each robot's time to the meeting under the
+:class:`~rmipp.planning.planners.motion.TravelTime` model. Every accepted leg is checked on the
+whole path (start, legs, way to the goal), so the returned paths keep both by construction;
+candidates are screened first with lower bounds of their length and time. A robot stops when
+no leg fits or adds more than ``min_rate`` per metre (0 by default: the budget is used while
+anything is left to sense).
 """
 
 from __future__ import annotations
@@ -324,6 +334,9 @@ def plan_budgeted(request: AreaRequest, *, allocation: str = "team",
     ----------
     request : AreaRequest
         The area, the robots' priors and sensed cells, the team budget and time limit.
+    allocation : {"team", "sequential"}
+        The team's greedy over every robot's next leg, or Singh et al.'s sequential
+        allocation (module doc).
     criterion : {"variance", "mi"}
         The information of a set of cells
         (:mod:`~rmipp.planning.planners.path_information`): the reduction of the total
@@ -342,13 +355,17 @@ def plan_budgeted(request: AreaRequest, *, allocation: str = "team",
     Raises
     ------
     ValueError
-        If the budgets cannot be met (:meth:`AreaRequest.check_budgets`) or ``min_rate`` is
-        negative.
+        If the budgets cannot be met (:meth:`AreaRequest.check_budgets`), ``allocation`` or
+        ``criterion`` is unknown, ``min_rate`` is negative, or the variance criterion is asked
+        of gain functions.
 
     Notes
     -----
-    Per robot: one O(N^3) factorisation, O(N^2) per sensed cell, and per leg one Dijkstra
-    search and O(N log N) screening. Deterministic: ties go to the lowest cell index.
+    Per robot: one factorisation of its sensed cells, O(N^2 |A|) for the conditional
+    covariance (plus O(N^3) for ``"mi"``), one block update per batch of newly sensed
+    cells; per evaluation one Dijkstra search, O(N log N) screening and batched exact gains.
+    Memory one N x N matrix per robot (two for ``"mi"``). Deterministic: ties go to the
+    lowest cell index, then the lowest robot index.
     """
     if criterion not in CRITERIA:
         raise ValueError(f"criterion {criterion!r}: expected one of {', '.join(CRITERIA)}")

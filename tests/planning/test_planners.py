@@ -296,3 +296,21 @@ def test_bad_requests_are_refused():
         plan_budgeted(request(), min_rate=-1.0)
     with pytest.raises(ValueError, match="covariances\\[0\\] must have shape"):
         plan_budgeted(AreaRequest(grid, [0], [2], grid.areas(2)[0], covariances=[np.eye(3)]))
+
+
+def test_budgeted_with_local_gain_functions():
+    """Worlds planned with local gains (no N x N prior): the MI criterion from the gain
+    functions, budgets kept; the variance criterion needs covariances."""
+    from rmipp.planning.local_information import LocalGains
+
+    grid = world()
+    gains = [LocalGains(grid.centres, 1.0, 2.0, 0.05, radius=4.0)] * 2
+    rows = np.array([2, 9])
+    req = AreaRequest(grid, grid.index(rows, np.zeros(2, dtype=int)),
+                      grid.index(rows - 1, np.full(2, 7)), grid.areas(2)[0], gains=gains,
+                      budget=40.0)
+    plan = plan_budgeted(req, criterion="mi")
+    check_paths(req, plan)
+    assert req.shortest().sum() < plan.total_cost <= 40.0 + 1e-9
+    with pytest.raises(ValueError, match="needs covariances"):
+        plan_budgeted(req)

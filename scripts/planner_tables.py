@@ -1,0 +1,135 @@
+"""Tables of the planner study (docs/planners.md) from the JSON lines of compare_planners.py.
+
+Means with 95 % t-intervals over seeds (:func:`rmipp.sim.experiments.tables.mean_ci`) and
+paired differences on the same seeds (:func:`~rmipp.sim.experiments.tables.paired_difference`,
+the interval of a paired t-test).
+
+Usage::
+
+    python scripts/planner_tables.py docs/planners/runs/paper_n4_f1.jsonl \
+        --attacks docs/planners/runs/attacks-*.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from rmipp.sim.experiments.tables import markdown_table, mean_ci, paired_difference
+
+
+def _load(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def _by_seed(rows, **match) -> dict[int, dict]:
+    return {r["seed"]: r for r in rows if all(r.get(k) == v for k, v in match.items())}
+
+
+def _fmt(estimate, digits: int = 3) -> str:
+    return estimate.format(digits)
+
+
+def planner_table(rows: list[dict]) -> str:
+    """One line per planner and budget: team and own-map RMSE, metres, cells, planning time."""
+    paper = _by_seed(rows, planner="paper", condition="paper")
+    lines = []
+    for condition in ("paper", "matched", "full"):
+        for planner in ("paper", "budgeted", "lawnmower", "random"):
+            group = _by_seed(rows, planner=planner, condition=condition)
+            if not group:
+                continue
+            seeds = sorted(group)
+            ratio = [group[s]["driven"] / paper[s]["driven"] for s in seeds if s in paper]
+            lines.append([
+                planner, "no budget" if condition == "paper" else condition, str(len(seeds)),
+                _fmt(mean_ci(group[s]["team_rmse"] for s in seeds)),
+                _fmt(mean_ci(group[s]["own_rmse"] for s in seeds)),
+                f"{np.mean([group[s]['driven'] for s in seeds]):.0f}",
+                f"{np.min(ratio):.3f}-{np.max(ratio):.3f}",
+                f"{np.mean([group[s]['distinct_cells'] for s in seeds]):.0f}",
+                f"{np.mean([group[s]['planning_s_per_area'] for s in seeds]):.3f}",
+                f"{np.mean([group[s]['sim_time'] for s in seeds]):.0f}",
+                str(sum(group[s]["stuck"] for s in seeds)),
+            ])
+    return markdown_table(
+        ["planner", "budget", "seeds", "team RMSE", "own-map RMSE", "metres",
+         "metres / paper's", "cells sensed", "planning s/area", "sim s", "stuck"], lines)
+
+
+def difference_table(rows: list[dict]) -> str:
+    """Paired differences of the team RMSE on the same seeds."""
+    lines = []
+    for condition in ("matched", "full"):
+        ours = _by_seed(rows, planner="budgeted", condition=condition)
+        for other, other_condition in (("paper", "paper"), ("lawnmower", condition),
+                                       ("random", condition)):
+            ref = _by_seed(rows, planner=other, condition=other_condition)
+            diff = paired_difference({s: r["team_rmse"] for s, r in ref.items()},
+                                     {s: r["team_rmse"] for s, r in ours.items()})
+            wins = sum(ours[s]["team_rmse"] < ref[s]["team_rmse"] for s in ours if s in ref)
+            lines.append([condition, f"budgeted - {other}", _fmt(diff),
+                          f"{wins}/{len(set(ours) & set(ref))}"])
+    return markdown_table(["budget", "team RMSE difference", "mean [95 % CI]",
+                           "seeds budgeted lower"], lines)
+
+
+def attack_table(rows: list[dict]) -> str:
+    """Own-map RMSE of the honest robots, paper vs budgeted, R and NR, with and without
+    attackers, and the paired difference budgeted - paper."""
+    lines = []
+    for config in sorted({r["config"] for r in rows}):
+        for condition in ("no_attacks", "attacks"):
+            for rule in ("wmsr", "linear"):
+                base = dict(config=config, condition=condition, rule=rule)
+                paper = _by_seed(rows, planner="paper", **base)
+                ours = _by_seed(rows, planner="budgeted", **base)
+                if not paper or not ours:
+                    continue
+                diff = paired_difference({s: r["own_rmse"] for s, r in paper.items()},
+                                         {s: r["own_rmse"] for s, r in ours.items()})
+                lines.append([
+                    config, "with" if condition == "attacks" else "without",
+                    "R" if rule == "wmsr" else "NR", str(len(ours)),
+                    _fmt(mean_ci(r["own_rmse"] for r in paper.values())),
+                    _fmt(mean_ci(r["own_rmse"] for r in ours.values())), _fmt(diff),
+                    _fmt(mean_ci(r["team_rmse"] for r in paper.values())),
+                    _fmt(mean_ci(r["team_rmse"] for r in ours.values())),
+                ])
+    return markdown_table(
+        ["config", "attackers", "rule", "seeds", "own RMSE paper", "own RMSE budgeted",
+         "budgeted - paper", "team RMSE paper", "team RMSE budgeted"], lines)
+
+
+def resilience_table(rows: list[dict]) -> str:
+    """What resilience buys with each planner: own-map RMSE NR - R on the same seeds."""
+    lines = []
+    for config in sorted({r["config"] for r in rows}):
+        for planner in ("paper", "budgeted"):
+            base = dict(config=config, condition="attacks", planner=planner)
+            r_runs = _by_seed(rows, rule="wmsr", **base)
+            nr_runs = _by_seed(rows, rule="linear", **base)
+            if r_runs and nr_runs:
+                diff = paired_difference({s: r["own_rmse"] for s, r in r_runs.items()},
+                                         {s: r["own_rmse"] for s, r in nr_runs.items()})
+                lines.append([config, planner, str(diff.n), _fmt(diff)])
+    return markdown_table(["config", "planner", "seeds", "own RMSE NR - R [95 % CI]"], lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("study", type=Path)
+    parser.add_argument("--attacks", type=Path, nargs="*", default=[])
+    args = parser.parse_args()
+    rows = _load(args.study)
+    print(planner_table(rows), "", difference_table(rows), sep="\n")
+    attacks = [r for path in args.attacks for r in _load(path)]
+    if attacks:
+        print("", attack_table(attacks), "", resilience_table(attacks), sep="\n")
+
+
+if __name__ == "__main__":
+    main()
