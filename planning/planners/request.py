@@ -147,7 +147,10 @@ class AreaRequest:
         """Refuse budgets that no plan can meet (a ValueError naming the numbers).
 
         The team budget must cover the sum of the shortest start-to-goal lengths (paper eq.
-        10); each robot's time limit must cover its shortest path's estimated time.
+        10); each robot's time limit must cover its shortest path driven straight at the
+        travel model's speed (the bound the scenario check applies). A limit between that and
+        the model's estimate of the shortest path (turns, corners, start) is not refused: no
+        waypoint fits and the robot drives its shortest path.
         """
         shortest = self.shortest()
         if self.budget is not None and shortest.sum() > self.budget * (1 + 1e-12):
@@ -157,11 +160,12 @@ class AreaRequest:
             )
         if self.time_limit is not None:
             for k in range(self.n):
-                need = self.seconds(self.graph.leg(int(self.starts[k]), int(self.goals[k])))
-                if need > self.time_limit:
+                need = shortest[k] / self.travel.speed
+                if need > self.time_limit * (1 + 1e-12):
                     raise ValueError(
                         f"time_limit {self.time_limit:g} s is below the {need:.4g} s robot {k} "
-                        "needs on its shortest path to its goal (at the travel model's speed)"
+                        f"needs for its shortest path ({shortest[k]:.4g} m) at "
+                        f"{self.travel.speed:g} m/s"
                     )
 
     def seconds(self, cells: ArrayLike) -> float:

@@ -273,7 +273,7 @@ def test_unknown_planner_is_refused():
 def test_too_short_budgets_are_refused(name):
     with pytest.raises(ValueError, match=r"budget 5 m is below .* shortest start-to-goal"):
         plan_area(name, request(budget=5.0))
-    with pytest.raises(ValueError, match=r"time_limit 10 s is below the .* robot 0 needs"):
+    with pytest.raises(ValueError, match=r"time_limit 10 s is below the .* s robot 0 needs"):
         plan_area(name, request(time_limit=10.0))
 
 
@@ -314,3 +314,18 @@ def test_budgeted_with_local_gain_functions():
     assert req.shortest().sum() < plan.total_cost <= 40.0 + 1e-9
     with pytest.raises(ValueError, match="needs covariances"):
         plan_budgeted(req)
+
+
+@pytest.mark.parametrize("name", BUDGETED)
+def test_a_time_limit_below_the_model_leaves_the_shortest_path(name):
+    """Above the straight-line time but below the model's estimate of the shortest path: no
+    waypoint fits, the robot drives its shortest path."""
+    probe = request(n=1)
+    travel = TravelTime(0.5)
+    straight = max(probe.shortest() / travel.speed)
+    modelled = max(travel.seconds(probe.grid.centres[probe.graph.leg(int(s), int(t))])
+                   for s, t in zip(probe.starts, probe.goals, strict=True))
+    assert straight < modelled
+    plan = plan_area(name, request(n=1, time_limit=(straight + modelled) / 2))
+    assert plan.robots[0].flags == (PlanFlag.DIRECT,)
+    assert plan.total_cost == pytest.approx(probe.shortest().sum())
