@@ -147,7 +147,7 @@ class TravelTime:
 
     The defaults bound the kinematic robots of the mission from above: on 24 boustrophedon
     paths (2-12 strips, 2-11 m long, 1-3 m apart, 10-150 m) the driven time was 57-96 % of this
-    model's at 0.5 m/s with the default controller (measured 2026-12-22), and
+    model's at 0.5 m/s with the default controller (measured 2026-12-21), and
     tests/planning/test_planners_drive.py drives every planner's paths and checks them.
 
     Parameters
