@@ -260,6 +260,13 @@ def test_budget_zero_and_inf_mean_unlimited(raw, expected):
     assert parse_scenario(scenario_to_dict(s)) == s
 
 
+def test_scenarios_hash_and_compare_by_value():
+    a, b = parse_scenario({}), parse_scenario({"name": "scenario"}, source="elsewhere.toml")
+    assert a == b  # the source is not compared
+    assert hash(a) == hash(b)
+    assert len({a, b, with_overrides(a, {"seed": 1})}) == 2
+
+
 def test_scenario_is_frozen():
     s = parse_scenario({})
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -395,6 +402,9 @@ def test_missing_file_is_file_not_found(tmp_path):
             r"knowledge\.pilot_measurements: 1000 measurements .* only 625",
         ),
         ({"field": {"noise": math.nan}}, r"field\.noise: expected a number >= 0, got nan"),
+        ({"survey": {"cache": 1}}, r"survey\.cache: expected true or false, got integer 1"),
+        ({"team": {"start_positions": [[0.5, 0.5]]}}, r"team\.start_positions: unknown key"),
+        ({"source": "elsewhere"}, r"source: unknown key"),
         ({"planning": {"probability_method": "mc"}}, r"planning\.probability_method"),
         (
             {"world": {"obstacles": [{"centre": [12.5, 12.5], "half_extents": [20, 20]}]}},
@@ -485,22 +495,29 @@ def test_with_overrides_suggests_keys():
 
 
 def _numeric_fields():
-    from rmipp.sim.mission.scenario.checks import _Int, _Real
-    from rmipp.sim.mission.scenario.fields import _checked_fields
-    from rmipp.sim.mission.scenario.schema import _TABLES
+    """(dotted key, (lower bound, open)) of every number key with a lower bound, read from the
+    schema's annotated types."""
+    import typing
 
-    for table, cls in _TABLES.items():
-        for f in _checked_fields(cls):
-            check = f.metadata["check"]
-            if isinstance(check, _Real | _Int) and check.lo is not None:
-                yield f"{table}.{f.name}", check
+    from annotated_types import Ge, Gt
+
+    from rmipp.sim.mission.scenario.schema import TABLES
+    from rmipp.sim.mission.scenario.values import file_keys
+
+    for table, cls in TABLES.items():
+        hints = typing.get_type_hints(cls, include_extras=True)
+        for key in file_keys(cls):
+            if getattr(hints[key], "__origin__", None) not in (int, float):
+                continue
+            for m in hints[key].__metadata__:
+                if isinstance(m, Ge | Gt):
+                    yield f"{table}.{key}", (m.gt, True) if isinstance(m, Gt) else (m.ge, False)
 
 
-@pytest.mark.parametrize(("key", "check"), list(_numeric_fields()), ids=lambda v: str(v))
-def test_every_lower_bound_is_enforced(key, check):
-    below = check.lo - 1
-    open_low = getattr(check, "lo_open", False)
-    for bad in [below, check.lo] if open_low else [below]:
+@pytest.mark.parametrize(("key", "bound"), list(_numeric_fields()), ids=lambda v: str(v))
+def test_every_lower_bound_is_enforced(key, bound):
+    lo, open_low = bound
+    for bad in [lo - 1, lo] if open_low else [lo - 1]:
         with pytest.raises(ScenarioError, match=re.escape(key)):
             with_overrides(BASE, {key: bad})
     with pytest.raises(ScenarioError, match=re.escape(key) + ": expected .* got boolean"):
