@@ -91,5 +91,8 @@ def test_mission_budget_spent_by_the_budgeted_planner(quickstart):
 
 
 def test_unknown_planner_in_a_scenario(quickstart):
-    with pytest.raises(ScenarioError, match=r"planning\.planner"):
+    """The schema offers exactly the registered planners (it lists them by hand, so that it
+    imports without numpy)."""
+    names = ", ".join(repr(name) for name in PLANNERS)
+    with pytest.raises(ScenarioError, match=rf"planning\.planner.*one of {names}"):
         with_overrides(quickstart, {"planning.planner": "tsp"})

@@ -3,7 +3,6 @@ information exchange at a meeting."""
 
 import math
 
-from rmipp.planning.planners import PLANNERS
 from rmipp.sim.mission.scenario.values import choice, integer, real, table, travel_budget
 
 #: ``gain_approximation = "auto"`` uses the exact gains up to this many grid cells (the
@@ -78,7 +77,7 @@ class PlanningConfig:
     meeting_search: choice("exhaustive", "adaptive") = "adaptive"
     gain_approximation: choice("auto", "exact", "local") = "auto"
     gain_radius: real(0.0, lo_open=True) = 4.0
-    planner: choice(*PLANNERS) = "paper"
+    planner: choice("paper", "budgeted", "lawnmower", "random") = "paper"  # planners.PLANNERS
 
     def local_gains(self, cells: int) -> bool:
         """Whether a world of ``cells`` grid cells plans with the local gains."""
