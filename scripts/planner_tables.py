@@ -105,18 +105,22 @@ def attack_table(rows: list[dict]) -> str:
 
 
 def resilience_table(rows: list[dict]) -> str:
-    """What resilience buys with each planner: own-map RMSE NR - R on the same seeds."""
+    """What resilience buys with each planner: own-map RMSE NR - R on the same seeds, and
+    how much more (or less) it buys with budgeted than with paper (paired over seeds)."""
     lines = []
     for config in sorted({r["config"] for r in rows}):
+        gaps = {}
         for planner in ("paper", "budgeted"):
             base = dict(config=config, condition="attacks", planner=planner)
             r_runs = _by_seed(rows, rule="wmsr", **base)
             nr_runs = _by_seed(rows, rule="linear", **base)
-            if r_runs and nr_runs:
-                diff = paired_difference({s: r["own_rmse"] for s, r in r_runs.items()},
-                                         {s: r["own_rmse"] for s, r in nr_runs.items()})
-                lines.append([config, planner, str(diff.n), _fmt(diff)])
-    return markdown_table(["config", "planner", "seeds", "own RMSE NR - R [95 % CI]"], lines)
+            gaps[planner] = {s: nr_runs[s]["own_rmse"] - r_runs[s]["own_rmse"]
+                             for s in r_runs if s in nr_runs}
+            lines.append([config, planner, str(len(gaps[planner])),
+                          _fmt(mean_ci(gaps[planner].values())), ""])
+        lines[-1][-1] = _fmt(paired_difference(gaps["paper"], gaps["budgeted"]))
+    return markdown_table(["config", "planner", "seeds", "own RMSE NR - R [95 % CI]",
+                           "budgeted's gap - paper's"], lines)
 
 
 def main() -> None:
