@@ -21,6 +21,8 @@ Usage::
 
     OPENBLAS_NUM_THREADS=1 python scripts/compare_planners.py paper_n4_f1 --seeds 20
     OPENBLAS_NUM_THREADS=1 python scripts/compare_planners.py paper_n4_f1 --attacks --seeds 10
+    OPENBLAS_NUM_THREADS=1 python scripts/compare_planners.py paper_n7_f2 --seeds 20 \
+        --planners budgeted lawnmower --matched-only
 """
 
 from __future__ import annotations
@@ -123,7 +125,7 @@ def matched(sc, seed: int, planner: str, target: float) -> dict:
     return row
 
 
-def planner_rows(sc, seed: int, planners=PLANNERS) -> list[dict]:
+def planner_rows(sc, seed: int, planners=PLANNERS, full_budget: bool = True) -> list[dict]:
     paper = mission(sc, seed, "paper", 0.0)
     paper["condition"] = "paper"
     rows = [paper]
@@ -131,9 +133,10 @@ def planner_rows(sc, seed: int, planners=PLANNERS) -> list[dict]:
         if planner == "paper":
             continue
         rows.append(matched(sc, seed, planner, paper["driven"]))
-        full = mission(sc, seed, planner, 0.0)
-        full["condition"] = "full"
-        rows.append(full)
+        if full_budget:
+            full = mission(sc, seed, planner, 0.0)
+            full["condition"] = "full"
+            rows.append(full)
     return rows
 
 
@@ -165,6 +168,10 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--first", type=int, default=1)
     parser.add_argument("--attacks", action="store_true", help="the own-map attack study")
+    parser.add_argument("--planners", nargs="+", default=list(PLANNERS), choices=PLANNERS,
+                        help="planners to compare with paper (default: all)")
+    parser.add_argument("--matched-only", action="store_true",
+                        help="only at paper's metres, not at the full budget")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "planners" / "runs")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -178,7 +185,8 @@ def main() -> None:
                 continue
             start = time.perf_counter()
             rows = (attack_rows(name, seed) if args.attacks
-                    else planner_rows(base_scenario(name), seed))
+                    else planner_rows(base_scenario(name), seed, args.planners,
+                                      not args.matched_only))
             with path.open("a") as fh:
                 for row in rows:
                     fh.write(json.dumps({"config": name, **row}) + "\n")
