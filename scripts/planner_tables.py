@@ -18,7 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rmipp.sim.experiments.tables import markdown_table, mean_ci, paired_difference
+from rmipp.sim.experiments.tables import (
+    TABLE1_METRICS,
+    markdown_table,
+    mean_ci,
+    paired_difference,
+    per_run_metrics,
+)
 
 
 def _load(path: Path) -> list[dict]:
@@ -123,16 +129,51 @@ def resilience_table(rows: list[dict]) -> str:
                            "budgeted's gap - paper's"], lines)
 
 
+def _experiment(path: Path) -> dict[tuple[int, str], dict[str, float]]:
+    """(seed, rule) -> per-run metrics of a montecarlo/reproduce results file (.jsonl[.gz])."""
+    import gzip
+
+    opener = gzip.open if path.suffix == ".gz" else open
+    with opener(path, "rt") as fh:
+        lines = [json.loads(line) for line in fh if line.strip()]
+    return {(int(x["seed"]), x["rule"]): per_run_metrics(x["record"])
+            for x in lines if x.get("status") == "ok"}
+
+
+def table_one_comparison(budgeted: Path, paper: Path) -> str:
+    """Table I metrics (mean over the honest robots) for both planners on the seeds both ran
+    with both rules: R, NR, the gap NR - R, and budgeted's gap - paper's (paired)."""
+    ours, ref = _experiment(budgeted), _experiment(paper)
+    seeds = sorted(s for s, rule in ours if rule == "wmsr" and (s, "linear") in ours
+                   and (s, "wmsr") in ref and (s, "linear") in ref)
+    lines = []
+    for metric, label in TABLE1_METRICS.items():
+        gaps = {}
+        for name, runs in (("paper", ref), ("budgeted", ours)):
+            r = {s: runs[s, "wmsr"][metric] for s in seeds}
+            nr = {s: runs[s, "linear"][metric] for s in seeds}
+            gaps[name] = {s: nr[s] - r[s] for s in seeds}
+            lines.append([label, name, str(len(seeds)), _fmt(mean_ci(r.values())),
+                          _fmt(mean_ci(nr.values())), _fmt(paired_difference(r, nr)), ""])
+        lines[-1][-1] = _fmt(paired_difference(gaps["paper"], gaps["budgeted"]))
+    return markdown_table(["metric", "planner", "seeds", "R", "NR", "NR - R",
+                           "budgeted's gap - paper's"], lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("study", type=Path)
     parser.add_argument("--attacks", type=Path, nargs="*", default=[])
+    parser.add_argument("--table1", type=Path, nargs=2, metavar=("BUDGETED", "PAPER"),
+                        help="results.jsonl[.gz] of a budgeted and a paper Table I experiment")
     args = parser.parse_args()
     rows = _load(args.study)
     print(planner_table(rows), "", difference_table(rows), sep="\n")
     attacks = [r for path in args.attacks for r in _load(path)]
     if attacks:
         print("", attack_table(attacks), "", resilience_table(attacks), sep="\n")
+    if args.table1:
+        print("", table_one_comparison(*args.table1), sep="\n")
 
 
 if __name__ == "__main__":
