@@ -30,9 +30,17 @@ from numpy.typing import NDArray
 from rmipp.planning.gp import Hyperparameters, fit_hyperparameters, se_kernel_from_sqdist
 from rmipp.planning.local_information import LocalGains
 from rmipp.planning.meetings import assign_goals
-from rmipp.planning.paths import plan_team
+from rmipp.planning.planners import AreaRequest, TravelTime
+from rmipp.planning.planners import plan_area as plan_with
 from rmipp.sim.mission.report import Reporter
-from rmipp.sim.mission.state import MissionState, Offline, Reading, RobotState, WorldProducts
+from rmipp.sim.mission.state import (
+    STREAMS,
+    MissionState,
+    Offline,
+    Reading,
+    RobotState,
+    WorldProducts,
+)
 from rmipp.sim.mission.venue import meeting_cells
 from rmipp.sim.physics.control import DriveReport, drive
 
@@ -139,7 +147,8 @@ def plan_area(off: Offline, st: MissionState, area: int, report: Reporter) -> li
         starts = start_cells(world, st.est_poses)
         goals = goal_cells(off, st, area, starts)
         model = gain_model(off, st.robots)
-        team = plan_team(
+        sc = off.scenario
+        request = AreaRequest(
             world.grid,
             starts=starts,
             goals=goals,
@@ -147,9 +156,14 @@ def plan_area(off: Offline, st: MissionState, area: int, report: Reporter) -> li
             covariances=model.covariances,
             gains=model.gains,
             sensed=[sensed_cells(world, r) for r in st.robots],
-            alpha=off.scenario.planning.alpha,
+            alpha=sc.planning.alpha,
             budget=off.budget,
+            time_limit=sc.motion.max_area_time,  # the time to the meeting
+            travel=TravelTime(sc.team.speed, sc.motion.max_turn_rate),
+            # the planner's stream: grandchild (len(STREAMS), area) of SeedSequence(seed)
+            seed=np.random.SeedSequence(off.seed, spawn_key=(len(STREAMS), area)),
         )
+        team = plan_with(sc.planning.planner, request)  # [planning] planner
     centres = world.grid.centres
     for k, rp in enumerate(team.robots):
         if report.listening:

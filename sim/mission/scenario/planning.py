@@ -56,6 +56,13 @@ class PlanningConfig:
     gain_radius : float
         Neighbourhood radius of the local gains, in length scales (> 0). Default 4.0 (largest
         gain error about 2e-3 nats against the exact gains in the tests).
+    planner : str
+        How each area's paths are planned (:mod:`rmipp.planning.planners`): ``"paper"``
+        (default: one highest-MI cell per robot, paper III-D), ``"budgeted"`` (paths filled
+        with the legs that add the most information per metre until the area's budget,
+        ``budget`` and the time to the meeting ``motion.max_area_time`` at ``team.speed``,
+        is used), ``"lawnmower"`` (boustrophedon
+        strips within the budget) or ``"random"`` (seeded random waypoints within it).
     """
 
     areas: integer(1) = 3
@@ -70,6 +77,7 @@ class PlanningConfig:
     meeting_search: choice("exhaustive", "adaptive") = "adaptive"
     gain_approximation: choice("auto", "exact", "local") = "auto"
     gain_radius: real(0.0, lo_open=True) = 4.0
+    planner: choice("paper", "budgeted", "lawnmower", "random") = "paper"  # planners.PLANNERS
 
     def local_gains(self, cells: int) -> bool:
         """Whether a world of ``cells`` grid cells plans with the local gains."""
