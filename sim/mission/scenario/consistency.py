@@ -4,6 +4,7 @@ connectivity of the free space."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -101,6 +102,15 @@ def _cross_check(tables: dict[str, dict[str, Any]], report: Report) -> dict[str,
                 f"(F+1, F+1)-robust meetings tolerates at most F attackers; raise consensus.F, "
                 f"remove attackers or set attack.beyond_tolerance = true",
             )
+
+    redundancy = planning.get("redundancy", 1)
+    if n is not None and redundancy > n:
+        report("planning.redundancy",
+               f"redundancy = {redundancy} robots per region but team.n = {n} (expected <= n)")
+    if redundancy > 1 and math.isfinite(planning.get("budget", math.inf)):
+        report("planning.redundancy",
+               f"redundancy = {redundancy} needs an unlimited planning.budget (got "
+               f"{_num(planning['budget'])} m): the squads' shared paths are not budgeted")
 
     check_limits(tables, report)
     check_faults(tables["faults"], n, planning.get("areas"), report)

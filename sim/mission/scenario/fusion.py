@@ -32,16 +32,32 @@ class FusionConfig:
         reading by about e s_k / l_k, which the sensor-noise model does not cover, and honest
         peers fail a test calibrated on sensor noise alone. Default 2.
     attack : str
-        What the compromised robots send: ``"readings"`` (default): the readings they took
-        (with the paper's false-data injection); ``"subthreshold"``: their true readings plus
-        the largest offset the screening lets in (:mod:`rmipp.planning.fusion.adversary`);
-        ``"sleeper"``: the same offset, but only in the readings of the last area (honest until
-        the last meeting).
+        What the compromised robots send (the adversary suite, ``docs/fusion.md``):
+        ``"readings"`` (default): the readings they took (with the paper's false-data
+        injection); ``"subthreshold"``: their true readings plus the largest offset the
+        screening lets in (:mod:`rmipp.planning.fusion.adversary`); ``"sleeper"``: the same
+        offset, but only in the readings of the last area; ``"frame"``: fabricated readings at
+        an honest robot's positions carrying its information with the sign flipped and shrunk;
+        ``"equivocate"``: two signed versions of each block, an honest one and a lying one, to
+        different peers; ``"smooth"``: one smooth bias shared by the colluding attackers,
+        tapered to where the honest data are thin; ``"exclusive"``: honest where others sensed,
+        biased where the attacker sensed alone (:mod:`rmipp.planning.fusion.attacks`).
+    plan_tolerance : float
+        A block is admissible only if every reading lies within this distance (metres, > 0) of
+        the sender's announced plan for that area; otherwise the sender is convicted. Default
+        2.0 (honest readings are tagged with estimated positions along the plan).
+    conviction : float
+        A peer whose influence statistic against the robot's own and the pilot readings alone
+        exceeds this (> 0) is convicted as faulty. Default 10.0.
     """
 
     method: str = field(default="none", metadata=_meta(_Choice("none", "naive", "resilient")))
     threshold: float = field(default=5.0, metadata=_meta(_Real(0.0, lo_open=True)))
     noise_factor: float = field(default=2.0, metadata=_meta(_Real(1.0)))
     attack: str = field(
-        default="readings", metadata=_meta(_Choice("readings", "subthreshold", "sleeper"))
+        default="readings",
+        metadata=_meta(_Choice("readings", "subthreshold", "sleeper", "frame", "equivocate",
+                               "smooth", "exclusive")),
     )
+    plan_tolerance: float = field(default=2.0, metadata=_meta(_Real(0.0, lo_open=True)))
+    conviction: float = field(default=10.0, metadata=_meta(_Real(0.0, lo_open=True)))

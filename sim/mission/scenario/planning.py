@@ -65,6 +65,11 @@ class PlanningConfig:
     gain_radius : float
         Neighbourhood radius of the local gains, in length scales (> 0). Default 4.0 (largest
         gain error about 2e-3 nats against the exact gains in the tests).
+    redundancy : int
+        k, the number of robots that sense every planned region of an area (>= 1, at most
+        team.n; beyond the paper, :mod:`rmipp.planning.redundancy`). Default 1: the paper's
+        planner. With k > 1 the robots plan in squads of at least k that drive one path, so
+        that no region rests on a single robot's readings; needs an unlimited budget.
     """
 
     areas: int = field(default=3, metadata=_meta(_Int(1)))
@@ -85,6 +90,7 @@ class PlanningConfig:
         default="auto", metadata=_meta(_Choice("auto", "exact", "local"))
     )
     gain_radius: float = field(default=4.0, metadata=_meta(_Real(0.0, lo_open=True)))
+    redundancy: int = field(default=1, metadata=_meta(_Int(1)))
 
     def local_gains(self, cells: int) -> bool:
         """Whether a world of ``cells`` grid cells plans with the local gains."""

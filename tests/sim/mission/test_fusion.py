@@ -47,10 +47,33 @@ def test_fusion_table_defaults_and_round_trip():
     ({"threshold": 0}, "fusion.threshold"),
     ({"noise_factor": 0.5}, "fusion.noise_factor"),
     ({"atack": "sleeper"}, "did you mean 'fusion.attack'"),
+    ({"attack": "fram"}, "did you mean 'frame'"),
+    ({"plan_tolerance": 0}, "fusion.plan_tolerance"),
+    ({"conviction": -1}, "fusion.conviction"),
 ])
 def test_fusion_table_rejects_bad_values(table, match):
     with pytest.raises(ScenarioError, match=match):
         parse_scenario({"fusion": table})
+
+
+def test_suite_attacks_and_redundancy_keys_parse():
+    for attack in ("readings", "subthreshold", "sleeper", "frame", "equivocate", "smooth",
+                   "exclusive"):
+        assert parse_scenario({"fusion": {"attack": attack}}).fusion.attack == attack
+    sc = parse_scenario({"planning": {"redundancy": 2}})
+    assert sc.planning.redundancy == 2
+    assert parse_scenario({}).planning.redundancy == 1
+    assert parse_scenario(scenario_to_dict(sc)) == sc
+
+
+@pytest.mark.parametrize(("tables", "match"), [
+    ({"planning": {"redundancy": 0}}, "planning.redundancy"),
+    ({"planning": {"redundancy": 5}, "team": {"n": 4}}, "redundancy = 5 .* team.n = 4"),
+    ({"planning": {"redundancy": 2, "budget": 40.0}}, "unlimited planning.budget"),
+])
+def test_redundancy_is_checked_against_the_team_and_the_budget(tables, match):
+    with pytest.raises(ScenarioError, match=match):
+        parse_scenario(tables)
 
 
 # ------------------------------------------------------------------------------ missions
