@@ -3,8 +3,12 @@
 The attacker is omniscient: it knows the true field, every honest reading, the hyperparameters
 the honest robots screen with, the threshold tau and the test. It reports its true readings plus
 an offset ``c v`` (``v`` a fixed shape over its reading locations) and picks the scale c as large
-as it can while *every* statistic of *every* honest robot's screening stays below
-``(1 - margin) tau``, so that nobody removes anything and its offset enters every fused map.
+as it can while the statistics the screening decides on stay below ``(1 - margin) tau`` at every
+honest robot: each attacker against the robot's anchor alone (so that it is neither convicted
+nor rejected at the start of the growth) and against the anchor and all honest peers (so that
+it is admitted at the end of it), and the colluding attackers together against the latter.
+These are 2 n_a + 1 tests per honest robot (the growth's intermediate sets are not all
+covered: the caller checks the outcome with the real screening and shrinks c if needed).
 
 Two shapes are offered (the attacker takes the one that moves the honest maps most):
 
@@ -20,7 +24,6 @@ exactly, cell by cell (no search).
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Hashable, Mapping, Sequence
 
 import numpy as np
@@ -72,11 +75,10 @@ def subthreshold_scale(
     cache: GainCache,
     views: Sequence[View],
     attackers: Sequence[Hashable],
-    F: int,
     tau: float,
     margin: float = 0.02,
 ) -> float:
-    """The signed scale c of the largest offset ``c * direction`` no honest robot removes.
+    """The signed scale c of the largest offset ``c * direction`` the screening admits.
 
     Parameters
     ----------
@@ -84,33 +86,36 @@ def subthreshold_scale(
     views : every honest robot's (anchor, peers, shape) as it screens; the attackers' sources
         hold their honest values, the shape gives v per attacker key (one value per reading).
     attackers : the keys of the attackers' sources.
-    F, tau : the screening's F and threshold.
+    tau : the screening's growth threshold (the conviction threshold is larger).
     margin : relative safety margin below tau (keeps every statistic strictly inside).
 
     Returns
     -------
     float
-        c with the larger magnitude of the positive and negative admissible scales.
+        c with the larger magnitude of the positive and negative admissible scales (0 when
+        even the truthful readings fail a test).
     """
     bound_tau = (1.0 - margin) * tau
     best = {1.0: np.inf, -1.0: np.inf}
     bad = set(attackers)
     for anchor, peers, direction in views:
-        keys = sorted(peers, key=repr)
         vals0 = {s.key: s.y for s in [*anchor, *peers.values()]}
         vals1 = {s.key: np.zeros(s.size) for s in [*anchor, *peers.values()]}
         vals1.update({k: direction[k] for k in bad if k in peers})
-        for size in range(1, min(F, len(keys)) + 1):
-            for subset in itertools.combinations(keys, size):
-                rest = [*anchor, *(peers[k] for k in keys if k not in subset)]
-                extra = [peers[k] for k in subset]
-                g_rest, g_all = cache.gain(rest), cache.gain([*rest, *extra])
-                d0 = g_all.mean(cache.stack(g_all, vals0)) - g_rest.mean(cache.stack(g_rest, vals0))
-                d1 = g_all.mean(cache.stack(g_all, vals1)) - g_rest.mean(cache.stack(g_rest, vals1))
-                sd = np.sqrt(np.maximum(g_rest.variance - g_all.variance, 0.0)
-                             + EPS * cache.hyper.signal**2)
-                for sign in (1.0, -1.0):
-                    best[sign] = min(best[sign], _upper(d0, d1, bound_tau * sd, sign))
+        honest = [peers[k] for k in sorted(peers, key=repr) if k not in bad]
+        mine = [peers[k] for k in sorted(peers, key=repr) if k in bad]
+        tests = [(list(anchor), [a]) for a in mine]
+        tests += [([*anchor, *honest], [a]) for a in mine]
+        if len(mine) > 1:
+            tests.append(([*anchor, *honest], mine))
+        for rest, extra in tests:
+            g_rest, g_all = cache.gain(rest), cache.gain([*rest, *extra])
+            d0 = g_all.mean(cache.stack(g_all, vals0)) - g_rest.mean(cache.stack(g_rest, vals0))
+            d1 = g_all.mean(cache.stack(g_all, vals1)) - g_rest.mean(cache.stack(g_rest, vals1))
+            sd = np.sqrt(np.maximum(g_rest.variance - g_all.variance, 0.0)
+                         + EPS * cache.hyper.signal**2)
+            for sign in (1.0, -1.0):
+                best[sign] = min(best[sign], _upper(d0, d1, bound_tau * sd, sign))
     up, down = best[1.0], best[-1.0]
     if not np.isfinite(up) and not np.isfinite(down):
         return 0.0

@@ -1,8 +1,12 @@
-"""Resilient fusion by a leave-up-to-F-out influence test (the scheme of this project).
+"""The screening of a robot's peers: convictions, growth from trusted data, disputes.
 
 Robot i trusts its own readings and the pilot readings (the *anchor*); it holds the readings its
 peers sent (relayed, signed, so a relay can drop but not alter them). Every peer may be one of at
 most F attackers (F-total model, LeBlanc et al. 2013), and what an attacker sends is arbitrary.
+The screening decides which peers' readings are *pooled* into the robot's proposal map; what the
+fused map may take from that proposal is decided afterwards, cell by cell, by the trimmed hull of
+:mod:`.hull`, which is what the guarantee rests on. The screening is there to make the proposal
+good (to pool the honest peers and leave out the gross liars) and to convict what it can prove.
 
 The test. For a set of sources R and an extra set B, let mu_R, var_R be the GP posterior of R at
 the cells and mu_RB, var_RB that of R and B together. Under the GP model with the agreed
@@ -15,57 +19,42 @@ variance it removes; R&W 2006, eq. 2.23 applied in two stages). The influence st
 
     z_B = max_x |D_B(x)| / sqrt(var_R(x) - var_RB(x) + eps s^2),
 
-which is about 3 to 4 for honest data on a few hundred cells, and large for data that disagree
-with what the others observed (the paper's attacker shifts every reading by 2-4, tens of posterior
-standard deviations wherever anyone else has sensed). It is a cross-check of a peer's map against
-one's own readings and everybody else's: the part of B's map that R can predict must agree with
-R; the part R cannot predict (var_R near the prior) is allowed to move by about its own
-standard deviation only.
+which is about 2 to 3.5 for honest data on a few hundred cells, and large for data that disagree
+with what the others observed (the paper's attacker shifts every reading by 2-4: 15-36 posterior
+standard deviations against the anchor alone, measured on 36 paper missions).
 
-The screening, in two phases.
+The screening, in three steps, all polynomial in the number of peers p and independent of F:
 
-1. Growth from the trusted anchor: A = anchor; repeatedly admit the peer j with the smallest
-   z_{j} against A, if it is at most tau; stop when no remaining peer passes. A peer is always
-   judged against data that is honest or already shown consistent with honest data, so an
-   attacker cannot frame an honest peer whose readings contradict its own (a leave-one-out test
-   against everybody else can: where the attacker's and an honest peer's paths overlap, each
-   looks wrong to a majority that contains the other).
-2. The guard: compute z_B for every subset B of the admitted peers with 1 <= |B| <= F, against
-   R = anchor + admitted - B; while some z_B > tau, remove from the worst subset the member with
-   the largest single-peer statistic. Subsets (not only single peers) are needed because up to F
-   attackers may collude and each mask the other's lie; the guard is what the bound rests on.
+1. *Conviction*: a peer whose z against the anchor alone exceeds ``conviction`` is faulty
+   beyond reasonable doubt (the anchor is honest data; honest peers measured at most 3.4 against
+   it, the paper's attacker at least 14.8). Together with the proofs of
+   :mod:`.admissibility` (off-plan readings) and equivocation, convictions lower the number of
+   attackers that can remain among the others, ``budget = max(0, F - convicted)``.
+2. *Growth* from the anchor: A = anchor; repeatedly admit the peer j with the smallest z_j
+   against A, if it is at most tau; stop when no remaining peer passes (p(p + 1) / 2 tests).
+3. *Disputes*: a rejected candidate c may be honest and contradicted by an attacker admitted
+   before it (an attacker that fabricates readings at c's positions, shrunk toward the others'
+   map, passes first and then makes c look like the liar). For every rejected c and admitted a:
+   if c passes against A - a and a then fails against A - a + c, the two contradict each other
+   and the anchor cannot tell which one lies: a leaves the pool as well (at most p^2 tests).
 
-The fused map is the GP posterior of the anchor and the accepted peers.
-
-The bound. When the screening stops, every subset of at most F accepted peers passes, so in
-particular the set B* of accepted attackers (|B*| <= F) does: with H = anchor + accepted - B*,
-which holds honest data only,
-
-    |mu_fused(x) - mu_H(x)| <= tau sqrt(var_H(x) - var_fused(x) + eps s^2)
-                            <= tau sqrt(var_H(x) + eps s^2)
-
-at every cell x, whatever the attackers sent. Where the honest data pin the field down (small
-var_H) an accepted attacker can move the fused map by almost nothing; where no honest robot has
-sensed it can move it by at most tau posterior standard deviations of the honest map, which is
-the price of using honest peers' exclusive readings at all (an unverifiable region is
-unverifiable for attacker and honest peer alike). The bound holds for every honest robot's
-fused map with the hyperparameters used to screen.
+The proposal is the GP posterior of the anchor and the peers still admitted.
 
 References
 ----------
 M. P. Deisenroth and J. W. Ng, "Distributed Gaussian processes", ICML 2015 (experts' local
 posteriors and their precisions, the robust BCM's variance-difference weights, which
 var_R - var_RB plays here). H. J. LeBlanc et al., "Resilient asymptotic consensus in robust
-networks", IEEE JSAC 2013 (F-total model; trimming up to F values). Yang et al., "Whom to trust?
-Elective learning for distributed GP regression", AAMAS 2024 (a robot elects which peers'
-predictions to use by checking them against its own data).
+networks", IEEE JSAC 2013 (F-total model). Yang et al., "Whom to trust? Elective learning for
+distributed GP regression", AAMAS 2024 (a robot elects which peers' predictions to use by
+checking them against its own data).
 """
 
 from __future__ import annotations
 
-import itertools
 import logging
-from collections.abc import Hashable, Mapping, Sequence
+import math
+from collections.abc import Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -115,23 +104,30 @@ class Screening:
 
     Attributes
     ----------
-    accepted : peers whose readings enter the fused map, sorted.
-    removed : peers removed, in the order they were removed.
-    statistics : final z_B of every tested subset of accepted peers (tuple of keys -> z).
-    worst : the largest final statistic (<= tau unless nothing was left to test).
-    mean, variance : the fused map (anchor + accepted) at the cells.
+    accepted : peers whose readings are pooled into the proposal, sorted.
+    removed : peers the growth rejected, the largest statistic first.
+    disputed : admitted peers dropped because a rejected candidate contradicted them.
+    convicted : peers proven faulty (given) or convicted by the statistic, sorted.
+    statistics : z of every peer when last tested (against the anchor for the convicted).
+    worst : the largest statistic among the accepted (0 if none).
+    budget : attackers that may remain among the peers not convicted, ``max(0, F - convicted)``.
+    mean, variance : the proposal (anchor + accepted) at the cells.
     """
 
     accepted: tuple[Hashable, ...]
     removed: tuple[Hashable, ...]
-    statistics: dict[tuple[Hashable, ...], float] = field(repr=False)
+    disputed: tuple[Hashable, ...]
+    convicted: tuple[Hashable, ...]
+    statistics: dict[Hashable, float] = field(repr=False)
     worst: float
+    budget: int
     mean: NDArray[np.float64] = field(repr=False)
     variance: NDArray[np.float64] = field(repr=False)
 
 
-def _subsets(keys: Sequence[Hashable], F: int) -> list[tuple[Hashable, ...]]:
-    return [c for size in range(1, F + 1) for c in itertools.combinations(keys, size)]
+def _z(cache: GainCache, rest: Sequence[Source], extra: Sequence[Source],
+       vals: Mapping[Hashable, NDArray[np.float64]]) -> float:
+    return float(influence(cache, rest, extra, vals).max(initial=0.0))
 
 
 def screen(
@@ -140,17 +136,23 @@ def screen(
     peers: Mapping[Hashable, Source],
     F: int,
     tau: float,
+    *,
+    conviction: float = math.inf,
+    convicted: Iterable[Hashable] = (),
     values: Mapping[Hashable, NDArray[np.float64]] | None = None,
 ) -> Screening:
-    """Leave-up-to-F-out screening of ``peers`` against ``anchor`` (module docstring).
+    """Convictions, growth and disputes of ``peers`` against ``anchor`` (module docstring).
 
     Parameters
     ----------
     cache : gains at the cells under the screening hyperparameters.
     anchor : the robot's own readings and the pilot readings (never removed).
-    peers : one source per peer (all its readings so far).
-    F : the most attackers tolerated (F-total); subsets of up to F peers are tested.
-    tau : threshold on the influence statistic (> 0).
+    peers : one source per peer not already proven faulty (all its readings so far).
+    F : the most attackers tolerated (F-total).
+    tau : threshold of the growth (> 0).
+    conviction : threshold of the conviction against the anchor alone (>= tau; inf: none).
+    convicted : peers already proven faulty (off-plan blocks, equivocation); they count
+        against F and are not screened (leave them out of ``peers``).
     values : optional values by key replacing the sources' own ``y``.
 
     Returns
@@ -159,55 +161,55 @@ def screen(
 
     Notes
     -----
-    Growth evaluates at most p(p + 1) / 2 GP solves for p peers; each pass of the guard
-    sum_{k<=F} C(p, k) subsets, each a GP solve on the remaining data (memoised in ``cache``).
+    At most p + p(p + 1) / 2 + 2 p^2 GP solves for p peers (memoised in ``cache``), whatever F.
     """
-    if F < 0:
+    if int(F) != F or F < 0:
         raise ValueError(f"F={F!r}: expected a non-negative integer")
     if not tau > 0:
         raise ValueError(f"tau={tau!r}: expected a positive threshold")
+    if not conviction >= tau:
+        raise ValueError(f"conviction={conviction!r}: expected a threshold >= tau = {tau}")
     vals = dict(values) if values is not None else {}
     for s in [*anchor, *peers.values()]:
         vals.setdefault(s.key, s.y)
-    waiting = sorted(peers, key=repr)
+    guilty = set(convicted)
+    stats: dict[Hashable, float] = {}
+    if math.isfinite(conviction):
+        for k in sorted(peers, key=repr):
+            stats[k] = _z(cache, anchor, [peers[k]], vals)
+            if stats[k] > conviction:
+                guilty.add(k)
+    waiting = [k for k in sorted(peers, key=repr) if k not in guilty]
     accepted: list[Hashable] = []
-    removed: list[Hashable] = []
-    while waiting:  # phase 1: growth from the anchor
+    while waiting:  # growth from the anchor
         base = [*anchor, *(peers[k] for k in accepted)]
-        z = {k: float(influence(cache, base, [peers[k]], vals).max(initial=0.0))
-             for k in waiting}
+        z = {k: _z(cache, base, [peers[k]], vals) for k in waiting}
+        stats.update(z)
         best = min(z, key=z.__getitem__)
         if z[best] > tau:
             break
         accepted.append(best)
         waiting.remove(best)
-    removed.extend(sorted(waiting, key=lambda k: -z[k]) if waiting else [])
+    rejected = sorted(waiting, key=lambda k: -stats[k])
+    disputed: list[Hashable] = []
+    for c in reversed(rejected):  # disputes, the closest call first
+        for a in list(accepted):
+            rest = [*anchor, *(peers[k] for k in accepted if k != a)]
+            if (_z(cache, rest, [peers[c]], vals) <= tau
+                    and _z(cache, [*rest, peers[c]], [peers[a]], vals) > tau):
+                log.debug("screening: %r and %r contradict each other", a, c)
+                accepted.remove(a)
+                disputed.append(a)
     accepted.sort(key=repr)
-    stats: dict[tuple[Hashable, ...], float] = {}
-    while True:  # phase 2: the guard over subsets of up to F admitted peers
-        stats = {}
-        for subset in _subsets(accepted, min(F, len(accepted))):
-            rest = [*anchor, *(peers[k] for k in accepted if k not in subset)]
-            z = influence(cache, rest, [peers[k] for k in subset], vals)
-            stats[subset] = float(z.max()) if z.size else 0.0
-        if not stats:
-            break
-        worst = max(stats, key=stats.__getitem__)
-        if stats[worst] <= tau:
-            break
-        # remove the member of the worst subset that is worst on its own
-        single = {k: stats.get((k,), 0.0) for k in worst}
-        drop = max(single, key=single.__getitem__)
-        log.debug("screening: z%s = %.2f > %.2f, removing %r", worst, stats[worst], tau, drop)
-        accepted.remove(drop)
-        removed.append(drop)
     final = cache.gain([*anchor, *(peers[k] for k in accepted)])
-    mean = final.mean(cache.stack(final, vals))
     return Screening(
         accepted=tuple(accepted),
-        removed=tuple(removed),
+        removed=tuple(rejected),
+        disputed=tuple(disputed),
+        convicted=tuple(sorted(guilty, key=repr)),
         statistics=stats,
-        worst=max(stats.values()) if stats else 0.0,
-        mean=mean,
+        worst=max((stats[k] for k in accepted), default=0.0),
+        budget=max(0, int(F) - len(guilty)),
+        mean=final.mean(cache.stack(final, vals)),
         variance=final.variance.copy(),
     )

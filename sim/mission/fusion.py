@@ -1,19 +1,27 @@
 """Map fusion in the mission: blocks of readings exchanged at every meeting, fused maps at the end.
 
-The mission glue of :mod:`rmipp.planning.fusion` (the design and its bound: ``docs/fusion.md``).
-At every meeting each robot wraps the readings it took in the area into a signed block; the
-blocks flood over the meeting's communication graph (the union of the realised rounds), honest
-robots relaying everything, compromised ones only their own (:func:`~rmipp.planning.fusion.flood`);
-the bytes on every link go into the record. At the end every honest robot builds its fused map
-from the blocks it holds:
+The mission glue of :mod:`rmipp.planning.fusion` (the design, the proof and the measurements:
+``docs/fusion.md``). The loop tells :class:`TeamFusion` every area's announced plans
+(:meth:`~TeamFusion.on_plan`) and every meeting's communication graph
+(:meth:`~TeamFusion.on_meeting`), where each robot wraps the readings it took in the area into a
+signed block. At the end (:meth:`~TeamFusion.finish`) the attackers' blocks are made
+(``[fusion] attack``: the paper's injected readings or an attack of the suite,
+:mod:`rmipp.planning.fusion.suite`), the blocks flood meeting by meeting over the recorded
+graphs, honest robots relaying every version they hold (:func:`~rmipp.planning.fusion.flood`,
+content digests), and every honest robot builds its fused map from what it holds:
 
 - ``"naive"``: the GP of the pilot readings, its own and every block it holds;
-- ``"resilient"``: the same after the leave-up-to-F-out screening
-  (:func:`~rmipp.planning.fusion.screen`, with the robot's consensus hyperparameters).
+- ``"resilient"``: convictions (equivocation, off-plan readings, the statistic against its own
+  data), growth and disputes (:func:`~rmipp.planning.fusion.team.screen_robot`) choose the
+  pooled peers; the GP of the pilot readings, its own and the pooled readings is the proposal,
+  which the trimmed hull of single-peer maps then clips (:mod:`rmipp.planning.fusion.hull`)
+  unless every possible attacker was convicted.
 
-The fused map's hyperparameters are fitted to the fused data exactly as the centralised baseline
-fits its own (same start, same restarts, same seed), so that with nobody attacking and perfect
-links the fused map *is* the centralised honest GP. The baselines of the record:
+The proposal's hyperparameters are fitted to its data exactly as the centralised baseline fits
+its own (same start, same restarts, same seed), so that with nobody attacking, every possible
+attacker convicted or F = 0 and perfect links the fused map *is* the centralised honest GP. The
+hull's maps use the robot's consensus hyperparameters, so its own map in the hull is exactly the
+map the robot scores. The baselines of the record:
 
 - ``centralised_*``: one GP of all honest robots' readings and the pilot readings, fitted to them;
 - ``naive_*``: mean over the honest robots of naive pooling;
@@ -35,18 +43,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rmipp.planning.fusion import (
-    GainCache,
-    Source,
-    flood,
-    pointwise_wmsr,
-    screen,
-    subthreshold_scale,
-)
-from rmipp.planning.fusion.adversary import SHAPES, attack_shape
-from rmipp.planning.fusion.exchange import block_bytes
-from rmipp.planning.fusion.screening import EPS
-from rmipp.planning.gp import Hyperparameters, condition, fit_hyperparameters
+from rmipp.planning.fusion import GainCache, Source, flood, pointwise_wmsr
+from rmipp.planning.fusion.exchange import block_bytes, content_digest
+from rmipp.planning.fusion.hull import clip_to_hull
+from rmipp.planning.fusion.suite import Payload, Setting, craft
+from rmipp.planning.fusion.team import Received, screen_robot, version_order, view_of
+from rmipp.planning.gp import Hyperparameters, condition, fit_hyperparameters, se_kernel
 from rmipp.planning.scores import map_scores
 from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.mission.setup import RobotState
@@ -59,6 +61,7 @@ log = logging.getLogger(__name__)
 FUSION_TAG = 0xF05E
 
 Block = tuple[int, int]  # (originator, meeting)
+Version = tuple[int, int, str]  # (originator, meeting, content digest)
 
 
 def _rounded(hyper: Hyperparameters) -> Hyperparameters:
@@ -93,34 +96,37 @@ class TeamFusion:
     injections: dict[int, Any] = field(default_factory=dict)
     blocks: dict[Block, tuple[NDArray, NDArray]] = field(default_factory=dict)
     clean: dict[Block, NDArray] = field(default_factory=dict)
-    holdings: list[set[Block]] = field(default_factory=list)
+    plans: dict[Block, NDArray] = field(default_factory=dict)
+    unions: list[tuple[int, NDArray[np.bool_]]] = field(default_factory=list)
     seen: list[int] = field(default_factory=list)
-    meetings: list[dict[str, Any]] = field(default_factory=list)
     _caches: dict[Hyperparameters, GainCache] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = len(self.attacked)
-        self.holdings = [set() for _ in range(n)]
         self.seen = [1] * n  # RobotState.positions[0] is the pilot survey
         self.method = self.scenario.fusion.method
         self.F = self.scenario.consensus.F
         self.tau = self.scenario.fusion.threshold
         self.cells = self.centres[self.free]
-        self.union: NDArray[np.bool_] | None = None
         self._offsets: dict[int, list[NDArray]] = {}
         for i, injection in self.injections.items():
             self._watch(i, injection)
 
     def _watch(self, robot: int, injection: Any) -> None:
         """Keep the offsets a false-data injection adds (same draws, same values), so that the
-        compromised robots' clean readings are known for counterfactual evaluations
-        (:meth:`finish` with ``attacked``)."""
+        compromised robots' clean readings are known for the suite and for counterfactual
+        evaluations (:meth:`finish` with ``attacked``)."""
         injection.corrupt = _OffsetRecorder(injection.corrupt, self._offsets, robot)
 
-    # ------------------------------------------------------------------ meetings
+    # ------------------------------------------------------------------ the mission's hooks
+    def on_plan(self, area: int, paths: Sequence[NDArray[np.intp]]) -> None:
+        """The plans announced for ``area`` (cells of every robot's path, in planning order):
+        what makes a block admissible (:mod:`rmipp.planning.fusion.admissibility`)."""
+        for robot, cells in enumerate(paths):
+            self.plans[(robot, int(area))] = self.centres[np.asarray(cells, dtype=np.intp)]
+
     def on_meeting(self, area: int, robots: Sequence[RobotState], union: NDArray[np.bool_]) -> None:
-        """Wrap every robot's new readings into a block and flood the blocks over ``union``."""
-        self.union = np.asarray(union, dtype=bool)
+        """Wrap every robot's new readings into a block; keep the meeting's graph."""
         for i, robot in enumerate(robots):
             new_x, new_y = robot.positions[self.seen[i]:], robot.values[self.seen[i]:]
             self.seen[i] = len(robot.positions)
@@ -129,46 +135,61 @@ class TeamFusion:
                 y = np.concatenate(new_y)
                 self.blocks[(i, area)] = (np.concatenate(new_x), y)
                 self.clean[(i, area)] = y - np.concatenate(offsets) if offsets else y
-                self.holdings[i].add((i, area))
-        sizes = {b: block_bytes(len(v[1])) for b, v in self.blocks.items()}
-        origin = {b: b[0] for b in self.blocks}
+        self.unions.append((int(area), np.asarray(union, dtype=bool)))
+
+    # ------------------------------------------------------------------ the exchange
+    def _received(self, versions: dict[Version, tuple[NDArray, NDArray]]) -> Received:
+        fu = self.scenario.fusion
+        plans = self.plans if self.plans else None
+        return Received(Source("pilot", *self.pilot), versions, plans, fu.plan_tolerance)
+
+    def _replay(self, versions: dict[Version, tuple[NDArray, NDArray]],
+                sends: dict[int, dict[int, set[Version]]] | None,
+                ) -> tuple[list[set[Version]], list[dict[str, Any]]]:
+        """Flood ``versions`` meeting by meeting over the recorded graphs (module docstring)."""
+        n = len(self.attacked)
+        holdings: list[set[Version]] = [set() for _ in range(n)]
         honest = ~np.asarray(self.attacked, dtype=bool)
-        self.holdings, link = flood(self.holdings, union, sizes, origin, relays=honest)
-        self.meetings.append({
-            "area": int(area),
-            "link_bytes": link.tolist(),
-            "total_bytes": int(link.sum()),
-            "blocks_held": [len(h) for h in self.holdings],
-        })
+        meetings = []
+        for area, union in self.unions:
+            fresh = {v for v in versions if v[1] == area}
+            for v in fresh:  # an originator holds what it signed
+                holdings[v[0]].add(v)
+            now = {v: block_bytes(len(versions[v][1])) for v in versions if v[1] <= area}
+            offer = None if sends is None else {
+                a: {r: {v for v in vs if v[1] == area} for r, vs in per.items()}
+                for a, per in sends.items()}
+            holdings, link = flood(holdings, union, now, relays=honest, sends=offer)
+            meetings.append({"area": area, "link_bytes": link.tolist(),
+                             "total_bytes": int(link.sum()),
+                             "blocks_held": [len(h) for h in holdings]})
+        return holdings, meetings
 
-    # ------------------------------------------------------------------ sources
-    def cache(self, hyper: Hyperparameters) -> GainCache:
-        """Gains under the screening model: ``hyper`` rounded, its noise scaled by
-        ``[fusion] noise_factor`` (readings are tagged with estimated positions)."""
-        key = _rounded(hyper.replace(noise=hyper.noise * self.scenario.fusion.noise_factor))
-        if key not in self._caches:
-            self._caches[key] = GainCache(self.cells, key)
-        return self._caches[key]
-
-    def _peer_sources(self, i: int, values: dict[Block, NDArray] | None = None
-                      ) -> dict[int, Source]:
-        """Robot i's view of its peers: one source per originator from the blocks it holds."""
-        by_origin: dict[int, list[Block]] = {}
-        for b in sorted(self.holdings[i]):
-            if b[0] != i:
-                by_origin.setdefault(b[0], []).append(b)
+    def _truthful(self) -> dict[Version, tuple[NDArray, NDArray]]:
+        """Every block as an honest robot sends it (the attackers' clean readings)."""
         out = {}
-        for j, bs in by_origin.items():
-            x = np.concatenate([self.blocks[b][0] for b in bs])
-            y = np.concatenate([(values or {}).get(b, self.blocks[b][1]) for b in bs])
-            out[j] = Source(j, x, y, version=hash(tuple(bs)))
+        for b, (x, y) in sorted(self.blocks.items()):
+            y = self.clean[b] if self.attacked[b[0]] else y
+            out[(b[0], b[1], content_digest(x, y))] = (x, y)
         return out
 
-    def _anchor(self, i: int, robot: RobotState) -> list[Source]:
-        bs = [b for b in sorted(self.holdings[i]) if b[0] == i]
-        x = np.concatenate([self.blocks[b][0] for b in bs]) if bs else np.zeros((0, 2))
-        y = np.concatenate([self.blocks[b][1] for b in bs]) if bs else np.zeros(0)
-        return [Source("pilot", *self.pilot), Source(i, x, y, version=hash(tuple(bs)))]
+    def _payload(self, robots: Sequence[RobotState]) -> tuple[dict, Payload | None]:
+        """Every version sent under ``[fusion] attack``, and the suite's payload (or None)."""
+        attack = self.scenario.fusion.attack
+        bad = [i for i in range(len(robots)) if self.attacked[i]]
+        if attack == "readings" or not bad:
+            return {(b[0], b[1], content_digest(*v)): v for b, v in self.blocks.items()}, None
+        truthful = self._truthful()
+        honest = [i for i in range(len(robots)) if not self.attacked[i]]
+        holdings, _ = self._replay(truthful, None)
+        fu = self.scenario.fusion
+        setting = Setting(self._received(truthful), holdings, bad, honest,
+                          self.cache(robots[honest[0]].hyper), self.F, self.tau, fu.conviction,
+                          np.random.default_rng([self.seed, FUSION_TAG, 1]))
+        payload = craft(attack, setting)
+        versions = {v: xy for v, xy in truthful.items() if v[0] not in bad}
+        versions.update(payload.versions())
+        return versions, payload
 
     # ------------------------------------------------------------------ the end
     def finish(self, robots: Sequence[RobotState], observer: Any = None, t: float = 0.0,
@@ -189,7 +210,7 @@ class TeamFusion:
             ``per_robot``: per robot ``{"mae_fused", "rmse_fused", "smse_fused",
             "nlpd_fused"}`` (None for a compromised robot); ``baselines``: ``centralised_*``,
             ``naive_*``, ``pointwise_wmsr_*`` scores; ``record``: method, bytes per meeting and
-            link, per-robot screening outcome, the adversary.
+            link, per-robot screening outcome, the attack.
         """
         if attacked is not None and list(attacked) != self.attacked:
             return self._counterfactual(list(map(bool, attacked)))._evaluate(robots, None, t)
@@ -199,54 +220,85 @@ class TeamFusion:
                   ) -> dict[str, Any]:
         """:meth:`finish` for the compromised robots of this state."""
         n = len(robots)
-        union = self.union if self.union is not None else np.ones((n, n), bool)
         report = getattr(observer, "on_fused_map", None)
         honest = [i for i in range(n) if not self.attacked[i]]
-        attack_info = self._craft(robots) if self.scenario.fusion.attack != "readings" else None
-        sent = attack_info.pop("values") if attack_info else {}
+        versions, payload = self._payload(robots)
+        holdings, meetings = self._replay(versions, payload.sends if payload else None)
+        received = self._received(versions)
         self._fits: dict[tuple, tuple[NDArray, NDArray]] = {}
         per_robot: list[dict[str, float] | None] = [None] * n
         screens: list[dict[str, Any] | None] = [None] * n
         naive_scores = []
         for i in honest:
-            held = sorted(self.holdings[i])
             start = _rounded(robots[i].hyper)
-            naive = self._fused_map(held, sent, start)
+            naive = self._fused_map(sorted(holdings[i], key=version_order), versions, start)
             naive_scores.append(map_scores(naive[0][self.free], naive[1][self.free], self.truth))
             if self.method == "naive":
-                chosen, info = held, {"accepted": sorted({b[0] for b in held} - {i})}
+                mean, var = naive
+                info = {"accepted": sorted({int(v[0]) for v in holdings[i]} - {i})}
             else:
-                result = screen(self.cache(robots[i].hyper), self._anchor(i, robots[i]),
-                                self._peer_sources(i, sent), self.F, self.tau,)
-                chosen = [b for b in held if b[0] == i or b[0] in result.accepted]
-                info = {"accepted": [int(k) for k in result.accepted],
-                        "removed": [int(k) for k in result.removed],
-                        "worst_statistic": float(result.worst)}
-            mean, var = self._fused_map(chosen, sent, start)
+                mean, var, info = self._resilient(i, robots[i], holdings[i], received)
             if callable(report):
                 report(t=t, robot=i, mean=mean.copy(), variance=var.copy())
             scores = map_scores(mean[self.free], var[self.free], self.truth)
-            per_robot[i] = {k: v for k, v in scores.as_dict("_fused").items()}
+            per_robot[i] = scores.as_dict("_fused")
             screens[i] = info
-        baselines = {}
-        central = self._fused_map([b for b in sorted(self.blocks) if not self.attacked[b[0]]], {},
+        central = self._fused_map(sorted(self._truthful_honest(), key=version_order),
+                                  self._truthful_honest(),
                                   _rounded(robots[honest[0]].hyper) if honest else None)
-        baselines.update(map_scores(central[0][self.free], central[1][self.free],
-                                    self.truth).as_dict().items())
-        baselines = {f"centralised_{k}": v for k, v in baselines.items()}
+        baselines = {f"centralised_{k}": v for k, v in
+                     map_scores(central[0][self.free], central[1][self.free], self.truth)
+                     .as_dict().items()}
         baselines.update(_mean_scores("naive", naive_scores))
+        union = self.unions[-1][1] if self.unions else np.ones((n, n), bool)
         baselines.update(_mean_scores("pointwise_wmsr", self._pointwise(robots, union, honest)))
         record = {
             "method": self.method,
             "threshold": self.tau,
             "attack": self.scenario.fusion.attack,
-            "meetings": self.meetings,
-            "total_bytes": int(sum(m["total_bytes"] for m in self.meetings)),
+            "meetings": meetings,
+            "total_bytes": int(sum(m["total_bytes"] for m in meetings)),
             "robots": screens,
+            "information": self._information(),
         }
-        if attack_info is not None:
-            record["adversary"] = attack_info
+        if payload is not None:
+            record["adversary"] = payload.info
         return {"per_robot": per_robot, "baselines": baselines, "record": record}
+
+    def _resilient(self, i: int, robot: RobotState, held: set[Version], received: Received
+                   ) -> tuple[NDArray, NDArray, dict[str, Any]]:
+        """Robot i's screening, proposal and trimmed-hull clip (module docstring)."""
+        fu = self.scenario.fusion
+        view = view_of(i, held, received)
+        result = screen_robot(self.cache(robot.hyper), view, self.F, self.tau, fu.conviction)
+        chosen = [v for j in (i, *result.accepted) for v in view.chosen.get(j, [])]
+        mean, var = self._fused_map(chosen, received.versions, _rounded(robot.hyper))
+        clipped = np.zeros(mean.size, dtype=bool)
+        if result.budget > 0:
+            anchor = view.anchor
+            x0 = np.concatenate([s.x for s in anchor])
+            y0 = np.concatenate([s.y for s in anchor])
+            own = condition(x0, y0, robot.hyper).predict(self.centres, return_var=False)
+            maps = []
+            for j in range(len(self.attacked)):
+                if j == i or j in result.convicted:
+                    continue
+                s = view.peers.get(j)
+                maps.append(own if s is None or not s.size else condition(
+                    np.concatenate([x0, s.x]), np.concatenate([y0, s.y]), robot.hyper
+                ).predict(self.centres, return_var=False))
+            mean, var, clipped = clip_to_hull(mean, var, own, np.array(maps), result.budget)
+        info = {"accepted": [int(k) for k in result.accepted],
+                "removed": [int(k) for k in result.removed],
+                "disputed": [int(k) for k in result.disputed],
+                "convicted": [int(k) for k in result.convicted],
+                "budget": int(result.budget),
+                "worst_statistic": float(result.worst),
+                "clipped": float(np.mean(clipped[self.free]))}
+        return mean, var, info
+
+    def _truthful_honest(self) -> dict[Version, tuple[NDArray, NDArray]]:
+        return {v: xy for v, xy in self._truthful().items() if not self.attacked[v[0]]}
 
     def _counterfactual(self, attacked: list[bool]) -> TeamFusion:
         """A copy of this fusion state with other compromised robots (see :meth:`finish`)."""
@@ -266,24 +318,33 @@ class TeamFusion:
         other.blocks = blocks
         return other
 
-    def _fused_map(self, blocks: Sequence[Block], sent: dict[Block, NDArray],
+    # ------------------------------------------------------------------ maps
+    def cache(self, hyper: Hyperparameters) -> GainCache:
+        """Gains under the screening model: ``hyper`` rounded, its noise scaled by
+        ``[fusion] noise_factor`` (readings are tagged with estimated positions)."""
+        key = _rounded(hyper.replace(noise=hyper.noise * self.scenario.fusion.noise_factor))
+        if key not in self._caches:
+            self._caches[key] = GainCache(self.cells, key)
+        return self._caches[key]
+
+    def _fused_map(self, chosen: Sequence[Version], versions: dict[Version, tuple],
                    start: Hyperparameters | None,
                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The GP of the pilot readings and ``blocks`` at every cell, hyperparameters fitted to
-        them (memoised).
+        """The GP of the pilot readings and the ``chosen`` versions at every cell,
+        hyperparameters fitted to them (memoised).
 
         The fit starts from ``start`` (the robot's consensus hyperparameters, rounded, so that
         robots that agree start alike; the centralised baseline starts from the first honest
         robot's) without random restarts; None starts from the scenario's prior with its
-        restarts. Blocks are stacked by originator then meeting, after the pilot readings: the same
-        order as the centralised baseline, so equal block sets give equal maps.
+        restarts. Versions are stacked by originator then meeting, after the pilot readings: the
+        same order as the centralised baseline, so equal sets give equal maps.
         """
-        key = (tuple(sorted(blocks)), tuple(sorted(b for b in blocks if b in sent)), start)
+        order = sorted(chosen, key=version_order)
+        key = (tuple(order), start)
         if key in self._fits:
             return self._fits[key]
-        order = sorted(blocks)
-        x = np.concatenate([self.pilot[0], *(self.blocks[b][0] for b in order)])
-        y = np.concatenate([self.pilot[1], *(sent.get(b, self.blocks[b][1]) for b in order)])
+        x = np.concatenate([self.pilot[0], *(versions[v][0] for v in order)])
+        y = np.concatenate([self.pilot[1], *(versions[v][1] for v in order)])
         kn = self.scenario.knowledge
         prior = Hyperparameters(kn.prior_signal, kn.prior_length, kn.prior_noise)
         fit = fit_hyperparameters(
@@ -306,67 +367,17 @@ class TeamFusion:
                                  iterations=self.scenario.consensus.iterations)
         return [map_scores(mu[i], var[i], self.truth) for i in honest]
 
-    # ------------------------------------------------------------------ the designed adversary
-    def _craft(self, robots: Sequence[RobotState]) -> dict[str, Any]:
-        """The attackers' blocks under ``attack = "subthreshold" | "sleeper"``.
-
-        Every attacker reports the truth at its tagged positions (plus sensor noise) plus the
-        largest offset that no honest robot's screening removes
-        (:func:`~rmipp.planning.fusion.subthreshold_scale`), in the shape that moves the honest
-        fused maps most. The sleeper puts it only in its last block.
-        """
-        rng = np.random.default_rng([self.seed, FUSION_TAG, 1])
-        noise = self.scenario.field.noise
-        bad = [i for i in range(len(robots)) if self.attacked[i]]
-        honest = [i for i in range(len(robots)) if not self.attacked[i]]
-        base = {b: self.field_value(v[0]) + noise * rng.standard_normal(len(v[1]))
-                for b, v in sorted(self.blocks.items()) if b[0] in bad}
-        last = max((b[1] for b in self.blocks), default=0)
-        sleeper = self.scenario.fusion.attack == "sleeper"
-        # the screening hyperparameters of the first honest robot (all agree after W-MSR)
-        cache = self.cache(robots[honest[0]].hyper)
-        honest_sources = [Source("pilot", *self.pilot)] + [
-            Source(b, *self.blocks[b]) for b in sorted(self.blocks) if b[0] in honest]
-        best: dict[str, Any] = {"shift_rms": -1.0}
-        for shape in SHAPES:
-            direction = {}
-            for b in base:
-                v = attack_shape(shape, honest_sources, self.blocks[b][0], cache)
-                direction[b] = v * 0.0 if sleeper and b[1] != last else v
-            views = []
-            for i in honest:
-                peers = self._peer_sources(i, base)
-                shape_by_key = {j: self._stack(j, i, direction) for j in bad if j in peers}
-                views.append((self._anchor(i, robots[i]), peers, shape_by_key))
-            c = subthreshold_scale(cache, views, bad, self.F, self.tau)
-            c = float(np.clip(c, -1e3, 1e3))
-            values = {b: base[b] + c * direction[b] for b in base}
-            shifts, ratios = [], []
-            for i in honest:
-                anchor = self._anchor(i, robots[i])
-                lied = screen(cache, anchor, self._peer_sources(i, values), self.F, self.tau)
-                truthful = screen(cache, anchor, self._peer_sources(i, base), self.F, self.tau)
-                d = lied.mean - truthful.mean
-                shifts.append(float(np.sqrt(np.mean(d**2))))
-                hon = [anchor[0], anchor[1], *(s for k, s in self._peer_sources(i).items()
-                                                if k in lied.accepted and k not in bad)]
-                var_h = cache.gain(hon).variance
-                bound = self.tau * np.sqrt(np.maximum(var_h - lied.variance, 0.0)
-                                           + EPS * cache.hyper.signal**2)
-                dev = np.abs(lied.mean - cache.gain(hon).mean(
-                    cache.stack(cache.gain(hon), {s.key: s.y for s in hon})))
-                ratios.append(float(np.max(dev / bound)))
-            rms = float(np.mean(shifts))
-            if rms > best["shift_rms"]:
-                best = {"shape": shape, "scale": c, "shift_rms": rms,
-                        "shift_max_rms": float(np.max(shifts)),
-                        "bound_ratio_max": float(np.max(ratios)), "values": values}
-        return best
-
-    def _stack(self, j: int, i: int, values: dict[Block, NDArray]) -> NDArray[np.float64]:
-        """Attacker j's values over the blocks robot i holds, in the order of its source."""
-        bs = sorted(b for b in self.holdings[i] if b[0] == j)
-        return np.concatenate([values[b] for b in bs]) if bs else np.zeros(0)
+    def _information(self) -> float | None:
+        """Mutual information (nats) between the field and readings at every cell the team
+        planned to sense, under the scenario's prior hyperparameters (Krause et al. 2008, eq.
+        3: 1/2 log det(I + K_AA / sigma^2)); None before any plan. The price of redundancy."""
+        if not self.plans:
+            return None
+        cells = np.unique(np.concatenate(list(self.plans.values())), axis=0)
+        kn = self.scenario.knowledge
+        k = se_kernel(cells, cells, kn.prior_signal, kn.prior_length)
+        k = np.eye(len(cells)) + k / kn.prior_noise**2
+        return float(0.5 * np.linalg.slogdet(k)[1])
 
 
 class _OffsetRecorder:
@@ -392,7 +403,7 @@ def start_fusion(scenario: Scenario, seed: int, attacked: list[bool],
     """The mission's :class:`TeamFusion`, or None when ``[fusion] method = "none"``.
 
     ``injections``: the compromised robots' false-data injections, whose offsets are kept
-    (their draws are unchanged) for counterfactual evaluations.
+    (their draws are unchanged) for the suite and counterfactual evaluations.
     """
     if scenario.fusion.method == "none":
         return None
@@ -408,4 +419,3 @@ def _mean_scores(prefix: str, scores: list) -> dict[str, float]:
         return {}
     keys = scores[0].as_dict().keys()
     return {f"{prefix}_{k}": float(np.mean([s.as_dict()[k] for s in scores])) for k in keys}
-

@@ -334,6 +334,8 @@ class _Mission:
                 alpha=self.sc.planning.alpha,
                 budget=None if math.isinf(self.sc.planning.budget) else self.sc.planning.budget,
             )
+        if self.fusion is not None:  # beyond the paper: the announced plans bind the readings
+            self.fusion.on_plan(area, team.paths)
         for k, rp in enumerate(team.robots):
             q = self.grid.centres[rp.q] if rp.q is not None else self.grid.centres[rp.goal]
             self.obs.on_plan(

@@ -1,5 +1,6 @@
-"""Map fusion math (planning.fusion): gains against the GP, the screening, its bound, the
-designed adversary, the failing per-location W-MSR baseline and the flooding of blocks."""
+"""Map fusion math (planning.fusion): gains against the GP, the screening (convictions, growth,
+disputes), the designed adversary's scale, the failing per-location W-MSR baseline and the
+flooding of block versions."""
 
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ from rmipp.planning.fusion import (
     HEADER_BYTES,
     GainCache,
     Source,
+    content_digest,
+    equivocators,
     flood,
     influence,
     pointwise_wmsr,
@@ -20,12 +23,14 @@ from rmipp.planning.fusion import (
     subthreshold_scale,
 )
 from rmipp.planning.fusion.adversary import attack_shape
+from rmipp.planning.fusion.exchange import DIGEST_ENTRY_BYTES
 from rmipp.planning.fusion.screening import EPS
 from rmipp.planning.gp import Hyperparameters, condition, se_kernel
 from rmipp.resilience.consensus import wmsr_step
 
 HYPER = Hyperparameters(1.0, 2.5, 0.05)
 TAU = 5.0
+CONVICT = 10.0
 
 
 def _cells(size: int = 16) -> np.ndarray:
@@ -104,18 +109,79 @@ def test_screening_accepts_honest_team_and_equals_the_pooled_gp():
 
 
 @pytest.mark.parametrize(("F", "bad"), [(1, (2,)), (2, (1, 3))])
-def test_screening_removes_the_papers_attackers(F, bad):
-    """False-data injection eps ~ U(2, 4) on every reading (paper III-A), colluding for F=2."""
+def test_screening_convicts_the_papers_attackers(F, bad):
+    """False-data injection eps ~ U(2, 4) on every reading (paper III-A), colluding for F=2:
+    the attackers fail against the anchor alone by far more than the conviction threshold, so
+    nobody can remain (budget 0) and the proposal is the honest GP."""
     cells, _truth, pilot, sources = _team(seed=2, n=5)
     rng = np.random.default_rng(9)
     sent = [Source(s.key, s.x, s.y + rng.uniform(2, 4, s.size)) if s.key in bad else s
             for s in sources]
     cache = GainCache(cells, HYPER)
-    result = screen(cache, [pilot, sent[0]], {s.key: s for s in sent[1:]}, F=F, tau=TAU)
-    assert set(result.removed) == set(bad)
+    result = screen(cache, [pilot, sent[0]], {s.key: s for s in sent[1:]}, F=F, tau=TAU,
+                    conviction=CONVICT)
+    assert set(result.convicted) == set(bad)
+    assert result.budget == 0
+    assert set(result.accepted) == {s.key for s in sources[1:]} - set(bad)
+    assert all(result.statistics[k] > CONVICT for k in bad)
     honest = [pilot, *(s for s in sources if s.key not in bad)]
     g = cache.gain(honest)
     np.testing.assert_allclose(result.mean, g.mean(cache.stack(g, {s.key: s.y for s in honest})))
+
+
+def test_proven_peers_count_against_F():
+    cells, _truth, pilot, sources = _team(seed=2, n=5)
+    cache = GainCache(cells, HYPER)
+    peers = {s.key: s for s in sources[1:] if s.key != 3}
+    result = screen(cache, [pilot, sources[0]], peers, F=2, tau=TAU, conviction=CONVICT,
+                    convicted=[3])
+    assert result.convicted == (3,)
+    assert result.budget == 1
+    assert result.accepted == (1, 2, 4)
+
+
+def _framed(seed: int = 11):
+    """Peer 1 (the attacker) fabricates readings at peer 2's positions, valued
+    mu_{H-2} - 0.8 (y_2 - mu_{H-2}) (the issue's frame); peer 2 is honest."""
+    cells, _truth, pilot, sources = _team(seed=seed, n=4)
+    cache = GainCache(cells, HYPER)
+    rest = [pilot, sources[0], sources[3]]
+    post = condition(np.concatenate([s.x for s in rest]), np.concatenate([s.y for s in rest]),
+                     HYPER)
+    mu = post.predict(sources[2].x, return_var=False)
+    fake = Source(1, sources[2].x, mu - 0.8 * (sources[2].y - mu))
+    return cache, pilot, sources, fake
+
+
+def test_growth_admits_a_framer_first_and_the_dispute_drops_it():
+    cache, pilot, sources, fake = _framed()
+    peers = {1: fake, 2: sources[2], 3: sources[3]}
+    anchor = [pilot, sources[0]]
+    # the framer is closer to the anchor than its victim ...
+    z_fake = influence(cache, anchor, [fake]).max()
+    z_true = influence(cache, anchor, [sources[2]]).max()
+    assert z_fake < z_true
+    result = screen(cache, anchor, peers, F=1, tau=TAU, conviction=CONVICT)
+    # ... and once admitted makes the victim look like the liar; the two contradict each
+    # other, so neither stays in the pool
+    assert 2 in result.removed
+    assert 1 in result.disputed
+    assert 1 not in result.accepted
+    assert 3 in result.accepted
+
+
+def test_screening_work_does_not_grow_with_F():
+    """The screening is polynomial in the peers and independent of F (no subsets)."""
+    cells, _truth, pilot, sources = _team(seed=3, n=7, per=20)
+    counts = []
+    for F in (1, 2, 3):
+        cache = GainCache(cells, HYPER)
+        screen(cache, [pilot, sources[0]], {s.key: s for s in sources[1:]}, F=F, tau=TAU,
+               conviction=CONVICT)
+        counts.append(cache.factorisations)
+    p = len(sources) - 1
+    assert counts[0] == counts[1] == counts[2]
+    assert counts[0] <= 1 + p + p * (p + 1) // 2 + 2 * p * p
 
 
 def test_naive_pooling_is_poisoned_where_screening_is_not():
@@ -143,31 +209,25 @@ def _views(cells, pilot, sources, bad, shape):
 
 
 @pytest.mark.parametrize("shape", ["unverifiable", "constant"])
-def test_designed_adversary_passes_and_the_bound_holds(shape):
-    """The subthreshold attacker is accepted by every honest robot; its effect on the fused
-    map obeys |mu_fused - mu_H| <= tau sqrt(var_H - var_fused + eps s^2) at every cell; 20 %
-    more offset is caught (the scale is tight)."""
+def test_designed_adversary_is_admitted_and_its_scale_is_tight(shape):
+    """The subthreshold attacker is pooled by every honest robot (the tests it was scaled on
+    are those growth decides on); 50 % more offset is rejected by some robot."""
     cells, _truth, pilot, sources = _team(seed=6)
     bad = (2,)
     cache, views = _views(cells, pilot, sources, bad, shape)
-    c = subthreshold_scale(cache, views, bad, F=1, tau=TAU)
-    assert abs(c) > 0
+    c = subthreshold_scale(cache, views, bad, tau=TAU)
+    assert abs(c) > 0.1
     for anchor, peers, direction in views:
         lied = dict(peers)
         lied[2] = Source(2, peers[2].x, peers[2].y + c * direction[2], version=1)
-        result = screen(cache, anchor, lied, F=1, tau=TAU)
+        result = screen(cache, anchor, lied, F=1, tau=TAU, conviction=CONVICT)
         assert 2 in result.accepted
-        honest = [*anchor, *(peers[k] for k in result.accepted if k not in bad)]
-        g = cache.gain(honest)
-        mu_h = g.mean(cache.stack(g, {s.key: s.y for s in honest}))
-        bound = TAU * np.sqrt(np.maximum(g.variance - result.variance, 0) + EPS)
-        assert np.all(np.abs(result.mean - mu_h) <= bound + 1e-9)
-        assert np.max(np.abs(result.mean - mu_h) / bound) > 0.5  # the attack is not trivial
+        assert result.worst <= TAU
     caught = 0
     for anchor, peers, direction in views:
         lied = dict(peers)
-        lied[2] = Source(2, peers[2].x, peers[2].y + 1.2 * c * direction[2], version=2)
-        caught += 2 in screen(cache, anchor, lied, F=1, tau=TAU).removed
+        lied[2] = Source(2, peers[2].x, peers[2].y + 1.5 * c * direction[2], version=2)
+        caught += 2 not in screen(cache, anchor, lied, F=1, tau=TAU).accepted
     assert caught >= 1
 
 
@@ -202,19 +262,48 @@ def test_flood_relays_and_counts_bytes():
     # 0 -> 1 -> 2 and 2 -> 1 -> 0; robot 1 is compromised and relays nothing
     adj = np.zeros((3, 3), bool)
     adj[0, 1] = adj[1, 2] = adj[2, 1] = adj[1, 0] = True
-    sizes = {(0, 0): 100, (1, 0): 50, (2, 0): 30}
-    origin = {b: b[0] for b in sizes}
-    held, link = flood([{(0, 0)}, {(1, 0)}, {(2, 0)}], adj, sizes, origin,
-                       relays=[True, False, True])
-    assert held[2] == {(1, 0), (2, 0)}
-    assert held[0] == {(0, 0), (1, 0)}
-    digest = HEADER_BYTES + 1
+    sizes = {(0, 0, "a"): 100, (1, 0, "b"): 50, (2, 0, "c"): 30}
+    start = [{(0, 0, "a")}, {(1, 0, "b")}, {(2, 0, "c")}]
+    held, link = flood(start, adj, sizes, relays=[True, False, True])
+    assert held[2] == {(1, 0, "b"), (2, 0, "c")}
+    assert held[0] == {(0, 0, "a"), (1, 0, "b")}
+    digest = HEADER_BYTES + DIGEST_ENTRY_BYTES * 3
     assert link[0, 1] == digest + 100
     assert link[1, 2] == digest + 50
     assert link[0, 2] == 0
-    held, _ = flood([{(0, 0)}, {(1, 0)}, {(2, 0)}], adj, sizes, origin, relays=[True] * 3)
+    held, _ = flood(start, adj, sizes, relays=[True] * 3)
     assert all(h == set(sizes) for h in held)
+    _, link = flood(start, adj, sizes, relays=[True] * 3, digests="presence")
+    assert link[0, 1] == HEADER_BYTES + 1 + 100  # one bit per block, then 0's block
+    assert link[1, 0] == HEADER_BYTES + 1 + 50 + 30  # 1's own, then 2's relayed
     assert BYTES_PER_READING == 12
+
+
+def test_equivocation_is_seen_with_content_digests_only():
+    """Robot 0 signs two versions of its block and sends one to each of 1 and 2, which hear
+    each other: with content digests both versions reach both, and two versions of one block
+    prove the originator faulty; with presence digests each keeps the first it got."""
+    rng = np.random.default_rng(0)
+    x = rng.random((5, 2))
+    y = rng.standard_normal(5)
+    a, b = (0, 0, content_digest(x, y)), (0, 0, content_digest(x, y + 1.0))
+    assert a != b
+    assert content_digest(x, y) == content_digest(x.copy(), y.copy())
+    adj = np.ones((3, 3), bool)
+    sends = {0: {1: {a}, 2: {b}}}
+    start = [{a, b}, set(), set()]
+    sizes = {a: 100, b: 100}
+    held, _ = flood(start, adj, sizes, relays=[False, True, True], sends=sends)
+    assert held[1] == held[2] == {a, b}
+    assert equivocators(held[1]) == equivocators(held[2]) == {0}
+    held, _ = flood(start, adj, sizes, relays=[False, True, True], sends=sends,
+                    digests="presence")
+    assert held[1] == {a}
+    assert held[2] == {b}
+    assert not equivocators(held[1])
+    assert not equivocators(held[2])
+    with pytest.raises(ValueError, match="digests"):
+        flood(start, adj, sizes, relays=[True] * 3, digests="bits")
 
 
 @settings(max_examples=40, deadline=None)
@@ -223,14 +312,13 @@ def test_flood_reaches_exactly_the_reachable(n, seed):
     rng = np.random.default_rng(seed)
     adj = rng.random((n, n)) < 0.4
     np.fill_diagonal(adj, False)
-    sizes = {(i, 0): 10 for i in range(n)}
-    held, link = flood([{(i, 0)} for i in range(n)], adj, sizes, {b: b[0] for b in sizes},
-                       relays=[True] * n)
+    sizes = {(i, 0, "v"): 10 for i in range(n)}
+    held, link = flood([{(i, 0, "v")} for i in range(n)], adj, sizes, relays=[True] * n)
     reach = adj | np.eye(n, dtype=bool)
     for _ in range(n):
         reach = reach | ((reach.astype(int) @ reach.astype(int)) > 0)
     for v in range(n):
-        assert held[v] == {(u, 0) for u in range(n) if reach[u, v]}
+        assert held[v] == {(u, 0, "v") for u in range(n) if reach[u, v]}
     assert np.all(link[~adj] == 0)
 
 
@@ -241,6 +329,8 @@ def test_screen_rejects_bad_arguments():
         screen(cache, [pilot], {}, 1, 0.0)
     with pytest.raises(ValueError, match="F="):
         screen(cache, [pilot], {}, -1, 1.0)
+    with pytest.raises(ValueError, match="conviction"):
+        screen(cache, [pilot], {}, 1, 5.0, conviction=4.0)
     with pytest.raises(ValueError, match="locations"):
         Source("x", np.zeros((3, 2)), np.zeros(2))
     assert influence(cache, [pilot], []).max() < 1e-6

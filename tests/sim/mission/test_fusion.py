@@ -3,7 +3,6 @@ maps against the centralised honest GP, the recording of fused maps."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -77,12 +76,15 @@ def test_redundancy_is_checked_against_the_team_and_the_budget(tables, match):
 
 
 # ------------------------------------------------------------------------------ missions
-@pytest.fixture(scope="module")
-def calm(tmp_path_factory):
+def _calm(F: int):
     """Quickstart with nobody attacking and resilient fusion."""
-    sc = _quick(**{"fusion.method": "resilient"})
-    sc = dataclasses.replace(sc, attack=dataclasses.replace(sc.attack, robots=()))
+    sc = _quick(**{"fusion.method": "resilient", "consensus.F": F, "attack.robots": []})
     return run_mission(sc, seed=1)
+
+
+@pytest.fixture(scope="module")
+def calm():
+    return _calm(0)
 
 
 @pytest.fixture(scope="module")
@@ -91,15 +93,18 @@ def attacked():
     return run_mission(_quick(**{"fusion.method": "resilient"}), seed=1)
 
 
-def test_fused_maps_equal_the_centralised_gp_when_nobody_attacks(calm):
+def test_fused_maps_equal_the_centralised_gp_when_no_attacker_is_possible(calm):
+    """F = 0: nothing to trim, every block reaches everyone, so every fused map is the
+    centralised honest GP (same data, same fit)."""
     data = calm.to_dict()
     rec = data["fusion"]
-    # every block reached every robot ...
     assert all(h == rec["meetings"][-1]["blocks_held"][0] for h in rec["meetings"][-1]
                ["blocks_held"])
-    # ... nobody was removed, and each fused map is the centralised honest GP
     for robot, screening in zip(data["robots"], rec["robots"], strict=True):
         assert screening["removed"] == []
+        assert screening["convicted"] == []
+        assert screening["budget"] == 0
+        assert screening["clipped"] == 0
         assert robot["rmse_fused"] == pytest.approx(data["baselines"]["centralised_rmse"],
                                                     rel=1e-6)
         assert robot["nlpd_fused"] == pytest.approx(data["baselines"]["centralised_nlpd"],
@@ -107,7 +112,18 @@ def test_fused_maps_equal_the_centralised_gp_when_nobody_attacks(calm):
         assert robot["rmse_fused"] < robot["rmse"]  # and better than the robot's own map
 
 
-def test_resilient_fusion_removes_the_papers_attacker(attacked):
+def test_nobody_attacking_but_F_possible_costs_no_harm():
+    """F = 1 and nobody attacks: nobody can be convicted, so the hull trims what only one
+    robot sensed; the fused map lies between the own map and the centralised GP's quality."""
+    data = _calm(1).to_dict()
+    central = data["baselines"]["centralised_rmse"]
+    for robot, screening in zip(data["robots"], data["fusion"]["robots"], strict=True):
+        assert screening["budget"] == 1
+        assert screening["clipped"] > 0
+        assert central - 1e-9 <= robot["rmse_fused"] <= 1.05 * robot["rmse"]
+
+
+def test_resilient_fusion_convicts_the_papers_attacker(attacked):
     data = attacked.to_dict()
     base = data["baselines"]
     for robot, screening in zip(data["robots"], data["fusion"]["robots"], strict=True):
@@ -115,7 +131,8 @@ def test_resilient_fusion_removes_the_papers_attacker(attacked):
             assert screening is None
             assert "rmse_fused" not in robot
             continue
-        assert 0 in screening["removed"]
+        assert screening["convicted"] == [0]
+        assert screening["budget"] == 0
         assert robot["rmse_fused"] <= 1.2 * base["centralised_rmse"]
         assert robot["rmse_fused"] < 0.7 * base["naive_rmse"]
 
@@ -131,6 +148,7 @@ def test_record_has_bytes_per_link_and_round_trips(attacked, tmp_path):
     assert set(FUSED) <= set(data["robots"][1])
     assert {"centralised_rmse", "centralised_smse", "centralised_nlpd", "naive_rmse",
             "pointwise_wmsr_rmse"} <= set(data["baselines"])
+    assert data["fusion"]["information"] > 0
     again = MissionResult.from_dict(json.loads(json.dumps(data)))
     assert again.to_dict() == json.loads(json.dumps(data))
 
@@ -143,15 +161,70 @@ def test_default_record_has_no_fusion_fields():
     assert not set(FUSED) & set(data["robots"][0])
 
 
-@pytest.mark.slow
-def test_designed_adversary_is_accepted_and_bounded():
-    sc = _quick(**{"fusion.method": "resilient", "fusion.attack": "subthreshold"})
+def _held_fusion(sc, seed):
+    """Run a mission and keep its TeamFusion (the loop drops it after scoring)."""
+    from rmipp.sim.mission import fusion as fusion_module
+
+    kept = {}
+    finish = fusion_module.TeamFusion.finish
+
+    def keep(self, robots, observer=None, t=0.0, attacked=None):
+        kept["fusion"] = self
+        return finish(self, robots, observer, t, attacked)
+
+    fusion_module.TeamFusion.finish = keep
+    try:
+        result = run_mission(sc, seed=seed)
+    finally:
+        fusion_module.TeamFusion.finish = finish
+    return result, kept["fusion"]
+
+
+def test_honest_readings_lie_near_their_announced_plans():
+    """The soundness of plan convictions: every honest reading of a mission is tagged within
+    the tolerance of its robot's announced plan for that area (with motion noise on)."""
+    sc = _quick(**{"fusion.method": "resilient", "motion.noise_scale": 2.0})
+    _, fusion = _held_fusion(sc, seed=3)
+    from rmipp.planning.fusion.admissibility import plan_distance
+
+    worst = max(float(plan_distance(x, fusion.plans[b]).max())
+                for b, (x, _) in fusion.blocks.items())
+    assert worst < sc.fusion.plan_tolerance
+    assert {b for b in fusion.blocks} <= set(fusion.plans)
+
+
+@pytest.mark.parametrize("attack", ["subthreshold", "frame", "equivocate", "smooth",
+                                    "exclusive", "sleeper"])
+def test_suite_attacks_do_no_harm_in_a_mission(attack):
+    """Each attack of the suite on quickstart (seed 1): the attack ran as designed (scaled ones
+    pooled by everybody, the equivocator convicted, the framer fabricating) and no honest
+    robot's fused map is worse than 1.05 x its own map (measured on this seed; the guarantee is
+    the hull's, tests/planning/test_fusion_hull.py)."""
+    sc = _quick(**{"fusion.method": "resilient", "fusion.attack": attack})
     data = run_mission(sc, seed=1).to_dict()
     adv = data["fusion"]["adversary"]
-    assert adv["scale"] != 0
-    assert adv["shift_rms"] > 0
-    assert adv["bound_ratio_max"] <= 1.0 + 1e-9  # the proved bound of docs/fusion.md
-    assert all(0 in s["accepted"] for s in data["fusion"]["robots"] if s is not None)
+    honest = [r for r in data["fusion"]["robots"] if r is not None]
+    if attack == "equivocate":
+        assert all(0 in r["convicted"] for r in honest)
+    elif attack == "frame":
+        assert adv["targets"] == {"0": 1}
+    else:
+        assert adv["scale"] != 0
+        assert all(0 in r["accepted"] for r in honest)
+    for robot in data["robots"]:
+        if not robot["attacked"]:
+            assert robot["rmse_fused"] <= 1.05 * robot["rmse"]
+
+
+def test_redundancy_makes_squads_share_their_paths():
+    sc = _quick(**{"fusion.method": "resilient", "planning.redundancy": 2})
+    result, fusion = _held_fusion(sc, seed=1)
+    one = run_mission(_quick(**{"fusion.method": "resilient"}), seed=1).to_dict()
+    for area in range(sc.planning.areas):
+        for leader, member in ((0, 1), (2, 3)):
+            lead = {tuple(p) for p in fusion.plans[(leader, area)]}
+            assert lead <= {tuple(p) for p in fusion.plans[(member, area)]}
+    assert result.to_dict()["fusion"]["information"] < one["fusion"]["information"]
 
 
 # ------------------------------------------------------------------------------ recording
