@@ -278,6 +278,7 @@ def plan_team(
     budget: float | None = None,
     symmetric: bool = True,
     gains: Sequence[GainFunction] | None = None,
+    redundancy: int = 1,
 ) -> TeamPlan:
     """Sequential greedy informative paths for the team over one area (paper Alg. 1 l. 15-19).
 
@@ -316,6 +317,9 @@ def plan_team(
         ``gains[k](candidates, sensed) -> (N,)`` instead of a covariance: robot k's information
         gains (for example :class:`planning.local_information.LocalGains`, which needs no N x N
         matrix).
+    redundancy : int
+        1 (default): the paper's planner. k > 1: squads of at least k robots share every path
+        (:func:`planning.redundancy.plan_redundant`, beyond the paper).
 
     Returns
     -------
@@ -334,6 +338,12 @@ def plan_team(
     Deterministic: ties in gain go to the lowest cell index, Dijkstra ties follow networkx's
     order over the grid's sorted adjacency.
     """
+    if redundancy != 1:  # beyond the paper; imported here, the module builds on this one
+        from rmipp.planning.redundancy import plan_redundant
+
+        return plan_redundant(grid, starts=starts, goals=goals, area_cells=area_cells,
+                              redundancy=redundancy, covariances=covariances, sensed=sensed,
+                              alpha=alpha, budget=budget, symmetric=symmetric, gains=gains)
     s_all = _cell_list(grid, np.atleast_1d(starts), "starts")
     t_all = _cell_list(grid, np.atleast_1d(goals), "goals")
     n = len(s_all)

@@ -333,6 +333,7 @@ class _Mission:
                 sensed=[self.sensed_cells(r) for r in self.robots],
                 alpha=self.sc.planning.alpha,
                 budget=None if math.isinf(self.sc.planning.budget) else self.sc.planning.budget,
+                redundancy=self.sc.planning.redundancy,
             )
         if self.fusion is not None:  # beyond the paper: the announced plans bind the readings
             self.fusion.on_plan(area, team.paths)
