@@ -35,6 +35,7 @@ and with ``method = "none"`` nothing of this runs.
 from __future__ import annotations
 
 import copy
+import hashlib
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -100,6 +101,9 @@ class TeamFusion:
     unions: list[tuple[int, NDArray[np.bool_]]] = field(default_factory=list)
     seen: list[int] = field(default_factory=list)
     _caches: dict[Hyperparameters, GainCache] = field(default_factory=dict)
+    #: Fitted maps and baselines by their inputs; shallow copies (counterfactuals, the suite's
+    #: evaluations of other attacks) share it, which is sound since every key names its data.
+    _memo: dict[tuple, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = len(self.attacked)
@@ -225,7 +229,6 @@ class TeamFusion:
         versions, payload = self._payload(robots)
         holdings, meetings = self._replay(versions, payload.sends if payload else None)
         received = self._received(versions)
-        self._fits: dict[tuple, tuple[NDArray, NDArray]] = {}
         per_robot: list[dict[str, float] | None] = [None] * n
         screens: list[dict[str, Any] | None] = [None] * n
         naive_scores = []
@@ -275,18 +278,9 @@ class TeamFusion:
         mean, var = self._fused_map(chosen, received.versions, _rounded(robot.hyper))
         clipped = np.zeros(mean.size, dtype=bool)
         if result.budget > 0:
-            anchor = view.anchor
-            x0 = np.concatenate([s.x for s in anchor])
-            y0 = np.concatenate([s.y for s in anchor])
-            own = condition(x0, y0, robot.hyper).predict(self.centres, return_var=False)
-            maps = []
-            for j in range(len(self.attacked)):
-                if j == i or j in result.convicted:
-                    continue
-                s = view.peers.get(j)
-                maps.append(own if s is None or not s.size else condition(
-                    np.concatenate([x0, s.x]), np.concatenate([y0, s.y]), robot.hyper
-                ).predict(self.centres, return_var=False))
+            own = self._single(view.anchor, None, robot.hyper)
+            maps = [self._single(view.anchor, view.peers.get(j), robot.hyper)
+                    for j in range(len(self.attacked)) if j != i and j not in result.convicted]
             mean, var, clipped = clip_to_hull(mean, var, own, np.array(maps), result.budget)
         info = {"accepted": [int(k) for k in result.accepted],
                 "removed": [int(k) for k in result.removed],
@@ -296,6 +290,19 @@ class TeamFusion:
                 "worst_statistic": float(result.worst),
                 "clipped": float(np.mean(clipped[self.free]))}
         return mean, var, info
+
+    def _single(self, anchor: list[Source], peer: Source | None, hyper: Hyperparameters
+                ) -> NDArray[np.float64]:
+        """The GP mean at every cell of ``anchor`` and one ``peer`` (none: the own map) under
+        ``hyper`` (memoised by content)."""
+        sources = [*anchor, *([peer] if peer is not None and peer.size else [])]
+        x = np.concatenate([s.x for s in sources])
+        y = np.concatenate([s.y for s in sources])
+        key = ("single", hashlib.sha256(x.tobytes() + y.tobytes()).hexdigest(),
+               tuple(hyper.as_array()))
+        if key not in self._memo:
+            self._memo[key] = condition(x, y, hyper).predict(self.centres, return_var=False)
+        return self._memo[key]
 
     def _truthful_honest(self) -> dict[Version, tuple[NDArray, NDArray]]:
         return {v: xy for v, xy in self._truthful().items() if not self.attacked[v[0]]}
@@ -340,9 +347,9 @@ class TeamFusion:
         same order as the centralised baseline, so equal sets give equal maps.
         """
         order = sorted(chosen, key=version_order)
-        key = (tuple(order), start)
-        if key in self._fits:
-            return self._fits[key]
+        key = ("fit", tuple(order), start)
+        if key in self._memo:
+            return self._memo[key]
         x = np.concatenate([self.pilot[0], *(versions[v][0] for v in order)])
         y = np.concatenate([self.pilot[1], *(versions[v][1] for v in order)])
         kn = self.scenario.knowledge
@@ -353,19 +360,23 @@ class TeamFusion:
             seed=np.random.default_rng([self.seed, FUSION_TAG]),
         )
         mean, var = condition(x, y, fit.hyper).predict(self.centres, return_var=True)
-        self._fits[key] = (mean, var)
+        self._memo[key] = (mean, var)
         return mean, var
 
     def _pointwise(self, robots: Sequence[RobotState], union: NDArray[np.bool_],
                    honest: list[int]) -> list:
         """Per-location W-MSR on the robots' own maps over the final meeting's graph."""
+        key = ("pointwise", tuple(self.attacked))
+        if key in self._memo:
+            return self._memo[key]
         maps = [condition(*r.data(), r.hyper).predict(self.cells, return_var=True)
                 for r in robots]
         means = np.array([m for m, _ in maps])
         variances = np.array([v for _, v in maps])
         mu, var = pointwise_wmsr(means, variances, union, self.F, attacked=self.attacked,
                                  iterations=self.scenario.consensus.iterations)
-        return [map_scores(mu[i], var[i], self.truth) for i in honest]
+        self._memo[key] = [map_scores(mu[i], var[i], self.truth) for i in honest]
+        return self._memo[key]
 
     def _information(self) -> float | None:
         """Mutual information (nats) between the field and readings at every cell the team
