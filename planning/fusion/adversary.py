@@ -109,11 +109,9 @@ def subthreshold_scale(
         if len(mine) > 1:
             tests.append(([*anchor, *honest], mine))
         for rest, extra in tests:
-            g_rest, g_all = cache.gain(rest), cache.gain([*rest, *extra])
-            d0 = g_all.mean(cache.stack(g_all, vals0)) - g_rest.mean(cache.stack(g_rest, vals0))
-            d1 = g_all.mean(cache.stack(g_all, vals1)) - g_rest.mean(cache.stack(g_rest, vals1))
-            sd = np.sqrt(np.maximum(g_rest.variance - g_all.variance, 0.0)
-                         + EPS * cache.hyper.signal**2)
+            step = cache.conditional(rest, extra)
+            d0, d1 = step.change(vals0), step.change(vals1)
+            sd = np.sqrt(step.reduction + EPS * cache.hyper.signal**2)
             for sign in (1.0, -1.0):
                 best[sign] = min(best[sign], _upper(d0, d1, bound_tau * sd, sign))
     up, down = best[1.0], best[-1.0]

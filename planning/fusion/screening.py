@@ -91,11 +91,9 @@ def influence(
         ``|D_B(x)| / sqrt(var_R(x) - var_RB(x) + EPS s^2)`` (see the module docstring).
     """
     vals = values if values is not None else {s.key: s.y for s in [*rest, *extra]}
-    g_rest = cache.gain(rest)
-    g_all = cache.gain([*rest, *extra])
-    d = g_all.mean(cache.stack(g_all, vals)) - g_rest.mean(cache.stack(g_rest, vals))
-    spread = np.maximum(g_rest.variance - g_all.variance, 0.0) + EPS * cache.hyper.signal**2
-    return np.abs(d) / np.sqrt(spread)
+    step = cache.conditional(rest, extra)  # no factorisation of rest + extra
+    spread = step.reduction + EPS * cache.hyper.signal**2
+    return np.abs(step.change(vals)) / np.sqrt(spread)
 
 
 @dataclass(frozen=True)

@@ -334,3 +334,26 @@ def test_screen_rejects_bad_arguments():
     with pytest.raises(ValueError, match="locations"):
         Source("x", np.zeros((3, 2)), np.zeros(2))
     assert influence(cache, [pilot], []).max() < 1e-6
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_conditional_update_equals_the_whole_set_posterior(seed):
+    """What B adds to R by the two-stage update (no factorisation of R + B) equals the
+    difference of the two posteriors computed from scratch, mean and variance."""
+    cells, _, pilot, sources = _team(seed=seed)
+    cache = GainCache(cells, HYPER)
+    rest, extra = [pilot, sources[0], sources[1]], [sources[3], sources[2]]
+    values = {s.key: s.y for s in [*rest, *extra]}
+    step = cache.conditional(rest, extra)
+    x_r = np.concatenate([s.x for s in rest])
+    y_r = np.concatenate([s.y for s in rest])
+    before = condition(x_r, y_r, HYPER).predict(cells, return_var=True)
+    after = condition(np.concatenate([x_r, *(s.x for s in extra)]),
+                      np.concatenate([y_r, *(s.y for s in extra)]), HYPER).predict(
+        cells, return_var=True)
+    np.testing.assert_allclose(step.change(values), after[0] - before[0], atol=1e-8)
+    np.testing.assert_allclose(step.reduction, before[1] - after[1], atol=1e-8)
+    empty = cache.conditional([], [sources[2]])  # from the prior
+    alone = condition(sources[2].x, sources[2].y, HYPER).predict(cells, return_var=True)
+    np.testing.assert_allclose(empty.change(values), alone[0], atol=1e-8)
+    np.testing.assert_allclose(empty.reduction, HYPER.signal**2 - alone[1], atol=1e-8)
