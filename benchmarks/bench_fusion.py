@@ -4,8 +4,11 @@
   paper_n7_f2's world with n = 12, F = 3 (attackers 0, 4, 8), run with ``[fusion] method =
   "none"`` and ``"resilient"`` (the paper's attacker, and the costliest attack to craft,
   ``"subthreshold"``), same seed, offline caches warm; ``extra_info`` holds the CPU seconds of
-  the mission without fusion, of the fusion's ``finish`` and the ratio (with fusion) / (without).
-  The target (issue 29): fusion adds at most one mission's time, ratio <= 2.
+  the mission without fusion, of the fusion's ``finish``, of the part of it the robots compute
+  (``robots_cpu_s``: every honest robot's screening, proposal fit and hull; the rest is the
+  record's baselines: naive pooling, the centralised GP and per-location W-MSR, each with its own
+  fit, and the attack's crafting) and the ratios (with fusion) / (without), total and robots'
+  part only. The target (issue 29): fusion adds at most one mission's time, ratio <= 2.
 * ``test_screening_over_n_F_and_readings``: one robot's :func:`~rmipp.planning.fusion.screen`
   on a synthetic team (16 x 16 cells) for n in 4..16, F in 1..4 and 25..100 readings a robot:
   CPU seconds, GP factorisations, and the subsets the old guard would have tested,
@@ -59,27 +62,40 @@ def test_fusion_against_the_mission(benchmark, name, attack):
     # run resumes a saved first area (sim.mission.fork)
     run_mission(plain, seed=1)
     spent: list[float] = []
+    robots: list[float] = []
     finish = fusion_module.TeamFusion.finish
+    resilient = fusion_module.TeamFusion._resilient
 
     def timed_finish(self, *args, **kwargs):
         out, seconds = _cpu(lambda: finish(self, *args, **kwargs))
         spent.append(seconds)
         return out
 
+    def timed_resilient(self, *args, **kwargs):
+        out, seconds = _cpu(lambda: resilient(self, *args, **kwargs))
+        robots.append(seconds)
+        return out
+
     _, without = _cpu(lambda: run_mission(plain, seed=0))
     fusion_module.TeamFusion.finish = timed_finish
+    fusion_module.TeamFusion._resilient = timed_resilient
     try:
         _, with_fusion = _cpu(lambda: benchmark.pedantic(
             lambda: run_mission(fused, seed=0), rounds=1, iterations=1))
     finally:
         fusion_module.TeamFusion.finish = finish
+        fusion_module.TeamFusion._resilient = resilient
     ratio = with_fusion / without
+    mine = sum(robots)
+    own_ratio = (with_fusion - spent[-1] + mine) / without
     benchmark.extra_info.update({"mission_cpu_s": round(without, 3),
                                  "finish_cpu_s": round(spent[-1], 3),
+                                 "robots_cpu_s": round(mine, 3),
                                  "with_fusion_cpu_s": round(with_fusion, 3),
-                                 "ratio": round(ratio, 3)})
-    print(f"\n{name} {attack}: mission {without:.2f} s, finish {spent[-1]:.2f} s, "
-          f"with fusion {with_fusion:.2f} s, ratio {ratio:.2f}")
+                                 "ratio": round(ratio, 3), "robots_ratio": round(own_ratio, 3)})
+    print(f"\n{name} {attack}: mission {without:.2f} s, finish {spent[-1]:.2f} s (robots "
+          f"{mine:.2f} s), with fusion {with_fusion:.2f} s, ratio {ratio:.2f} (robots' part "
+          f"only {own_ratio:.2f})")
 
 
 def _team(n: int, per: int, seed: int = 0):

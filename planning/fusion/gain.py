@@ -210,6 +210,38 @@ class GainCache:
             self._conditionals.popitem(last=False)
         return out
 
+    def extend(self, rest: Iterable[Source], extra: Iterable[Source]) -> Gain:
+        """The :class:`Gain` of ``rest`` + ``extra`` from :meth:`conditional` (no new
+        factorisation of the whole: the Cholesky factor grows by a block, L_new = [[L, 0],
+        [P L, chol(S)]]), memoised as :meth:`gain` would memoise it."""
+        rest, extra = list(rest), sorted(extra, key=lambda s: repr(s.key))
+        ident = frozenset((s.key, s.version, s.size) for s in [*rest, *extra])
+        hit = self._gains.get(ident)
+        if hit is not None:
+            return hit
+        step = self.conditional(rest, extra)
+        base = step.base
+        if base.factor is None or not extra or sum(s.size for s in extra) == 0:
+            return self.gain([*rest, *extra])
+        h = self.hyper
+        xb = np.concatenate([s.x for s in extra])
+        k_bb = se_kernel(xb, xb, h.signal, h.length)
+        k_bb[np.diag_indices_from(k_bb)] += h.noise**2
+        low = np.tril(base.factor[0])
+        s_bb = k_bb - step.predictor @ se_kernel(base.positions, xb, h.signal, h.length)
+        corner = np.linalg.cholesky(s_bb)
+        r, b = low.shape[0], xb.shape[0]
+        factor = np.zeros((r + b, r + b))
+        factor[:r, :r], factor[r:, :r], factor[r:, r:] = low, step.predictor @ low, corner
+        matrix = np.hstack([base.matrix - step.innovation @ step.predictor, step.innovation])
+        sizes = [s.size for s in extra]
+        offsets = np.concatenate([base.offsets, base.offsets[-1] + np.cumsum(sizes)])
+        gain = Gain((*base.keys, *step.keys), offsets.astype(np.intp), matrix,
+                    np.maximum(base.variance - step.reduction, 0.0),
+                    np.concatenate([base.positions, xb]), (factor, True))
+        self._gains[ident] = gain
+        return gain
+
     @staticmethod
     def stack(gain: Gain, values: dict[Hashable, NDArray[np.float64]]) -> NDArray[np.float64]:
         """The value vector of ``gain``'s sources, taken from ``values`` by key."""

@@ -186,6 +186,7 @@ def screen(
         best = min(z, key=z.__getitem__)
         if z[best] > tau:
             break
+        cache.extend(base, [peers[best]])  # the next base, grown by a block
         accepted.append(best)
         waiting.remove(best)
     rejected = sorted(waiting, key=lambda k: -stats[k])

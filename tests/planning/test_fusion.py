@@ -357,3 +357,22 @@ def test_conditional_update_equals_the_whole_set_posterior(seed):
     alone = condition(sources[2].x, sources[2].y, HYPER).predict(cells, return_var=True)
     np.testing.assert_allclose(empty.change(values), alone[0], atol=1e-8)
     np.testing.assert_allclose(empty.reduction, HYPER.signal**2 - alone[1], atol=1e-8)
+
+
+def test_extended_gain_equals_the_gain_from_scratch():
+    """A gain grown by a block (Cholesky factor extended) predicts as the gain of the whole set
+    computed from scratch, and its factor serves the next conditional alike."""
+    cells, _, pilot, sources = _team(seed=5)
+    grown, fresh = GainCache(cells, HYPER), GainCache(cells, HYPER)
+    rest = [pilot, sources[0]]
+    g = grown.extend(rest, [sources[2]])
+    h = fresh.gain([*rest, sources[2]])
+    values = {s.key: s.y for s in [pilot, *sources]}
+    np.testing.assert_allclose(g.mean(grown.stack(g, values)), h.mean(fresh.stack(h, values)),
+                               atol=1e-9)
+    np.testing.assert_allclose(g.variance, h.variance, atol=1e-9)
+    assert grown.gain([sources[2], *rest]) is g  # memoised under the set
+    a = grown.conditional([*rest, sources[2]], [sources[3]])
+    b = fresh.conditional([*rest, sources[2]], [sources[3]])
+    np.testing.assert_allclose(a.change(values), b.change(values), atol=1e-9)
+    np.testing.assert_allclose(a.reduction, b.reduction, atol=1e-9)
