@@ -109,6 +109,38 @@ def price_rows(rows, configs) -> list[str]:
     return lines
 
 
+def summary_rows(rows) -> list[str]:
+    """Per attack and redundancy, over the five configurations: the worst fused / own ratio of
+    any honest robot, the runs with no harm, and worst / centralised (range of the per-config
+    means, and the largest of any run)."""
+    lines = ["| attack | redundancy | runs | largest fused/own | runs no harm | "
+             "worst/centralised, means per configuration | largest | runs within 1.3 |",
+             "|" + "---|" * 8]
+    for attack in ATTACKS:
+        for label in ("1", "F+1"):
+            harm, ratio, means = [], [], []
+            for (_name, k), cell in sorted(rows.items()):
+                if (k == 1) != (label == "1"):
+                    continue
+                got = [r for r in cell.values() if attack in r["attacks"]]
+                if not got:
+                    continue
+                q = [max(r["attacks"][attack]["fused_rmse"])
+                     / r["attacks"][attack]["centralised_rmse"] for r in got]
+                harm += [max(f / o for f, o in zip(r["attacks"][attack]["fused_rmse"],
+                                                   r["own_rmse"], strict=True)) for r in got]
+                ratio += q
+                means.append(float(np.mean(q)))
+            if not harm:
+                continue
+            lines.append(
+                f"| {attack} | {label} | {len(harm)} | {max(harm):.3f} | "
+                f"{100 * np.mean(np.array(harm) <= 1.05):.1f} % | "
+                f"{min(means):.2f}-{max(means):.2f} | {max(ratio):.2f} | "
+                f"{100 * np.mean(np.array(ratio) <= 1.3):.0f} % |")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "fusion" / "suite")
@@ -131,7 +163,7 @@ def main() -> None:
                               "|" + "---|" * (len(cols) + 3)]
                 lines.append(f"| {attack} | {name} | {k} | "
                              + " | ".join(cells[c] for c in cols) + " |")
-    text = "\n".join([*lines, "", *price_rows(rows, CONFIGS)]) + "\n"
+    text = "\n".join([*summary_rows(rows), "", *lines, "", *price_rows(rows, CONFIGS)]) + "\n"
     if args.table is None:
         print(text)
     else:
