@@ -1,31 +1,11 @@
-"""The ``[world]`` table and its ``[[world.obstacles]]``, with the occupancy grid they define."""
+"""The ``[world]`` table and its ``[[world.obstacles]]`` (their grid: :mod:`.occupancy`)."""
 
-from __future__ import annotations
-
-import dataclasses
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
-from rmipp.sim.mission.scenario.checks import (
-    _INVALID,
-    Point,
-    Report,
-    _got,
-    _meta,
-    _Real,
-    _Vector,
-)
-from rmipp.sim.mission.scenario.fields import (
-    _dump_fields,
-    _parse_fields,
-)
+from rmipp.sim.mission.scenario.values import entries, real, table, vector
 
 
-@dataclass(frozen=True, slots=True)
+@table
 class Obstacle:
     """A box obstacle standing on the ground (one ``[[world.obstacles]]`` entry).
 
@@ -41,15 +21,10 @@ class Obstacle:
         Rotation of the footprint about the vertical axis, radians. Default 0.0.
     """
 
-    centre: Point = field(
-        default=(0.0, 0.0), metadata=_meta(_Vector(2, _Real(), "coordinates [x, y] in metres"))
-    )
-    half_extents: Point = field(
-        default=(0.5, 0.5),
-        metadata=_meta(_Vector(2, _Real(0.0, lo_open=True), "half extents > 0 in metres")),
-    )
-    height: float = field(default=1.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    yaw: float = field(default=0.0, metadata=_meta(_Real()))
+    centre: vector(2, real(), "coordinates [x, y] in metres")
+    half_extents: vector(2, real(0.0, lo_open=True), "half extents > 0 in metres")
+    height: real(0.0, lo_open=True) = 1.0
+    yaw: real() = 0.0
 
     def to_box(self) -> Any:
         """The :class:`sim.world.Box` with this footprint."""
@@ -58,38 +33,7 @@ class Obstacle:
         return Box(self.centre, self.half_extents, self.height, self.yaw)
 
 
-_REQUIRED_OBSTACLE_KEYS = ("centre", "half_extents")
-
-
-class _Obstacles:
-    """An array of obstacle tables."""
-
-    def parse(self, value: Any, key: str, report: Report) -> Any:
-        if not isinstance(value, list | tuple):
-            report(key, f"expected an array of tables ([[world.obstacles]]), {_got(value)}")
-            return _INVALID
-        out = []
-        for i, raw in enumerate(value):
-            where = f"{key}[{i}]"
-            if not isinstance(raw, Mapping):
-                report(where, f"expected a table with centre and half_extents, {_got(raw)}")
-                out.append(_INVALID)
-                continue
-            missing = [k for k in _REQUIRED_OBSTACLE_KEYS if k not in raw]
-            for k in missing:
-                report(f"{where}.{k}", "missing: every obstacle needs centre and half_extents")
-            values = _parse_fields(Obstacle, raw, where, report)
-            if missing or len(values) != len(dataclasses.fields(Obstacle)):
-                out.append(_INVALID)
-            else:
-                out.append(Obstacle(**values))
-        return _INVALID if any(o is _INVALID for o in out) else tuple(out)
-
-    def dump(self, value: Any) -> Any:
-        return [_dump_fields(o) for o in value]
-
-
-@dataclass(frozen=True, slots=True)
+@table
 class WorldConfig:
     """The ``[world]`` table: the rectangle ``[0, width] x [0, height]`` and its obstacles.
 
@@ -109,13 +53,10 @@ class WorldConfig:
         Boxes (``[[world.obstacles]]``). Default none.
     """
 
-    size: Point = field(
-        default=(25.0, 25.0),
-        metadata=_meta(_Vector(2, _Real(0.0, lo_open=True), "lengths > 0 in metres")),
-    )
-    cell_size: float = field(default=1.0, metadata=_meta(_Real(0.0, lo_open=True)))
-    clearance: float = field(default=0.5, metadata=_meta(_Real(0.0)))
-    obstacles: tuple[Obstacle, ...] = field(default=(), metadata=_meta(_Obstacles()))
+    size: vector(2, real(0.0, lo_open=True), "lengths > 0 in metres") = (25.0, 25.0)
+    cell_size: real(0.0, lo_open=True) = 1.0
+    clearance: real(0.0) = 0.5
+    obstacles: entries(Obstacle, "obstacle", "world.obstacles") = ()
 
     @property
     def grid_size(self) -> tuple[int, int]:
@@ -129,35 +70,3 @@ class WorldConfig:
     def boxes(self) -> list[Any]:
         """The obstacles as :class:`sim.world.Box` objects."""
         return [o.to_box() for o in self.obstacles]
-
-
-def _cell_centres(world: WorldConfig) -> NDArray[np.float64]:
-    nx, ny = world.grid_size
-    c = world.cell_size
-    xs = (np.arange(nx) + 0.5) * c
-    ys = (np.arange(ny) + 0.5) * c
-    gx, gy = np.meshgrid(xs, ys)  # (ny, nx)
-    return np.stack([gx, gy], axis=-1)
-
-
-def _points_blocked(
-    points: NDArray[np.float64], obstacles: Iterable[Obstacle], clearance: float
-) -> NDArray[np.bool_]:
-    """Points (..., 2) inside, or within ``clearance`` of, an obstacle footprint."""
-    from rmipp.sim.physics.world import obstacle_mask
-
-    flat = np.asarray(points, dtype=float).reshape(-1, 2)
-    boxes = [o.to_box() for o in obstacles]
-    return obstacle_mask(flat, boxes, clearance).reshape(np.shape(points)[:-1])
-
-
-def _blocked(world: WorldConfig) -> NDArray[np.bool_]:
-    return _points_blocked(_cell_centres(world), world.obstacles, world.clearance)
-
-
-def _grid(world: WorldConfig, blocked: NDArray[np.bool_] | None = None) -> Any:
-    from rmipp.planning.grid import Grid
-
-    nx, ny = world.grid_size
-    mask = _blocked(world) if blocked is None else blocked
-    return Grid(nx, ny, world.cell_size, (0.0, 0.0), mask)
