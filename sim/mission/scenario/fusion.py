@@ -12,12 +12,14 @@ class FusionConfig:
     method : str
         ``"none"`` (default): the paper; robots share only (s_k, l_k) and keep their own maps,
         and the record holds no fusion fields. ``"naive"``: every robot pools every reading it
-        received, as if every robot were honest. ``"resilient"``: every robot screens its peers'
-        readings with the leave-up-to-F-out influence test (:mod:`rmipp.planning.fusion`)
-        before pooling them. With either method the record adds every robot's fused-map scores
-        and the team baselines (centralised honest GP, naive pooling, per-location W-MSR).
+        received, as if every robot were honest. ``"resilient"``: every robot convicts and
+        screens its peers (:mod:`rmipp.planning.fusion`) and clips the pooled map into the
+        trimmed hull of single-peer maps (do no harm). With either method the record adds every
+        robot's fused-map scores and the team baselines (centralised honest GP, naive pooling,
+        per-location W-MSR).
     threshold : float
-        tau, the influence test's threshold in posterior standard deviations (> 0). Default 5.
+        tau, the growth's threshold on the influence statistic, in posterior standard
+        deviations (> 0). Default 5.
     noise_factor : float
         The screening's noise standard deviation is this times the GP noise hyperparameter
         (>= 1). Readings are tagged with estimated positions: a localisation error e moves a
