@@ -78,6 +78,7 @@ def plan_redundant(
     budget: float | None = None,
     symmetric: bool = True,
     gains: Sequence[GainFunction] | None = None,
+    check_covariances: bool = True,
 ) -> TeamPlan:
     """The team's paths for one area with every leader path sensed by a squad of k robots.
 
@@ -114,7 +115,7 @@ def plan_redundant(
         grid, starts=s_all[leaders], goals=t_all[leaders], area_cells=area_cells,
         covariances=pick(None if covariances is None else list(covariances)),
         sensed=pick(sensed), alpha=alpha, budget=None, symmetric=symmetric,
-        gains=pick(gains),
+        gains=pick(gains), check_covariances=check_covariances,
     )
     robots: list[RobotPlan | None] = [None] * n
     for team, lead in zip(teams, plan.robots, strict=True):

@@ -28,7 +28,8 @@ LAYERS: dict[str, int] = {
     "rmipp.__main__": 6,  # ``python -m rmipp``: the command line's entry point, above it
 }
 #: Importable from every layer: they import nothing of the project's.
-NEUTRAL = ("rmipp.sim.threads", "rmipp.sim.files", "rmipp.sim.progress", "rmipp.scenarios")
+NEUTRAL = ("rmipp.sim.threads", "rmipp.sim.files", "rmipp.sim.fingerprint", "rmipp.sim.progress",
+           "rmipp.scenarios")
 #: Repository folder -> import package, as pyproject's ``[tool.setuptools.package-dir]`` maps them.
 FOLDERS = {
     folder: package for package, folder in tomllib.loads(
