@@ -427,6 +427,7 @@ def plan_team(
     symmetric: bool = True,
     gains: Sequence[GainFunction] | None = None,
     check_covariances: bool = True,
+    redundancy: int = 1,
 ) -> TeamPlan:
     """Sequential greedy informative paths for the team over one area (paper Alg. 1 l. 15-19).
 
@@ -469,6 +470,9 @@ def plan_team(
         Check each distinct covariance (robots may share one) once for finiteness and symmetry
         (default). ``False`` skips the check, for covariances the caller built itself, finite
         and exactly symmetric (an SE kernel of the cell centres).
+    redundancy : int
+        1 (default): the paper's planner. k > 1: squads of at least k robots share every path
+        (:func:`planning.redundancy.plan_redundant`, beyond the paper).
 
     Returns
     -------
@@ -488,6 +492,13 @@ def plan_team(
     scipy's Dijkstra settles first (:func:`shortest_path`). The budget's detour lengths come from
     one search from each start and one to each goal (:func:`path_lengths`).
     """
+    if redundancy != 1:  # beyond the paper; imported here, the module builds on this one
+        from rmipp.planning.redundancy import plan_redundant
+
+        return plan_redundant(grid, starts=starts, goals=goals, area_cells=area_cells,
+                              redundancy=redundancy, covariances=covariances, sensed=sensed,
+                              alpha=alpha, budget=budget, symmetric=symmetric, gains=gains,
+                              check_covariances=check_covariances)
     s_all = _cell_list(grid, np.atleast_1d(starts), "starts")
     t_all = _cell_list(grid, np.atleast_1d(goals), "goals")
     n = len(s_all)

@@ -61,4 +61,9 @@ def plan_area(planner: str, request: AreaRequest) -> AreaPlan:
     except (KeyError, TypeError):
         names = ", ".join(repr(name) for name in PLANNERS)
         raise ValueError(f"unknown planner {planner!r}: expected one of {names}") from None
+    if request.redundancy != 1 and planner != "paper":
+        raise ValueError(
+            f"redundancy = {request.redundancy} is built on the paper planner's paths; "
+            f"planner {planner!r} takes redundancy = 1"
+        )
     return function(request)

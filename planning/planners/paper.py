@@ -30,6 +30,7 @@ def plan_paper(request: AreaRequest) -> AreaPlan:
         sensed=request.sensed,
         alpha=request.alpha,
         budget=request.budget,
+        redundancy=request.redundancy,
     )
     waypoints = tuple(
         np.empty(0, np.intp) if r.q is None else np.array([r.q], np.intp) for r in team.robots

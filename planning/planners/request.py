@@ -73,6 +73,9 @@ class AreaRequest:
         Turns a path into seconds; required with ``time_limit``.
     seed : int or numpy.random.SeedSequence or None
         Randomness of the planners that draw (``"random"``); the others ignore it.
+    redundancy : int
+        Robots per sensed region (>= 1; :mod:`rmipp.planning.redundancy`, beyond the paper).
+        Only the paper planner squads its paths; the others refuse k > 1.
     """
 
     grid: Grid
@@ -87,6 +90,7 @@ class AreaRequest:
     time_limit: float | None = None
     travel: TravelTime | None = None
     seed: int | np.random.SeedSequence | None = None
+    redundancy: int = 1
     graph: MotionGraph = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -114,6 +118,8 @@ class AreaRequest:
         for name, value in (("budget", self.budget), ("time_limit", self.time_limit)):
             if value is not None and (not math.isfinite(float(value)) or float(value) < 0):
                 raise ValueError(f"{name} must be a finite number >= 0 or None, got {value!r}")
+        if int(self.redundancy) != self.redundancy or self.redundancy < 1:
+            raise ValueError(f"redundancy must be an integer >= 1, got {self.redundancy!r}")
         if self.time_limit is not None and self.travel is None:
             raise ValueError("time_limit needs a travel model (TravelTime) to time the paths")
         object.__setattr__(self, "starts", starts)

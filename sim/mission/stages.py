@@ -162,8 +162,11 @@ def plan_area(off: Offline, st: MissionState, area: int, report: Reporter) -> li
             travel=TravelTime(sc.team.speed, sc.motion.max_turn_rate),
             # the planner's stream: grandchild (len(STREAMS), area) of SeedSequence(seed)
             seed=np.random.SeedSequence(off.seed, spawn_key=(len(STREAMS), area)),
+            redundancy=sc.planning.redundancy,  # beyond the paper: k robots per region
         )
         team = plan_with(sc.planning.planner, request)  # [planning] planner
+    if st.fusion is not None:  # beyond the paper: the announced plans bind the readings
+        st.fusion.on_plan(area, team.paths)
     centres = world.grid.centres
     for k, rp in enumerate(team.robots):
         if report.listening:

@@ -63,6 +63,11 @@ class PlanningConfig:
         ``budget`` and the time to the meeting ``motion.max_area_time`` at ``team.speed``,
         is used), ``"lawnmower"`` (boustrophedon
         strips within the budget) or ``"random"`` (seeded random waypoints within it).
+    redundancy : int
+        k, the number of robots that sense every planned region of an area (>= 1, at most
+        team.n; beyond the paper, :mod:`rmipp.planning.redundancy`). Default 1: the paper's
+        planner. With k > 1 the robots plan in squads of at least k that drive one path, so
+        that no region rests on a single robot's readings; needs an unlimited budget.
     """
 
     areas: integer(1) = 3
@@ -78,6 +83,7 @@ class PlanningConfig:
     gain_approximation: choice("auto", "exact", "local") = "auto"
     gain_radius: real(0.0, lo_open=True) = 4.0
     planner: choice("paper", "budgeted", "lawnmower", "random") = "paper"  # planners.PLANNERS
+    redundancy: integer(1) = 1
 
     def local_gains(self, cells: int) -> bool:
         """Whether a world of ``cells`` grid cells plans with the local gains."""
