@@ -2,23 +2,30 @@
 
 The communication GPs and the meeting plan (Algorithm 1, lines 1-8) belong to the world, the
 radio and the team, not to the field of one run: Monte Carlo runs of one scenario over many
-field seeds share them. :func:`offline` memoises them in this process (a small FIFO cache keyed
-by :func:`world_key`); :func:`cache_directory` is where :class:`CommunicationMap` also stores
-its maps on disk.
+field seeds share them. :func:`offline` memoises them in this process (a small least recently
+used cache keyed by :func:`world_key`), and the per-seed products beside them (the true field at
+the free cells, the oracle fit); :func:`cache_directory` is where :class:`CommunicationMap` also
+stores its maps on disk.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
+from rmipp.sim.mission.scenario.raster import raster_path
 
-__all__ = ["cache_directory", "clear", "entries", "offline", "preload", "world_key"]
+__all__ = ["cache_directory", "clear", "entries", "file_digest", "key_data", "offline",
+           "preload", "world_key"]
+
+T = TypeVar("T")
 
 #: Offline results (communication maps, meeting plans) by kind and key; see :func:`offline`.
 _OFFLINE_CACHE: dict[tuple[str, str], Any] = {}
@@ -32,8 +39,10 @@ def cache_directory() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "rmipp"
 
 
-def offline(kind: str, key: str, build: Callable[[], Any]) -> Any:
-    """Memoise a world-level offline computation in this process (small FIFO cache).
+def offline(kind: str, key: str, build: Callable[[], T]) -> T:
+    """Memoise a world-level offline computation in this process (a small cache that forgets
+    the least recently used entry first, so that the products every run of a world reads are
+    kept while per-seed entries come and go).
 
     Parameters
     ----------
@@ -41,11 +50,12 @@ def offline(kind: str, key: str, build: Callable[[], Any]) -> Any:
     key : the settings it depends on, usually :func:`world_key`.
     build : computes the value on a miss.
     """
-    entry = _OFFLINE_CACHE.get((kind, key))
+    entry: T | None = _OFFLINE_CACHE.pop((kind, key), None)
     if entry is None:
-        entry = _OFFLINE_CACHE[(kind, key)] = build()
-        while len(_OFFLINE_CACHE) > _OFFLINE_CACHE_SIZE:
-            _OFFLINE_CACHE.pop(next(iter(_OFFLINE_CACHE)))
+        entry = build()
+    _OFFLINE_CACHE[(kind, key)] = entry  # the most recently used last
+    while len(_OFFLINE_CACHE) > _OFFLINE_CACHE_SIZE:
+        _OFFLINE_CACHE.pop(next(iter(_OFFLINE_CACHE)))
     return entry
 
 
@@ -71,14 +81,49 @@ def clear() -> None:
     _OFFLINE_CACHE.clear()
 
 
-def world_key(scenario: Scenario, *tables: str, extra: tuple[Any, ...] = ()) -> str:
-    """Cache key of offline results: the named scenario tables and the scenario seed.
+def key_data(scenario: Scenario) -> dict[str, Any]:
+    """The scenario's plain data (:func:`scenario_to_dict`) as cache keys read it.
 
     A generated world (``[world] generator``) is written back by its generator keys only, but
-    its obstacles also depend on explicit starts and goals: its key holds the drawn obstacles.
+    its obstacles also depend on explicit starts and goals: its ``world`` table holds the drawn
+    obstacles. A raster field's ``[field]`` table names its file, which a relative name finds
+    beside the scenario file: the table holds the file's SHA-256 (``file_sha256``).
     """
     data = scenario_to_dict(scenario)
     if scenario.world.generator is not None:
         data["world"]["obstacles"] = [dataclasses.asdict(o) for o in scenario.world.obstacles]
-    parts = [data[t] for t in tables] + [scenario.seed, *extra]
+    fc = scenario.field
+    if fc.is_raster and fc.file is not None:
+        data["field"]["file_sha256"] = file_digest(raster_path(fc.file, scenario.source))
+    return data
+
+
+def file_digest(path: Path) -> str:
+    """SHA-256 (hex) of a file's bytes, memoised by its path, size and modification time
+    (``"missing"`` when it cannot be read)."""
+    try:
+        stat = path.stat()
+    except OSError:
+        return "missing"
+    return _digest(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=64)
+def _digest(path: str, size: int, mtime_ns: int) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return "missing"
+
+
+def world_key(
+    scenario: Scenario | Mapping[str, Any], *tables: str, extra: tuple[Any, ...] = ()
+) -> str:
+    """Cache key of offline results: the named scenario tables, the scenario seed and ``extra``.
+
+    ``scenario`` may also be its key data (:func:`key_data`), changed where the key must not
+    depend on a setting.
+    """
+    data = scenario if isinstance(scenario, Mapping) else key_data(scenario)
+    parts = [data[t] for t in tables] + [data["seed"], *extra]
     return json.dumps(parts, sort_keys=True, default=str)

@@ -3,8 +3,8 @@
 Per robot (:func:`robot_reference_errors`): ``err_mean_reference``, ``bias_signal`` and
 ``bias_length`` of :mod:`rmipp.planning.reference_errors`, against the run's reference
 hyperparameters (the drawn ones of a GP field, the full-field fit of a raster:
-:mod:`rmipp.sim.mission.truth`). Per run (:func:`centralised_baseline`): the centralised honest
-GP's map scores, ``centralised_mae``, ``centralised_rmse``, ``centralised_smse`` and
+:mod:`rmipp.sim.mission.field_source`). Per run (:func:`centralised_baseline`): the centralised
+honest GP's map scores, ``centralised_mae``, ``centralised_rmse``, ``centralised_smse`` and
 ``centralised_nlpd``, built exactly as the fusion baseline builds it
 (:mod:`rmipp.sim.mission.fusion`: the pilot readings then every honest robot's readings in robot
 order, a fit without restarts from the first honest robot's hyperparameters rounded to four
@@ -28,7 +28,7 @@ from rmipp.planning.reference_errors import (
 from rmipp.planning.scores import map_scores
 from rmipp.sim.mission.fusion import FUSION_TAG, _rounded
 from rmipp.sim.mission.scenario import Scenario
-from rmipp.sim.mission.setup import RobotState
+from rmipp.sim.mission.state import RobotState
 
 __all__ = ["REFERENCE_ERRORS", "centralised_baseline", "robot_reference_errors"]
 

@@ -63,6 +63,12 @@ class RobotOutcome:
         Fits that could not run and kept the previous estimate.
     stuck : int
         Areas in which the robot reported it could not make progress.
+    fits_bound : int
+        Fits whose estimate still lay on a bound of the search box (or on the plateau of
+        length scales too short to correlate two readings) after the restarts from the prior
+        and the data's scale (:attr:`rmipp.planning.likelihood.fit.FitResult.on_bound`): where
+        the box stopped the search, not a maximum of the likelihood. 0 in records written
+        before it existed.
     err_signal_oracle, err_length_oracle : float
         ``|s_k - s_oracle|`` and ``|l_k - l_oracle|`` against the maximum-likelihood fit to one
         noisy reading at every free cell (:mod:`rmipp.sim.mission.oracle`): the error the
@@ -102,6 +108,7 @@ class RobotOutcome:
     fits_converged: int
     fits_fallback: int
     stuck: int
+    fits_bound: int = 0
     err_signal_oracle: float = math.nan
     err_length_oracle: float = math.nan
     rel_err_signal: float = math.nan
@@ -177,7 +184,7 @@ class MissionResult:
     (:mod:`rmipp.sim.mission.oracle`) the ``*_oracle`` errors are measured against.
     ``reference_hyperparameters`` names what ``true_signal`` and ``true_length`` are:
     ``"drawn"`` (the GP field's own) or ``"full_field_fit"`` (a raster field's, equal to the
-    oracle fit; :mod:`rmipp.sim.mission.truth`); ``field_crop`` is a raster's window
+    oracle fit; :mod:`rmipp.sim.mission.field_source`); ``field_crop`` is a raster's window
     ``[row, col, rows, cols]``. Both are absent from the JSON of a GP field's run (whose
     record is as before they existed).
     """

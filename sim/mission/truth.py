@@ -1,104 +1,112 @@
-"""The ground truth of a run: a GP sample with drawn hyperparameters, or a raster.
+"""The true field at the free cells: what err(y) of every robot is scored against (paper IV).
 
-``[field] source = "gp"`` (the default) draws ``(s_k, l_k)`` uniformly from the configured
-ranges and a :class:`~rmipp.sim.physics.field.GaussianField` with them (paper eq. 3): the
-hyperparameters the robots' errors are scored against are the drawn ones. ``source = "raster"``
-reads a :class:`~rmipp.sim.physics.raster.RasterField` (the window drawn per seed when
-``crop_shape`` is set); a raster has no hyperparameters, so the reference is the full-field
-maximum-likelihood fit of :mod:`rmipp.sim.mission.oracle` (one noisy reading at every free cell),
-and the record names it (:data:`REFERENCES`).
+It depends only on the world (the cells), the ``[field]`` table and the seed (the ``field``
+stream draws s_k, l_k and the field's random features), so the resilient and non-resilient runs
+of a seed, and the configurations that share world and field (the paper's five share both), need
+it once. :func:`free_truth` keeps it in this process (:func:`rmipp.sim.mission.cache.offline`)
+and, unless ``[survey] cache = false``, on disk, keyed by a SHA-256 of the cell centres, the
+``[field]`` table, the seed and the code that draws and evaluates the field: a Monte Carlo
+worker that runs another configuration of the seed loads it instead of evaluating the field's
+thousands of features at every free cell again. A damaged or foreign file is a miss, rebuilt and
+replaced. The values are the same bit for bit either way (float64 stored as is).
 
-The fit is warm-started at moment estimates of the window (:func:`moment_start`): the field's
-standard deviation over the grid and the length scale whose SE correlation
-``exp(-h^2 / (2 l^2))`` at one cell ``h`` equals the field's lag-one correlation. Started at the
-prior length instead (3 m), the fit of c9961cd stopped on its lower bound l = 0.02 m on 2 of the
-first 4 seeds of ``raster_terrain`` (log likelihood -673 against -287 at l = 1.05 m on seed 0);
-from the moment start none of the first 12 did. The fit of db3853f restarts a fit that stops on a
-bound and reaches the same optima from either start on those 4 seeds; the moment start stays, a
-start near the optimum.
+A raster field (``[field] source = "raster"``, :mod:`rmipp.sim.mission.field_source`) also
+depends on what the ``[field]`` table only names: the file's content (a relative ``file`` is
+found beside the scenario file, so one name may be two rasters), the world's size it is
+stretched over, and the window drawn per seed (the seed is in the key). Its key holds the
+SHA-256 of the file and the world's size; the in-process key holds the file's digest too
+(:func:`rmipp.sim.mission.cache.key_data`), and a generated world's drawn obstacles.
 """
 
 from __future__ import annotations
 
-import math
+import hashlib
+import json
+import logging
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from rmipp.planning.grid import Grid
-from rmipp.sim.mission.oracle import oracle_fit
+from rmipp.sim.files import atomic_file
+from rmipp.sim.fingerprint import source_fingerprint
+from rmipp.sim.mission.cache import cache_directory, key_data, offline, world_key
 from rmipp.sim.mission.scenario import Scenario
-from rmipp.sim.mission.scenario.raster import raster_path
-from rmipp.sim.physics.field import GaussianField
-from rmipp.sim.physics.raster import RasterField, load_raster
+from rmipp.sim.physics.field import ScalarField
 
-__all__ = ["REFERENCES", "draw_truth", "moment_start", "raster_field", "reference_fit",
-           "reference_name"]
+__all__ = ["TRUTH_KEY_VERSION", "free_truth", "truth_key"]
 
-#: What err(s_k) and err(l_k) are measured against, by field source.
-REFERENCES = {"gp": "drawn", "raster": "full_field_fit"}
+logger = logging.getLogger(__name__)
 
-
-def reference_name(scenario: Scenario) -> str:
-    """``"drawn"`` (GP fields) or ``"full_field_fit"`` (rasters): see :data:`REFERENCES`."""
-    return REFERENCES["raster" if scenario.field.is_raster else "gp"]
+#: Bump to invalidate every stored truth (a change of what the key covers).
+TRUTH_KEY_VERSION = 1
+#: The modules whose code decides the values: the field, its draw and the streams' seeds.
+_CODE = ("rmipp.sim.physics.field", "rmipp.sim.physics.raster", "rmipp.sim.mission.setup",
+         "rmipp.sim.mission.field_source", "rmipp.sim.mission.state",
+         "rmipp.sim.mission.scenario")
 
 
-def draw_truth(
-    scenario: Scenario, rng: np.random.Generator
-) -> tuple[GaussianField | RasterField, float, float]:
-    """The field of a run and its drawn ``(s_k, l_k)`` (NaN for a raster: see
-    :func:`reference_fit`), from the run's field stream ``rng``."""
-    fc = scenario.field
-    if not fc.is_raster:
-        signal, length = fc.draw(rng)
-        return GaussianField(signal, length, rng=rng, n_features=fc.features), signal, length
-    return raster_field(scenario, rng), math.nan, math.nan
+def truth_key(scenario: Scenario, seed: int, cells: NDArray[np.float64]) -> str:
+    """SHA-256 of everything the truth at ``cells`` is computed from, the code included."""
+    h = hashlib.sha256()
+    data = key_data(scenario)  # a raster's [field] table holds the file's digest
+    parts = [TRUTH_KEY_VERSION, data["field"], int(seed)]
+    if scenario.field.is_raster:  # stretched over the world (module doc)
+        parts.append(data["world"]["size"])
+    h.update(json.dumps(parts, sort_keys=True, default=str).encode())
+    h.update(source_fingerprint(_CODE).encode())
+    a = np.ascontiguousarray(cells, dtype="<f8")
+    h.update(repr(a.shape).encode())
+    h.update(a.tobytes())
+    return h.hexdigest()
 
 
-def raster_field(scenario: Scenario, rng: np.random.Generator) -> RasterField:
-    """The scenario's raster field; with ``crop_shape`` its window's corner is drawn from
-    ``rng`` uniformly over the raster."""
-    fc = scenario.field
-    values = load_raster(raster_path(fc.file or "", scenario.source), fc.array)
-    crop = fc.crop
-    if fc.crop_shape is not None:
-        rows, cols = fc.crop_shape
-        corner = (int(rng.integers(0, values.shape[0] - rows + 1)),
-                  int(rng.integers(0, values.shape[1] - cols + 1)))
-        crop = (*corner, rows, cols)
-    return RasterField(
-        values,
-        scenario.world.size,
-        mean=0.0 if fc.mean is None else fc.mean,
-        std=1.0 if fc.std is None else fc.std,
-        crop=crop,
-        interpolation=fc.interpolation or "linear",
-    )
-
-
-def moment_start(values: NDArray[np.float64], cell_size: float) -> tuple[float, float]:
-    """``(s, l)`` from a field on a ``(ny, nx)`` grid of cells of ``cell_size``: its standard
-    deviation, and ``l = h / sqrt(-2 ln rho)`` from the lag-one correlation ``rho`` (mean of the
-    x and y neighbours), the SE length scale with that correlation at ``h = cell_size``."""
-    v = np.asarray(values, dtype=float)
-    v = v - v.mean()
-    var = float(v.var())
-    if not var > 0:
-        raise ValueError("a constant field has no moment estimate of (s, l)")
-    rho = (np.mean(v[:, 1:] * v[:, :-1]) + np.mean(v[1:] * v[:-1])) / (2.0 * var)
-    rho = float(np.clip(rho, 1e-6, 1.0 - 1e-6))
-    return math.sqrt(var), cell_size / math.sqrt(-2.0 * math.log(rho))
-
-
-def reference_fit(
-    scenario: Scenario, seed: int, grid: Grid, field: RasterField
-) -> tuple[float, float]:
-    """The full-field fit ``(s_k, l_k)`` of a raster run over the free cells of ``grid``, the
-    reference of its errors; the same memoised fit as the ``*_oracle`` errors
-    (:func:`~rmipp.sim.mission.oracle.oracle_fit`), so for a raster the two coincide."""
+def free_truth(scenario: Scenario, seed: int, field: ScalarField,
+               grid: Grid) -> NDArray[np.float64]:
+    """The true ``field`` of ``seed`` at the free cells of ``grid`` (read-only), computed once
+    per process and, with the survey cache on, once per machine (module doc)."""
     cells = grid.centres[grid.free_indices]
-    everywhere = field.value(grid.centres).reshape(grid.shape)
-    warm_signal, warm_length = moment_start(everywhere, grid.cell_size)
-    fit = oracle_fit(scenario, seed, cells, field.value(cells), warm_signal, warm_length)
-    return fit.signal, fit.length
+
+    def build() -> NDArray[np.float64]:
+        values: NDArray[np.float64] = field.value(cells)
+        return values
+
+    def build_or_load() -> NDArray[np.float64]:
+        if scenario.survey.cache:
+            key = truth_key(scenario, seed, cells)
+            values = _cached(cache_directory() / f"truth-{key[:32]}.npz", key, build)
+        else:
+            values = build()
+        values.setflags(write=False)
+        return values
+
+    truth: NDArray[np.float64] = offline(
+        "truth", world_key(scenario, "world", "field", extra=(seed,)), build_or_load
+    )
+    return truth
+
+
+def _cached(path: Path, key: str, build: Callable[[], NDArray[np.float64]]
+            ) -> NDArray[np.float64]:
+    """The values stored in ``path`` under ``key``, else ``build()`` (then stored atomically)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if str(data["key"][()]) == key:
+                values = np.array(data["values"], dtype=np.float64)
+                if values.ndim == 1:
+                    return values
+            logger.warning("truth cache %s holds another key or shape: recomputing", path)
+    except FileNotFoundError:
+        pass
+    except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile) as exc:
+        logger.warning("unreadable truth cache %s (%s): recomputing", path, exc)
+    values = build()
+    try:
+        with atomic_file(path, "wb") as fh:
+            np.savez(fh, key=np.array(key), values=values)
+    except OSError as exc:
+        logger.warning("could not cache the truth in %s: %s", path, exc)
+    return values

@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -53,12 +53,26 @@ __all__ = [
     "DEFAULT_FEATURES",
     "FalseDataInjection",
     "GaussianField",
+    "Injection",
+    "ScalarField",
     "Sensor",
     "SmoothBiasInjection",
     "resolve_rng",
 ]
 
 log = logging.getLogger(__name__)
+
+class ScalarField(Protocol):
+    """A ground-truth field a robot can measure: its value at ``(k, 2)`` points, shape ``(k,)``.
+
+    :class:`GaussianField` (a GP sample, paper eq. 3) and
+    :class:`~rmipp.sim.physics.raster.RasterField` (a raster from data) are the two.
+    """
+
+    def value(self, points: ArrayLike) -> NDArray[np.float64]:
+        """The field at ``points`` (k, 2)."""
+        ...
+
 
 #: Default number of random Fourier features of a :class:`GaussianField`.
 DEFAULT_FEATURES = 3000
@@ -205,7 +219,7 @@ class Sensor:
 
     Parameters
     ----------
-    field : GaussianField
+    field : ScalarField
         Ground truth (anything with ``value(points) -> (k,)``).
     noise_std : float
         Standard deviation of the additive Gaussian measurement noise, >= 0. It plays the role of
@@ -218,7 +232,7 @@ class Sensor:
 
     def __init__(
         self,
-        field: GaussianField,
+        field: ScalarField,
         noise_std: float,
         rng: np.random.Generator | None = None,
         *,
@@ -362,3 +376,7 @@ class SmoothBiasInjection:
             raise ValueError(f"values {v.shape} and positions {pts.shape} do not match; "
                              "expected (k,) and (k, 2)")
         return v + self.offsets(pts)
+
+
+#: An attacker's false-data injection: the paper's independent offsets or a shared smooth bias.
+Injection = FalseDataInjection | SmoothBiasInjection

@@ -56,6 +56,18 @@ class PlanningConfig:
     gain_radius : float
         Neighbourhood radius of the local gains, in length scales (> 0). Default 4.0 (largest
         gain error about 2e-3 nats against the exact gains in the tests).
+    planner : str
+        How each area's paths are planned (:mod:`rmipp.planning.planners`): ``"paper"``
+        (default: one highest-MI cell per robot, paper III-D), ``"budgeted"`` (paths filled
+        with the legs that add the most information per metre until the area's budget,
+        ``budget`` and the time to the meeting ``motion.max_area_time`` at ``team.speed``,
+        is used), ``"lawnmower"`` (boustrophedon
+        strips within the budget) or ``"random"`` (seeded random waypoints within it).
+    redundancy : int
+        k, the number of robots that sense every planned region of an area (>= 1, at most
+        team.n; beyond the paper, :mod:`rmipp.planning.redundancy`). Default 1: the paper's
+        planner. With k > 1 the robots plan in squads of at least k that drive one path, so
+        that no region rests on a single robot's readings; needs an unlimited budget.
     """
 
     areas: integer(1) = 3
@@ -70,6 +82,8 @@ class PlanningConfig:
     meeting_search: choice("exhaustive", "adaptive") = "adaptive"
     gain_approximation: choice("auto", "exact", "local") = "auto"
     gain_radius: real(0.0, lo_open=True) = 4.0
+    planner: choice("paper", "budgeted", "lawnmower", "random") = "paper"  # planners.PLANNERS
+    redundancy: integer(1) = 1
 
     def local_gains(self, cells: int) -> bool:
         """Whether a world of ``cells`` grid cells plans with the local gains."""

@@ -18,7 +18,7 @@ from rmipp.sim.mission.scenario import (
     scenario_to_dict,
     with_overrides,
 )
-from rmipp.sim.mission.setup import offline_products
+from rmipp.sim.mission.setup import meeting_plan_key, offline_products
 from rmipp.sim.physics.worldgen import generate_world
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -97,6 +97,8 @@ def test_each_generated_world_has_its_own_offline_results(tmp_path, monkeypatch)
     a, b = parse_scenario(_generated("office", 0)), parse_scenario(_generated("office", 1))
     assert a.world.obstacles != b.world.obstacles
     assert world_key(a, "world") != world_key(b, "world")
+    # the meeting plan's key is built from the key data with the venue settings reset
+    assert meeting_plan_key(a, 1) != meeting_plan_key(b, 1)
     pa, pb = offline_products(a), offline_products(b)
     comm_a = next(v for (kind, _), v in pa.items() if kind == "comm_map")[0]
     comm_b = next(v for (kind, _), v in pb.items() if kind == "comm_map")[0]
@@ -137,3 +139,5 @@ def test_the_cache_key_holds_the_drawn_obstacles():
     assert scenario_to_dict(a)["world"] == scenario_to_dict(b)["world"]
     assert a.world.obstacles != b.world.obstacles
     assert world_key(a, "world") != world_key(b, "world")
+    # the meeting plan's key is built from the key data with the venue settings reset
+    assert meeting_plan_key(a, 1) != meeting_plan_key(b, 1)

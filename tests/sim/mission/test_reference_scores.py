@@ -14,7 +14,7 @@ from rmipp.sim.mission.loop import run_mission
 from rmipp.sim.mission.reference_scores import REFERENCE_ERRORS, robot_reference_errors
 from rmipp.sim.mission.results import MissionResult
 from rmipp.sim.mission.scenario import load_scenario, with_overrides
-from rmipp.sim.mission.setup import RobotState
+from rmipp.sim.mission.state import RobotState
 
 ROOT = Path(__file__).resolve().parents[3]
 
