@@ -98,12 +98,14 @@ def robot_roles(result: Any) -> list[str]:
 
 def format_summary(result: Any) -> str:
     """A readable table: one line per robot, then the team averages and the meetings."""
+    drawn = getattr(result, "reference_hyperparameters", "drawn") == "drawn"
+    reference = "true field" if drawn else "reference (raster: full-field fit)"
     roles = robot_roles(result)
     width = max(10, *(len(r) + 2 for r in roles))
     lines = [
         f"scenario {result.scenario}  seed {result.seed}  rule {result.rule}  "
         f"backend {result.backend}  n={result.n} F={result.F}",
-        f"true field: s_k = {result.true_signal:.4f}, l_k = {result.true_length:.4f}",
+        f"{reference}: s_k = {result.true_signal:.4f}, l_k = {result.true_length:.4f}",
         "",
         f"{'robot':<9}{'role':<{width}}{'s_k':>9}{'l_k':>9}{'err(s_k)':>10}{'err(l_k)':>10}"
         f"{'err(y)':>9}{'rmse':>9}{'path m':>9}{'track m':>9}{'loc m':>8}",

@@ -10,6 +10,9 @@ stores its maps on disk.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import hashlib
 import json
 import os
 from collections.abc import Callable, Mapping
@@ -17,8 +20,10 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
+from rmipp.sim.mission.scenario.raster import raster_path
 
-__all__ = ["cache_directory", "clear", "entries", "offline", "preload", "world_key"]
+__all__ = ["cache_directory", "clear", "entries", "file_digest", "key_data", "offline",
+           "preload", "world_key"]
 
 T = TypeVar("T")
 
@@ -76,14 +81,49 @@ def clear() -> None:
     _OFFLINE_CACHE.clear()
 
 
+def key_data(scenario: Scenario) -> dict[str, Any]:
+    """The scenario's plain data (:func:`scenario_to_dict`) as cache keys read it.
+
+    A generated world (``[world] generator``) is written back by its generator keys only, but
+    its obstacles also depend on explicit starts and goals: its ``world`` table holds the drawn
+    obstacles. A raster field's ``[field]`` table names its file, which a relative name finds
+    beside the scenario file: the table holds the file's SHA-256 (``file_sha256``).
+    """
+    data = scenario_to_dict(scenario)
+    if scenario.world.generator is not None:
+        data["world"]["obstacles"] = [dataclasses.asdict(o) for o in scenario.world.obstacles]
+    fc = scenario.field
+    if fc.is_raster and fc.file is not None:
+        data["field"]["file_sha256"] = file_digest(raster_path(fc.file, scenario.source))
+    return data
+
+
+def file_digest(path: Path) -> str:
+    """SHA-256 (hex) of a file's bytes, memoised by its path, size and modification time
+    (``"missing"`` when it cannot be read)."""
+    try:
+        stat = path.stat()
+    except OSError:
+        return "missing"
+    return _digest(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=64)
+def _digest(path: str, size: int, mtime_ns: int) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return "missing"
+
+
 def world_key(
     scenario: Scenario | Mapping[str, Any], *tables: str, extra: tuple[Any, ...] = ()
 ) -> str:
     """Cache key of offline results: the named scenario tables, the scenario seed and ``extra``.
 
-    ``scenario`` may also be its plain data (:func:`scenario_to_dict`), changed where the key
-    must not depend on a setting.
+    ``scenario`` may also be its key data (:func:`key_data`), changed where the key must not
+    depend on a setting.
     """
-    data = scenario if isinstance(scenario, Mapping) else scenario_to_dict(scenario)
+    data = scenario if isinstance(scenario, Mapping) else key_data(scenario)
     parts = [data[t] for t in tables] + [data["seed"], *extra]
     return json.dumps(parts, sort_keys=True, default=str)

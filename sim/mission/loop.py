@@ -52,6 +52,7 @@ import numpy as np
 from rmipp.sim.mission import fork
 from rmipp.sim.mission.cache import cache_directory
 from rmipp.sim.mission.faults import MissionFaults
+from rmipp.sim.mission.field_source import describe
 from rmipp.sim.mission.fusion import start_fusion
 from rmipp.sim.mission.meeting import meet
 from rmipp.sim.mission.metrics import mission_result
@@ -102,7 +103,7 @@ def prepare_mission(
         report.step("communication map: pilot survey of the radio and comm GP fit", t=0.0)
         with timer("comm_map"):
             comm, error = comm_map(sc, grid, world, radio)
-        report.event(f"field s_k={drawn[1]:.3f} l_k={drawn[2]:.3f}; "
+        report.event(f"{describe(*drawn)}; "
                      f"comm GP mean abs error {error:.3f}", t=0.0)
         report.step("meeting plan: P_r of every subarea (Algorithm 1, lines 1-8)", t=0.0)
         with timer("meetings"):

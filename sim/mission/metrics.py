@@ -14,20 +14,33 @@ every location", see ``docs/experiments.md``):
   values;
 * ``rel_err_signal``, ``rel_err_length``: err(s_k) / s_k_true and err(l_k) / l_k_true;
 * ``rmse``, ``smse``, ``nlpd`` of the map, from the project's one scoring definition
-  :func:`rmipp.planning.scores.map_scores` (whose ``mae`` is err(y)).
+  :func:`rmipp.planning.scores.map_scores` (whose ``mae`` is err(y));
+* ``err_mean_reference``, ``bias_signal``, ``bias_length``: err(y) against the GP mean of the
+  robot's own readings under the reference hyperparameters, and the signed hyperparameter
+  errors (:mod:`rmipp.sim.mission.reference_scores`).
+
+Per run, a run without ``[fusion]`` gets the centralised honest GP's ``baselines``
+(:func:`~rmipp.sim.mission.reference_scores.centralised_baseline`; a fusion run's come from the
+fusion, the same GP). For a raster field the reference hyperparameters are its full-field fit
+(:mod:`rmipp.sim.mission.field_source`), named in the record.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 from numpy.typing import NDArray
 
 from rmipp.planning.gp import GPPosterior
 from rmipp.planning.scores import map_scores
+from rmipp.sim.mission.field_source import reference_name
 from rmipp.sim.mission.oracle import OracleFit, oracle_fit
+from rmipp.sim.mission.reference_scores import centralised_baseline, robot_reference_errors
 from rmipp.sim.mission.report import Reporter
 from rmipp.sim.mission.results import MissionResult, RobotOutcome
 from rmipp.sim.mission.state import MissionState, Offline, RobotState
+from rmipp.sim.physics.raster import RasterField
 
 __all__ = ["ERRORS", "mission_result", "robot_errors", "score_robot", "score_team"]
 
@@ -88,6 +101,7 @@ def score_robot(
         fits_converged=robot.fits_converged,
         fits_fallback=robot.fits_fallback,
         stuck=robot.stuck,
+        fits_bound=robot.fits_bound,
         err_signal_oracle=nan if oracle is None else abs(signal - oracle.signal),
         err_length_oracle=nan if oracle is None else abs(length - oracle.length),
         rel_err_signal=abs(signal - true_signal) / true_signal,
@@ -105,8 +119,9 @@ def robot_errors(outcome: RobotOutcome) -> dict[str, float]:
 def score_team(
     off: Offline, st: MissionState, report: Reporter
 ) -> tuple[list[RobotOutcome], OracleFit]:
-    """err(s_k), err(l_k), err(y) of every robot (paper Section IV) and the oracle fit they
-    are also compared with; every robot's errors go to a listening observer."""
+    """err(s_k), err(l_k), err(y) of every robot (paper Section IV), its other readings
+    (:func:`~rmipp.sim.mission.reference_scores.robot_reference_errors`) and the oracle fit
+    they are also compared with; every robot's errors go to a listening observer."""
     cells = off.world.grid.centres[off.world.free]
     with st.timer("oracle"):
         oracle = oracle_fit(off.scenario, off.seed, cells, off.truth, off.true_signal,
@@ -115,6 +130,8 @@ def score_team(
     for i, robot in enumerate(st.robots):
         outcome = score_robot(robot, robot.posterior(), cells, off.truth, off.true_signal,
                               off.true_length, oracle)
+        outcome = dataclasses.replace(outcome, **robot_reference_errors(
+            robot, cells, off.true_signal, off.true_length))
         outcomes.append(outcome)
         if report.listening:
             report.observer.on_robot_metrics(t=st.t, robot=i, metrics=robot_errors(outcome))
@@ -125,6 +142,10 @@ def mission_result(off: Offline, st: MissionState, report: Reporter) -> MissionR
     """The record of the run (:func:`score_team` and the meetings so far); the team metrics go
     to a listening observer."""
     robots, oracle = score_team(off, st, report)
+    with st.timer("baselines"):  # a fusion run's come from the fusion (the same GP)
+        baselines = None if st.fusion is not None else centralised_baseline(
+            off.scenario, off.seed, st.robots, off.attacked, off.world.grid.centres,
+            off.world.free, off.truth)
     observer = report.observer if report.listening else None
     result = MissionResult(
         scenario=off.scenario.name,
@@ -142,6 +163,9 @@ def mission_result(off: Offline, st: MissionState, report: Reporter) -> MissionR
         sim_time=float(st.t),
         oracle_signal=oracle.signal,
         oracle_length=oracle.length,
+        reference_hyperparameters=reference_name(off.scenario),
+        baselines=baselines,
+        field_crop=list(off.field.crop) if isinstance(off.field, RasterField) else None,
         timings=dict(st.timer.seconds),
         faults=list(st.faults.log),
         fusion=None if st.fusion is None else st.fusion.finish(st.robots, observer, st.t),

@@ -63,6 +63,12 @@ class RobotOutcome:
         Fits that could not run and kept the previous estimate.
     stuck : int
         Areas in which the robot reported it could not make progress.
+    fits_bound : int
+        Fits whose estimate still lay on a bound of the search box (or on the plateau of
+        length scales too short to correlate two readings) after the restarts from the prior
+        and the data's scale (:attr:`rmipp.planning.likelihood.fit.FitResult.on_bound`): where
+        the box stopped the search, not a maximum of the likelihood. 0 in records written
+        before it existed.
     err_signal_oracle, err_length_oracle : float
         ``|s_k - s_oracle|`` and ``|l_k - l_oracle|`` against the maximum-likelihood fit to one
         noisy reading at every free cell (:mod:`rmipp.sim.mission.oracle`): the error the
@@ -76,7 +82,14 @@ class RobotOutcome:
         Mean negative log predictive density of the true field under the robot's posterior
         marginals (R&W 2.5; :func:`rmipp.planning.scores.map_scores`).
 
-    The last six default to NaN so that records written before they existed still load.
+    err_mean_reference : float
+        ``mean |mu - mu_ref|`` over the free cells, ``mu_ref`` the GP mean of the robot's own
+        readings under the reference ``(s_k, l_k)`` (:mod:`rmipp.planning.reference_errors`;
+        0 when the robot's hyperparameters are the reference).
+    bias_signal, bias_length : float
+        Signed errors ``s_k - s_ref`` and ``l_k - l_ref``.
+
+    The last nine default to NaN so that records written before they existed still load.
     """
 
     name: str
@@ -95,12 +108,16 @@ class RobotOutcome:
     fits_converged: int
     fits_fallback: int
     stuck: int
+    fits_bound: int = 0
     err_signal_oracle: float = math.nan
     err_length_oracle: float = math.nan
     rel_err_signal: float = math.nan
     rel_err_length: float = math.nan
     smse: float = math.nan
     nlpd: float = math.nan
+    err_mean_reference: float = math.nan
+    bias_signal: float = math.nan
+    bias_length: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -165,6 +182,11 @@ class MissionResult:
 
     ``oracle_signal`` and ``oracle_length`` are the full-field maximum-likelihood fit
     (:mod:`rmipp.sim.mission.oracle`) the ``*_oracle`` errors are measured against.
+    ``reference_hyperparameters`` names what ``true_signal`` and ``true_length`` are:
+    ``"drawn"`` (the GP field's own) or ``"full_field_fit"`` (a raster field's, equal to the
+    oracle fit; :mod:`rmipp.sim.mission.field_source`); ``field_crop`` is a raster's window
+    ``[row, col, rows, cols]``. Both are absent from the JSON of a GP field's run (whose
+    record is as before they existed).
     """
 
     scenario: str
@@ -182,6 +204,12 @@ class MissionResult:
     sim_time: float
     oracle_signal: float = math.nan
     oracle_length: float = math.nan
+    reference_hyperparameters: str = "drawn"
+    field_crop: list[int] | None = None
+    #: Run-level baselines without fusion (``centralised_*`` of
+    #: :mod:`rmipp.sim.mission.reference_scores`), top-level ``baselines`` in the JSON; a
+    #: fusion run's come from :attr:`fusion`.
+    baselines: dict[str, float] | None = None
     timings: dict[str, float] = field(default_factory=dict, compare=False)
     #: Fault events of a scenario with a ``[faults]`` table (sim.mission.faults); absent from
     #: the JSON when there were none.
@@ -234,7 +262,13 @@ class MissionResult:
         data = dataclasses.asdict(self)
         if not data["faults"]:
             data.pop("faults")  # records of missions without faults are as before
+        if data["reference_hyperparameters"] == "drawn":  # GP fields: records as before
+            data.pop("reference_hyperparameters")
+            data.pop("field_crop")
         data["summary"] = self.summary
+        baselines = data.pop("baselines")
+        if baselines is not None:
+            data["baselines"] = baselines
         fusion = data.pop("fusion")
         if fusion is not None:
             for robot, extra in zip(data["robots"], fusion["per_robot"], strict=True):
@@ -262,6 +296,8 @@ class MissionResult:
                          for r in data["robots"]]
             values["fusion"] = {"per_robot": per_robot, "baselines": data.get("baselines", {}),
                                 "record": data["fusion"]}
+        if "fusion" not in data and "baselines" in data:
+            values["baselines"] = dict(data["baselines"])
         values["meetings"] = [MeetingOutcome(**m) for m in data["meetings"]]
         return cls(**values)
 

@@ -18,15 +18,16 @@ from numpy.typing import NDArray
 from rmipp.planning.gp import squared_distances
 from rmipp.planning.grid import Grid
 from rmipp.planning.meetings import MeetingPlan, select_meetings
-from rmipp.sim.mission.cache import cache_directory, entries, offline, world_key
+from rmipp.sim.mission.cache import cache_directory, entries, key_data, offline, world_key
+from rmipp.sim.mission.field_source import draw_truth, reference_fit
 from rmipp.sim.mission.plan_cache import cached_plan, link_arrays, plan_key
-from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
+from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.mission.state import Offline, RobotState, Streams, WorldProducts
 from rmipp.sim.mission.team import controller_params
 from rmipp.sim.mission.truth import free_truth
 from rmipp.sim.mission.venue import attacker_indices
 from rmipp.sim.physics.comms import CommunicationMap, RadioModel
-from rmipp.sim.physics.field import GaussianField
+from rmipp.sim.physics.field import ScalarField
 from rmipp.sim.physics.world import World
 
 __all__ = [
@@ -180,7 +181,7 @@ def meeting_plan(
 def meeting_plan_key(scenario: Scenario, F: int) -> str:
     """The in-process cache key of the meeting plan: what it depends on, but not where the
     team meets within it (``planning.meeting``, ``planning.placement``)."""
-    data = scenario_to_dict(scenario)
+    data = key_data(scenario)
     data["planning"] = {**data["planning"], "meeting": "planned", "placement": "best"}
     return world_key(data, "world", "team", "radio", "survey", "planning",
                      extra=(F,))
@@ -237,21 +238,25 @@ def cell_distances(scenario: Scenario, grid: Grid) -> NDArray[np.float64] | None
     return distances
 
 
-def draw_field(scenario: Scenario, streams: Streams) -> tuple[GaussianField, float, float]:
+def draw_field(scenario: Scenario, streams: Streams) -> tuple[ScalarField, float, float]:
     """The run's true field and the (s_k, l_k) it is drawn with (paper eq. 3), from the
-    ``field`` stream."""
-    rng = np.random.default_rng(streams.root("field"))
-    signal, length = scenario.field.draw(rng)
-    field = GaussianField(signal, length, rng=rng, n_features=scenario.field.features)
-    return field, signal, length
+    ``field`` stream; a raster (``[field] source = "raster"``) and NaN, NaN
+    (:func:`~rmipp.sim.mission.field_source.draw_truth`)."""
+    return draw_truth(scenario, np.random.default_rng(streams.root("field")))
 
 
 def build_offline(scenario: Scenario, seed: int, rule: str, products: WorldProducts,
-                  drawn: tuple[GaussianField, float, float]) -> Offline:
+                  drawn: tuple[ScalarField, float, float]) -> Offline:
     """The run's frozen record: the world's ``products``, the ``drawn`` field (from
-    :func:`draw_field`), its values at the free cells, the attackers and sb^r."""
+    :func:`draw_field`), its values at the free cells, the attackers and sb^r.
+
+    A raster has no drawn (s_k, l_k): its full-field fit over the free cells stands in for
+    them (:func:`~rmipp.sim.mission.field_source.reference_fit`).
+    """
     sc, streams = scenario, Streams(seed)
     field, signal, length = drawn
+    if sc.field.is_raster:
+        signal, length = reference_fit(sc, seed, products.grid, field)
     n = sc.team.n
     attackers = attacker_indices(sc, seed)
     return Offline(

@@ -248,8 +248,8 @@ def sense(
             true_xy = np.array([tp for tp, _, _ in readings[i]])
             est_xy = np.array([ep for _, ep, _ in readings[i]])
             values = st.sensors[i].measure(true_xy)
-            if i in st.injections:
-                values = st.injections[i].corrupt(values)
+            if i in st.injections:  # the smooth bias reads the true positions
+                values = st.injections[i].corrupt(values, true_xy)
             robot.positions.append(est_xy)
             robot.values.append(values)
             robot.own_readings += len(values)
@@ -265,8 +265,16 @@ def sense(
 
 # ------------------------------------------------------------------ fit, line 11
 def fit_team(off: Offline, st: MissionState) -> None:
-    """Algorithm 1, line 11: every robot fits its GP hyperparameters to its own readings."""
+    """Algorithm 1, line 11: every robot fits its GP hyperparameters to its own readings.
+
+    A fit that ends on a bound of the search box is restarted from the scenario's prior
+    (``[knowledge] prior_*``) and from the data's scale
+    (:func:`~rmipp.planning.likelihood.fit.fit_hyperparameters`); the robot counts the fits
+    that still end there (``fits_bound``).
+    """
     knowledge = off.scenario.knowledge
+    prior = Hyperparameters(knowledge.prior_signal, knowledge.prior_length,
+                            knowledge.prior_noise)
     fit_rng = np.random.default_rng(st.next_seed(off.streams, "fits"))
     with st.timer("gp_fits"):
         for robot in st.robots:
@@ -278,10 +286,12 @@ def fit_team(off: Offline, st: MissionState) -> None:
                 restarts=knowledge.fit_restarts,
                 seed=fit_rng,
                 fit_noise=knowledge.fit_noise,
+                prior=prior,
             )
             robot.hyper = result.hyper
             robot.fits_converged += int(result.converged)
             robot.fits_fallback += int(result.fallback)
+            robot.fits_bound += int(result.on_bound)
 
 
 def send_maps(off: Offline, st: MissionState, report: Reporter) -> None:

@@ -45,7 +45,7 @@ from rmipp.sim.mission.results import MeetingOutcome
 from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.physics.comms import CommunicationMap, RadioModel
 from rmipp.sim.physics.control import ControllerParams, Robot
-from rmipp.sim.physics.field import FalseDataInjection, GaussianField, Sensor
+from rmipp.sim.physics.field import Injection, ScalarField, Sensor
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.world import Box, World
 
@@ -118,6 +118,7 @@ class RobotState:
     own_readings: int = 0
     fits_converged: int = 0
     fits_fallback: int = 0
+    fits_bound: int = 0
     stuck: int = 0
     distance: float = 0.0
     tracking: list[float] = field(default_factory=list)
@@ -184,8 +185,10 @@ class Offline:
     names, attackers, attacked : the robots, the indices of the compromised ones and a flag
         per robot.
     world : the world's products (:class:`WorldProducts`).
-    field : the true field; ``true_signal``, ``true_length`` the s_k and l_k it was drawn
-        with; ``truth`` its values at the free cells (what err(y) is scored against).
+    field : the true field (a GP sample, or a raster of ``[field] source = "raster"``);
+        ``true_signal``, ``true_length`` the s_k and l_k it was drawn with, for a raster the
+        full-field fit that stands in for them (:mod:`rmipp.sim.mission.field_source`);
+        ``truth`` its values at the free cells (what err(y) is scored against).
     random_subareas : sb^r of every planned meeting (paper Table II), drawn per run.
     controller : the pure-pursuit settings of the team.
     """
@@ -198,7 +201,7 @@ class Offline:
     attackers: tuple[int, ...]
     attacked: tuple[bool, ...]
     world: WorldProducts
-    field: GaussianField
+    field: ScalarField
     true_signal: float
     true_length: float
     truth: NDArray[np.float64]
@@ -232,7 +235,8 @@ class MissionState:
         the radio go through it). :meth:`close` releases it.
     robots : what every robot has measured and believes.
     sensors, injections : every robot's sensor, and the false-data injection of the
-        compromised ones (paper III-A), with their random streams.
+        compromised ones (paper III-A, or the colluders' smooth bias of ``[attack] shape``),
+        with their random streams.
     drivers, estimators : every robot's drive and pose estimator.
     poses, est_poses : (n, 3) true and estimated poses (x, y, yaw) at the end of the last drive.
     faults : the faults injected so far and their log (``[faults]``).
@@ -247,7 +251,7 @@ class MissionState:
     world: World
     robots: list[RobotState]
     sensors: list[Sensor]
-    injections: dict[int, FalseDataInjection]
+    injections: dict[int, Injection]
     drivers: list[Robot]
     estimators: list[PoseEstimator]
     poses: NDArray[np.float64]

@@ -3,7 +3,8 @@
 Every robot starts with the shared pilot readings and the prior hyperparameters (paper Fig. 6b:
 the initial knowledge), a drive of the scenario's backend with its odometry noise (Thrun et al.
 2005, ch. 5), a pose estimator, a sensor and, when compromised, a false-data injection
-m + epsilon, epsilon ~ U(a, b) (paper III-A).
+m + epsilon, epsilon ~ U(a, b) (paper III-A), or the colluders' smooth bias of ``[attack] shape
+= "smooth"`` (:mod:`rmipp.sim.mission.attacks`).
 """
 
 from __future__ import annotations
@@ -17,10 +18,11 @@ from numpy.typing import NDArray
 
 from rmipp.planning.gp import Hyperparameters
 from rmipp.planning.grid import Grid
+from rmipp.sim.mission.attacks import attack_injections
 from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.mission.state import RobotState, Streams
 from rmipp.sim.physics.control import ControllerParams, Robot
-from rmipp.sim.physics.field import FalseDataInjection, GaussianField, Sensor
+from rmipp.sim.physics.field import Injection, ScalarField, Sensor
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.robot import DriveParams, OdometryNoise, make_robot
 from rmipp.sim.physics.world import World
@@ -48,7 +50,7 @@ class Team:
 
     robots: list[RobotState]
     sensors: list[Sensor]
-    injections: dict[int, FalseDataInjection]
+    injections: dict[int, Injection]
     drivers: list[Robot]
     estimators: list[PoseEstimator]
     poses: NDArray[np.float64]
@@ -70,7 +72,7 @@ def build_team(
     scenario: Scenario,
     names: Sequence[str],
     attacked: Sequence[bool],
-    truth: GaussianField,
+    truth: ScalarField,
     grid: Grid,
     world: World,
     streams: Streams,
@@ -102,10 +104,8 @@ def build_team(
         [np.random.default_rng(seqs[k]) for seqs in robot_seqs] for k in range(4)
     )
     sensors = [Sensor(truth, sc.field.noise, r) for r in sensor_rngs]
-    lo_eps, hi_eps = sc.attack.injection
-    injections = {
-        i: FalseDataInjection(lo_eps, hi_eps, attack_rngs[i]) for i in range(n) if attacked[i]
-    }
+    # paper III-A (or the colluders' smooth bias, [attack] shape; sim.mission.attacks)
+    injections = attack_injections(sc, attacked, attack_rngs, streams.seed)
     starts = np.asarray(sc.team.start_positions, dtype=float)
     poses = np.column_stack([starts, np.zeros(n)])
     mo = sc.motion

@@ -9,6 +9,13 @@ and, unless ``[survey] cache = false``, on disk, keyed by a SHA-256 of the cell 
 worker that runs another configuration of the seed loads it instead of evaluating the field's
 thousands of features at every free cell again. A damaged or foreign file is a miss, rebuilt and
 replaced. The values are the same bit for bit either way (float64 stored as is).
+
+A raster field (``[field] source = "raster"``, :mod:`rmipp.sim.mission.field_source`) also
+depends on what the ``[field]`` table only names: the file's content (a relative ``file`` is
+found beside the scenario file, so one name may be two rasters), the world's size it is
+stretched over, and the window drawn per seed (the seed is in the key). Its key holds the
+SHA-256 of the file and the world's size; the in-process key holds the file's digest too
+(:func:`rmipp.sim.mission.cache.key_data`), and a generated world's drawn obstacles.
 """
 
 from __future__ import annotations
@@ -26,9 +33,9 @@ from numpy.typing import NDArray
 from rmipp.planning.grid import Grid
 from rmipp.sim.files import atomic_file
 from rmipp.sim.fingerprint import source_fingerprint
-from rmipp.sim.mission.cache import cache_directory, offline, world_key
-from rmipp.sim.mission.scenario import Scenario, scenario_to_dict
-from rmipp.sim.physics.field import GaussianField
+from rmipp.sim.mission.cache import cache_directory, key_data, offline, world_key
+from rmipp.sim.mission.scenario import Scenario
+from rmipp.sim.physics.field import ScalarField
 
 __all__ = ["TRUTH_KEY_VERSION", "free_truth", "truth_key"]
 
@@ -37,16 +44,19 @@ logger = logging.getLogger(__name__)
 #: Bump to invalidate every stored truth (a change of what the key covers).
 TRUTH_KEY_VERSION = 1
 #: The modules whose code decides the values: the field, its draw and the streams' seeds.
-_CODE = ("rmipp.sim.physics.field", "rmipp.sim.mission.setup", "rmipp.sim.mission.state",
+_CODE = ("rmipp.sim.physics.field", "rmipp.sim.physics.raster", "rmipp.sim.mission.setup",
+         "rmipp.sim.mission.field_source", "rmipp.sim.mission.state",
          "rmipp.sim.mission.scenario")
 
 
 def truth_key(scenario: Scenario, seed: int, cells: NDArray[np.float64]) -> str:
     """SHA-256 of everything the truth at ``cells`` is computed from, the code included."""
     h = hashlib.sha256()
-    field_table = scenario_to_dict(scenario)["field"]
-    h.update(json.dumps([TRUTH_KEY_VERSION, field_table, int(seed)], sort_keys=True,
-                        default=str).encode())
+    data = key_data(scenario)  # a raster's [field] table holds the file's digest
+    parts = [TRUTH_KEY_VERSION, data["field"], int(seed)]
+    if scenario.field.is_raster:  # stretched over the world (module doc)
+        parts.append(data["world"]["size"])
+    h.update(json.dumps(parts, sort_keys=True, default=str).encode())
     h.update(source_fingerprint(_CODE).encode())
     a = np.ascontiguousarray(cells, dtype="<f8")
     h.update(repr(a.shape).encode())
@@ -54,7 +64,7 @@ def truth_key(scenario: Scenario, seed: int, cells: NDArray[np.float64]) -> str:
     return h.hexdigest()
 
 
-def free_truth(scenario: Scenario, seed: int, field: GaussianField,
+def free_truth(scenario: Scenario, seed: int, field: ScalarField,
                grid: Grid) -> NDArray[np.float64]:
     """The true ``field`` of ``seed`` at the free cells of ``grid`` (read-only), computed once
     per process and, with the survey cache on, once per machine (module doc)."""

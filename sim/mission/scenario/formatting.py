@@ -80,8 +80,13 @@ def _unwrap(tp: Any) -> tuple[Any, tuple[Any, ...]]:
 
 
 def expectation(tp: Any) -> Expect | None:
-    """The last :class:`Expect` of an annotated type, or None."""
-    found = [m for m in _unwrap(tp)[1] if isinstance(m, Expect)]
+    """The last :class:`Expect` of an annotated type (of its one member besides None for an
+    optional type), or None."""
+    base, metadata = _unwrap(tp)
+    if not metadata and get_origin(base) in (typing.Union, types.UnionType):
+        others = [m for m in get_args(base) if m is not type(None)]
+        return expectation(others[0]) if len(others) == 1 else None
+    found = [m for m in metadata if isinstance(m, Expect)]
     return found[-1] if found else None
 
 

@@ -189,6 +189,8 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     data = _ADAPTER.dump_python(scenario, exclude_none=True, exclude=_EXCLUDE)
     if not scenario.faults.any:
         del data["faults"]
+    if scenario.world.generator is not None:
+        del data["world"]["obstacles"]  # drawn from the generator keys when read back
     return _lists(data)
 
 

@@ -93,8 +93,14 @@ class Scenario:
         if CHECK not in context:
             return self
         from rmipp.sim.mission.scenario.consistency import Findings, check_settings, check_world
+        from rmipp.sim.mission.scenario.generated import expand_generator
+        from rmipp.sim.mission.scenario.injection import check_injection
+        from rmipp.sim.mission.scenario.raster import check_raster
 
         found = Findings(invalid=context[CHECK])
+        expand_generator(self, found)  # [world] generator: the obstacles drawn from its seed
+        check_raster(self, found)  # [field] source = "raster": the file and its window
+        check_injection(self, found)  # [attack] shape = "smooth": its keys
         check_settings(self, found)
         resolved = check_world(self, found)
         if found.problems:

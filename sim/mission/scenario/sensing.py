@@ -3,7 +3,17 @@ knowledge of it."""
 
 from typing import TYPE_CHECKING
 
-from rmipp.sim.mission.scenario.values import boolean, integer, real, span, table
+from rmipp.sim.mission.scenario.values import (
+    boolean,
+    choice,
+    free_text,
+    integer,
+    optional,
+    real,
+    span,
+    table,
+    vector,
+)
 
 if TYPE_CHECKING:
     import numpy as np
@@ -11,7 +21,7 @@ if TYPE_CHECKING:
 
 @table
 class FieldConfig:
-    """The ``[field]`` table: the ground-truth field, a GP sample (paper eq. 3).
+    """The ``[field]`` table: the ground-truth field, a GP sample (paper eq. 3) or a raster.
 
     Attributes
     ----------
@@ -24,12 +34,44 @@ class FieldConfig:
         Standard deviation of the sensor noise (>= 0). Default 0.05.
     features : int
         Number of random Fourier features of the field sample (>= 1). Default 3000.
+    source : str or None
+        ``"gp"`` (or absent, the default): a GP sample with ``signal`` and ``length``.
+        ``"raster"``: the field read from ``file`` (:mod:`rmipp.sim.physics.raster`), cropped,
+        standardised to ``mean`` and ``std``, stretched over the world and interpolated; the
+        robots' errors are scored against the full-field maximum-likelihood fit.
+    file : str or None
+        The raster (``.npy``, ``.npz``, ``.csv``, ``.tif`` with tifffile): an absolute path, or
+        relative to the scenario file's folder, or to the shipped scenarios' folder.
+    array : str or None
+        The array's name in an ``.npz`` holding several.
+    crop : (int, int, int, int) or None
+        ``[row, col, rows, cols]``: the window of the raster to use. Default: all of it.
+    crop_shape : (int, int) or None
+        ``[rows, cols]``: a window of this shape at a corner drawn per seed (from the field
+        stream), so that every seed sees another piece of the raster. Not with ``crop``.
+    mean, std : float or None
+        Mean and standard deviation the window is standardised to. Defaults 0 and 1.
+    interpolation : str or None
+        ``"linear"`` (default) or ``"cubic"`` between the raster's cell centres.
     """
 
     signal: span(real(0.0, lo_open=True)) = (0.5, 1.5)
     length: span(real(0.0, lo_open=True)) = (2.0, 5.0)
     noise: real(0.0) = 0.05
     features: integer(1) = 3000
+    source: optional(choice("gp", "raster")) = None
+    file: optional(free_text) = None
+    array: optional(free_text) = None
+    crop: optional(vector(4, integer(0), "integers >= 0 [row, col, rows, cols]")) = None
+    crop_shape: optional(vector(2, integer(2), "integers >= 2 [rows, cols]")) = None
+    mean: optional(real()) = None
+    std: optional(real(0.0, lo_open=True)) = None
+    interpolation: optional(choice("linear", "cubic")) = None
+
+    @property
+    def is_raster(self) -> bool:
+        """The field is read from a raster file (``source = "raster"``)."""
+        return self.source == "raster"
 
     def draw(self, rng: "np.random.Generator") -> tuple[float, float]:
         """Draw ``(signal, length)`` uniformly from the configured ranges."""

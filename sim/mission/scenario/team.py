@@ -81,6 +81,14 @@ class AttackConfig:
     beyond_tolerance : bool
         Allow more attackers than consensus.F (default false): W-MSR still trims F values, so
         its guarantee no longer holds; for experiments that show where it ends.
+    shape : str or None
+        ``"uniform"`` (or absent, the default): the paper's independent offsets U(a, b) per
+        reading. ``"smooth"``: the attackers collude on one bias ``c + g(x)`` at the reading's
+        position, ``c ~ U(a, b)`` drawn once per run and ``g`` an SE GP sample
+        (:class:`rmipp.sim.physics.field.SmoothBiasInjection`).
+    smooth_signal, smooth_length : float or None
+        Signal scale and length scale (m) of ``g`` (> 0). Defaults 0.5 and 2.0. Only with
+        ``shape = "smooth"``.
     """
 
     robots: indices = (0,)
@@ -91,3 +99,6 @@ class AttackConfig:
     byzantine_factors: vector(2, real(0.0, lo_open=True), "factors > 0 [low, high]") = (0.25, 4.0)
     count: optional(integer(0)) = None
     beyond_tolerance: boolean = False
+    shape: optional(choice("uniform", "smooth")) = None
+    smooth_signal: optional(real(0.0, lo_open=True)) = None
+    smooth_length: optional(real(0.0, lo_open=True)) = None

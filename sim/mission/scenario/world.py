@@ -2,7 +2,15 @@
 
 from typing import Any
 
-from rmipp.sim.mission.scenario.values import entries, real, table, vector
+from rmipp.sim.mission.scenario.values import (
+    choice,
+    entries,
+    integer,
+    optional,
+    real,
+    table,
+    vector,
+)
 
 
 @table
@@ -50,13 +58,31 @@ class WorldConfig:
         that physics robots following grid paths do not scrape obstacle corners. A cell is
         blocked when its centre is within this distance of a box.
     obstacles : tuple of Obstacle
-        Boxes (``[[world.obstacles]]``). Default none.
+        Boxes (``[[world.obstacles]]``). Default none. With ``generator`` they are drawn, not
+        given (and not written back by ``scenario_to_dict``).
+    generator : str or None
+        ``"blocks"``, ``"maze"`` or ``"office"``: draw the obstacles from ``generator_seed``
+        instead (:mod:`rmipp.sim.physics.worldgen`, which says what each kind draws), keeping
+        the starts and goals free and every free cell reachable (:mod:`.generated`). Default
+        None: ``obstacles``.
+    generator_seed : int or None
+        Seed of the generated layout (>= 0). Default None: 0. Only with ``generator``.
+    density : float or None
+        Target share of blocked cells, in (0, 0.6]. Default None: the kind's default
+        (:data:`rmipp.sim.physics.worldgen.DEFAULT_DENSITY`). Only with ``generator``.
+    feature_size : float or None
+        Metres (> 0): a block's mean side, the maze's pitch, the office's smallest room side.
+        Default None: the kind's default. Only with ``generator``.
     """
 
     size: vector(2, real(0.0, lo_open=True), "lengths > 0 in metres") = (25.0, 25.0)
     cell_size: real(0.0, lo_open=True) = 1.0
     clearance: real(0.0) = 0.5
     obstacles: entries(Obstacle, "obstacle", "world.obstacles") = ()
+    generator: optional(choice("blocks", "maze", "office")) = None
+    generator_seed: optional(integer(0)) = None
+    density: optional(real(0.0, 0.6, lo_open=True)) = None
+    feature_size: optional(real(0.0, lo_open=True)) = None
 
     @property
     def grid_size(self) -> tuple[int, int]:

@@ -36,6 +36,7 @@ SHIPPED = {
     "paper_n6_f1",
     "paper_n6_f2",
     "paper_n7_f2",
+    "raster_terrain",
     "walls",
     "noisy_motion",
     "fault_robot_failure",

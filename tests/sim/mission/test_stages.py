@@ -127,3 +127,36 @@ def test_one_area_by_hand_equals_the_mission(quickstart, mission):
     for mine, theirs in zip(state.robots, saved.state.robots, strict=True):
         assert mine.hyper == theirs.hyper
         assert all(np.array_equal(a, b) for a, b in zip(mine.values, theirs.values, strict=True))
+
+
+def test_fits_that_end_on_a_bound_are_counted_per_robot(mission, monkeypatch):
+    """White-noise readings end the fit on the plateau of short length scales even after the
+    restarts (tests/planning/test_gp.py); the stage counts exactly the fits whose result says
+    so, and restarts them from the scenario's prior."""
+    from rmipp.planning.gp import fit_hyperparameters
+    from rmipp.sim.mission import stages
+
+    off, st = mission
+    rng = np.random.default_rng(3)
+    noisy = st.robots[0]
+    noisy.positions = [rng.uniform(0.0, 20.0, size=(80, 2))]
+    noisy.values = [rng.normal(0.0, 1.3, size=80)]
+    before = [(r.hyper, *r.data()) for r in st.robots]
+    calls = []
+
+    def spy(*args, **kwargs):
+        calls.append(kwargs)
+        return fit_hyperparameters(*args, **kwargs)
+
+    monkeypatch.setattr(stages, "fit_hyperparameters", spy)
+    fit_team(off, st)
+    kn = off.scenario.knowledge
+    prior = Hyperparameters(kn.prior_signal, kn.prior_length, kn.prior_noise)
+    assert [c["prior"] for c in calls] == [prior] * off.n
+    # the oracle: the same fits by hand, from the same stream
+    fit_rng = np.random.default_rng(off.streams.child("fits", 0))
+    expected = [fit_hyperparameters(x, y, initial=hyper, restarts=kn.fit_restarts, seed=fit_rng,
+                                    fit_noise=kn.fit_noise, prior=prior).on_bound
+                for hyper, x, y in before]
+    assert expected[0]
+    assert [r.fits_bound for r in st.robots] == [int(b) for b in expected]
