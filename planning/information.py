@@ -166,6 +166,34 @@ def _log_ratio(var_a: NDArray[np.float64], prec: NDArray[np.float64], floor: flo
     return 0.5 * (np.log(np.maximum(var_a, floor)) + np.log(np.maximum(prec, floor)))
 
 
+def _block(sigma: NDArray[np.float64], rows: NDArray[np.intp],
+           cols: NDArray[np.intp]) -> NDArray[np.float64]:
+    """``sigma[np.ix_(rows, cols)]`` as a new C-order array (two ``take``: about 3x faster)."""
+    return sigma.take(rows, axis=0).take(cols, axis=1)
+
+
+def _tail_precision_diagonal(sigma: NDArray[np.float64], rest: NDArray[np.intp],
+                             tail: NDArray[np.intp]) -> NDArray[np.float64] | None:
+    """``diag(inv(S_UU))`` at the ``tail`` locations, U = ``rest`` + ``tail``; None if not PD.
+
+    With U ordered ``rest`` first, the lower Cholesky factor is L = [[L_11, 0], [L_21, L_22]]
+    and inv(L) = [[inv(L_11), 0], [-inv(L_22) L_21 inv(L_11), inv(L_22)]]. The diagonal of
+    inv(S_UU) = inv(L)^T inv(L) holds the squared column norms of inv(L), and a column of the
+    tail has its non-zeros in inv(L_22) only: one factorisation of S_UU and the inverse of the
+    |tail| x |tail| block L_22 give them, instead of the inverse of all of L.
+    """
+    if tail.size == 0:
+        return np.zeros(0)
+    order = np.concatenate([rest, tail])
+    chol = _factor(_block(sigma, order, order))
+    if chol is None:
+        return None
+    inv_tail, info = lapack.dtrtri(chol[rest.size:, rest.size:], lower=1, overwrite_c=1)
+    if info != 0:
+        return None
+    return np.einsum("ij,ij->j", inv_tail, inv_tail)
+
+
 # --------------------------------------------------------------------------- fast state
 
 
@@ -176,8 +204,9 @@ class _GreedyState:
     by position in U; rows and columns of locations moved to A are zeroed), so that
     sigma^2(y | U - y) = 1 / prec[y, y] for every y at once. ``cond`` is the covariance of the
     candidates conditioned on A, S_CC - S_CA inv(S_AA) S_AC (compact, indexed by position in
-    the candidate set C). With ``full=False`` only the diagonal of ``prec`` is formed (enough
-    for one pick, half the cost) and :meth:`add` is unavailable.
+    the candidate set C). With ``full=False`` only the candidates' entries of the diagonal of
+    ``prec`` are formed (enough for one pick; U factorised with the candidates last,
+    :func:`_tail_precision_diagonal`) and :meth:`add` is unavailable.
 
     If a block is not numerically positive definite, a jitter (1e-10 ... 1e-4 of the mean
     variance) is added to the whole diagonal and both blocks are factorised again.
@@ -217,37 +246,36 @@ class _GreedyState:
 
     def _build(self, sigma: NDArray[np.float64], sensed_idx: NDArray[np.intp]) -> bool:
         u = self.unsensed
-        if u.size:
-            chol = _factor(sigma[np.ix_(u, u)])
+        if not self.full:
+            prec_diag = _tail_precision_diagonal(sigma, u[~self.alive[u]], self.cand_idx)
+            if prec_diag is None:
+                return False
+            self.prec_diag = np.full(u.size, np.nan)  # only the candidates' entries are read
+            self.prec_diag[self.upos[self.cand_idx]] = prec_diag
+        elif u.size:
+            chol = _factor(_block(sigma, u, u))
             if chol is None:
                 return False
-            if self.full:
-                # lower triangle of inv(S_UU), the upper one zero as in the factor
-                prec, info = lapack.dpotri(chol, lower=1, overwrite_c=1)
-                if info != 0:
-                    return False
-                prec += prec.T  # the full matrix, its diagonal doubled (exactly)
-                prec.flat[:: prec.shape[0] + 1] *= 0.5
-                self.prec = prec
-                self.prec_diag = np.diag(prec)
-            else:
-                # inv(S_UU) = inv(L)^T inv(L), in place of the factor
-                inv_l, info = lapack.dtrtri(chol, lower=1, overwrite_c=1)
-                if info != 0:
-                    return False
-                self.prec_diag = np.einsum("ij,ij->j", inv_l, inv_l)
+            # lower triangle of inv(S_UU), the upper one zero as in the factor
+            prec, info = lapack.dpotri(chol, lower=1, overwrite_c=1)
+            if info != 0:
+                return False
+            prec += prec.T  # the full matrix, its diagonal doubled (exactly)
+            prec.flat[:: prec.shape[0] + 1] *= 0.5
+            self.prec = prec
+            self.prec_diag = np.diag(prec)
         else:
             self.prec = np.zeros((0, 0), order="F")
             self.prec_diag = np.zeros(0)
         ci = self.cand_idx
         # S_CC and S_AC in Fortran order as the transposes of their (symmetric) C-order copies
-        cond = sigma[np.ix_(ci, ci)].T if self.full else None
+        cond = _block(sigma, ci, ci).T if self.full else None
         cond_diag = np.diag(sigma)[ci].copy()
         if sensed_idx.size and ci.size:
-            chol = _factor(sigma[np.ix_(sensed_idx, sensed_idx)])
+            chol = _factor(_block(sigma, sensed_idx, sensed_idx))
             if chol is None:
                 return False
-            w = solve_triangular(chol, sigma[np.ix_(ci, sensed_idx)].T, lower=True,
+            w = solve_triangular(chol, _block(sigma, ci, sensed_idx).T, lower=True,
                                  overwrite_b=True, check_finite=False)
             cond_diag -= np.einsum("ij,ij->j", w, w)
             if cond is not None:
