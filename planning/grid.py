@@ -16,12 +16,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from functools import cached_property
+from typing import TYPE_CHECKING
 
-import networkx as nx
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse import csr_array
-from scipy.sparse.csgraph import breadth_first_order
+
+if TYPE_CHECKING:  # networkx and scipy.sparse load where the graph is built (not to validate)
+    import networkx as nx
+    from scipy.sparse import csr_array
 
 __all__ = ["MOTION_MATRIX", "Grid", "block_shape"]
 
@@ -308,6 +310,8 @@ class Grid:
         sparse matrix for :mod:`scipy.sparse.csgraph` (also in ``graph.graph[MOTION_MATRIX]``,
         where :func:`planning.paths.shortest_path` finds it).
         """
+        import networkx as nx
+
         g = nx.DiGraph(**{MOTION_MATRIX: self.motion_matrix})
         free = self.free_indices
         centres = self.centres
@@ -325,6 +329,8 @@ class Grid:
 
         Columns are sorted within each row. Read-only: planners copy it to inflate costs.
         """
+        from scipy.sparse import csr_array
+
         src, dst, costs = self._edges
         n = self.n_cells
         indptr = np.zeros(n + 1, dtype=np.intp)
@@ -338,16 +344,33 @@ class Grid:
         """Mask (N,) of the cells reachable in :attr:`graph` from any of ``cells``.
 
         Useful to block enclosed pockets of free cells before planning.
+
+        Notes
+        -----
+        A diagonal move of the motion graph needs both orthogonal cells it passes between to be
+        free, so it joins only cells that two orthogonal moves join too: the graph's connected
+        components are the 4-connected components of the free cells. They are found by a
+        breadth-first search over those four moves in numpy, O(N) work in all (one pass per
+        ring of the search), without building the graph (scenario validation calls this
+        without loading networkx or scipy).
         """
         idx = self.check_cells(cells).reshape(-1)
         blocked = idx[~self.free[idx]]
         if blocked.size:
             raise ValueError(f"cells {blocked[:5].tolist()} are blocked, expected free cells")
-        out = np.zeros(self.n_cells, dtype=bool)
-        if idx.size:
-            order = breadth_first_order_many(self.motion_matrix, np.unique(idx))
-            out[order] = True
-        return out
+        seen = np.zeros(self.n_cells, dtype=bool)
+        frontier = np.unique(idx)
+        seen[frontier] = True
+        free, nx_, ny = self.free, self._nx, self._ny
+        while frontier.size:
+            row, col = np.divmod(frontier, nx_)
+            ring = [frontier[col > 0] - 1, frontier[col < nx_ - 1] + 1,
+                    frontier[row > 0] - nx_, frontier[row < ny - 1] + nx_]
+            step = np.concatenate(ring)
+            step = np.unique(step[free[step] & ~seen[step]])
+            seen[step] = True
+            frontier = step
+        return seen
 
     def with_blocked(self, extra: ArrayLike) -> Grid:
         """A new grid with the cells of the (N,) or (ny, nx) mask ``extra`` also blocked."""
@@ -474,14 +497,3 @@ def _split_starts(length: int, parts: int) -> NDArray[np.intp]:
     sizes = np.full(parts, length // parts)
     sizes[: length % parts] += 1
     return np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.intp)
-
-
-def breadth_first_order_many(matrix: csr_array, sources: NDArray[np.intp]) -> NDArray[np.intp]:
-    """Every node reachable from any of ``sources`` in the directed sparse graph ``matrix``
-    (one :func:`scipy.sparse.csgraph.breadth_first_order` per source not yet reached)."""
-    seen = np.zeros(matrix.shape[0], dtype=bool)
-    for source in sources.tolist():
-        if not seen[source]:
-            seen[breadth_first_order(matrix, source, directed=True,
-                                     return_predecessors=False)] = True
-    return np.flatnonzero(seen)

@@ -3,7 +3,8 @@
 Workers start with one BLAS thread and the offline products their parent built
 (:func:`prepare_offline`: the grid, the communication maps and the meeting plans), and die with
 their parent. A local pool runs the rules of a seed one after the other in one worker
-(:func:`execute_seed`), so that what a mission keeps per seed is computed once.
+(:func:`execute_seed`), so that what a mission keeps per seed is computed once; a worker's runs
+reuse its PyBullet worlds (:func:`rmipp.sim.physics.world.reuse_worlds`).
 """
 
 from __future__ import annotations
@@ -37,8 +38,11 @@ __all__ = [
 def _worker_init(
     parent_pid: int | None = None, offline: Mapping[tuple[str, str], Any] | None = None
 ) -> None:
+    from rmipp.sim.physics.world import reuse_worlds
+
     set_single_thread_environment(force=True)
     limit_loaded_blas()
+    reuse_worlds()  # a worker's runs share its PyBullet worlds (reset between runs)
     if parent_pid is not None:  # a local pool worker: never outlive the experiment
         die_with_parent(parent_pid)
     if offline:

@@ -27,7 +27,7 @@ from rmipp.sim.mission.truth import free_truth
 from rmipp.sim.mission.venue import attacker_indices
 from rmipp.sim.physics.comms import CommunicationMap, RadioModel
 from rmipp.sim.physics.field import GaussianField
-from rmipp.sim.physics.world import World
+from rmipp.sim.physics.world import World, open_world
 
 __all__ = [
     "RobotState",  # defined in rmipp.sim.mission.state; importable here as before
@@ -46,10 +46,11 @@ __all__ = [
 
 
 def new_world(scenario: Scenario) -> World:
-    """A simulated world with the scenario's obstacles (its own PyBullet client)."""
+    """A simulated world with the scenario's obstacles (its own PyBullet client; in a worker
+    that reuses worlds, a released one of the same world: :func:`.world.open_world`)."""
     sc = scenario
-    return World([o.to_box() for o in sc.world.obstacles], size=tuple(sc.world.size),
-                 time_step=sc.motion.time_step)
+    return open_world([o.to_box() for o in sc.world.obstacles], size=tuple(sc.world.size),
+                      time_step=sc.motion.time_step)
 
 
 def radio_model(scenario: Scenario) -> RadioModel:

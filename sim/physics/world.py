@@ -6,71 +6,48 @@ fixed time step, a fixed number of solver iterations and deterministic overlappi
 runs of the same scenario give bit-identical trajectories. There is no wall clock: ``World.time``
 is the number of steps times the time step.
 
-:func:`obstacle_mask` is a pure analytic point-in-box test (usable without a client), and
+:class:`Box` and :func:`obstacle_mask` (a pure analytic point-in-box test, usable without a
+client) live in :mod:`rmipp.sim.physics.obstacles` and are re-exported here;
 :meth:`World.count_obstacles` counts the obstacles crossed by line segments with
 ``p.rayTestBatch`` (the wall count of the COST 231 multi-wall model).
+
+PyBullet is imported on the first use of a client (:func:`bullet`), not with this module, so
+that the pure geometry (and scenario validation, which uses it) does not load it. A Monte Carlo
+worker reuses its worlds across runs (:func:`reuse_worlds`, :func:`open_world`): a released
+world loses its robots and its clock and is handed to the next run of the same world settings,
+instead of a new client with its ground and obstacles being built for every run.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import logging
 import math
-import os
-import sys
-from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rmipp.sim.physics.geometry import as_points
+from rmipp.sim.physics.bullet import bullet, silenced_stdout
+from rmipp.sim.physics.obstacles import Box, finite_pair, obstacle_mask
 
 
-def _flush_c_stdio() -> None:
-    with contextlib.suppress(Exception):
-        ctypes.CDLL(None).fflush(None)
+def __getattr__(name: str) -> Any:
+    """``p``: the ``pybullet`` module, imported on first access (:func:`bullet`)."""
+    if name == "p":
+        return bullet()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-
-@contextlib.contextmanager
-def silenced_stdout(fds: tuple[int, ...] = (1,)) -> Iterator[None]:
-    """Redirect file descriptors (default: 1, standard output) to ``/dev/null`` in the block.
-
-    PyBullet's C code prints ``b3Warning`` lines straight to file descriptor 1, bypassing
-    ``sys.stdout`` (and its build banner to descriptor 2 at import); this silences them with
-    an ``os.dup2`` redirect. C stdio buffers are flushed before the descriptors are restored.
-    """
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(AttributeError, ValueError):
-            stream.flush()
-    saved: list[tuple[int, int]] = []
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        for fd in fds:
-            try:
-                saved.append((fd, os.dup(fd)))
-            except OSError:  # pragma: no cover - descriptor not open
-                continue
-            os.dup2(devnull, fd)
-        yield
-    finally:
-        _flush_c_stdio()  # buffered C output would otherwise reach the restored descriptor
-        for fd, copy in saved:
-            os.dup2(copy, fd)
-            os.close(copy)
-        os.close(devnull)
-
-
-with silenced_stdout((1, 2)):  # the import prints a build banner
-    import pybullet as p
 
 __all__ = [
     "DEFAULT_RAY_HEIGHT",
     "Box",
     "World",
+    "bullet",
     "obstacle_mask",
+    "open_world",
+    "reuse_worlds",
     "silenced_stdout",
 ]
 
@@ -79,95 +56,6 @@ logger = logging.getLogger(__name__)
 #: Height (m) at which 2D query points are placed for :meth:`World.count_obstacles`: above the
 #: robots (their chassis tops are below 0.15 m) and below the obstacle tops.
 DEFAULT_RAY_HEIGHT = 0.5
-
-
-def _finite_pair(value: object, name: str) -> tuple[float, float]:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be two finite numbers, got {value!r}")
-    return float(arr[0]), float(arr[1])
-
-
-@dataclass(frozen=True)
-class Box:
-    """A static box obstacle standing on the ground.
-
-    Parameters
-    ----------
-    centre : (x, y)
-        Centre of the footprint (m).
-    half_extents : (hx, hy)
-        Half sizes of the footprint along the box's own axes (m), both > 0.
-    height : float
-        Height of the box (m), > 0. Its bottom is on the ground (z = 0).
-    yaw : float
-        Rotation of the box about the vertical axis (rad), counter-clockwise.
-    """
-
-    centre: tuple[float, float]
-    half_extents: tuple[float, float]
-    height: float = 1.0
-    yaw: float = 0.0
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "centre", _finite_pair(self.centre, "Box centre"))
-        half = _finite_pair(self.half_extents, "Box half_extents")
-        if min(half) <= 0.0:
-            raise ValueError(f"Box half_extents must be > 0, got {self.half_extents!r}")
-        object.__setattr__(self, "half_extents", half)
-        height = float(self.height)
-        if not math.isfinite(height) or height <= 0.0:
-            raise ValueError(f"Box height must be a finite number > 0, got {self.height!r}")
-        object.__setattr__(self, "height", height)
-        yaw = float(self.yaw)
-        if not math.isfinite(yaw):
-            raise ValueError(f"Box yaw must be finite (radians), got {self.yaw!r}")
-        object.__setattr__(self, "yaw", yaw)
-
-    def corners(self) -> NDArray[np.float64]:
-        """Footprint corners, counter-clockwise, shape (4, 2)."""
-        hx, hy = self.half_extents
-        local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
-        c, s = math.cos(self.yaw), math.sin(self.yaw)
-        rot = np.array([[c, -s], [s, c]])
-        return local @ rot.T + np.asarray(self.centre)
-
-
-def obstacle_mask(
-    points: ArrayLike, obstacles: Sequence[Box], clearance: float = 0.0
-) -> NDArray[np.bool_]:
-    """Which points lie inside, or within ``clearance`` of, any box footprint.
-
-    Pure geometry (no PyBullet): each point is rotated into the box frame, its distance to
-    the axis-aligned rectangle is ``hypot(max(|u| - hx, 0), max(|v| - hy, 0))``, and the
-    point is masked when that distance is ``<= clearance`` (the exact Minkowski sum of the
-    footprint with a disc, rounded corners). Points on the boundary count as inside.
-
-    Parameters
-    ----------
-    points : array (k, 2)
-    obstacles : sequence of Box
-    clearance : float, >= 0
-
-    Returns
-    -------
-    ndarray of bool, shape (k,)
-    """
-    pts = as_points(points, "points", allow_single=False)
-    clearance = float(clearance)
-    if not math.isfinite(clearance) or clearance < 0.0:
-        raise ValueError(f"clearance must be a finite number >= 0, got {clearance!r}")
-    mask = np.zeros(len(pts), dtype=bool)
-    for box in obstacles:
-        if not isinstance(box, Box):
-            raise ValueError(f"obstacles must be Box instances, got {box!r}")
-        d = pts - np.asarray(box.centre)
-        c, s = math.cos(box.yaw), math.sin(box.yaw)
-        u = np.abs(c * d[:, 0] + s * d[:, 1]) - box.half_extents[0]
-        v = np.abs(-s * d[:, 0] + c * d[:, 1]) - box.half_extents[1]
-        dist2 = np.maximum(u, 0.0) ** 2 + np.maximum(v, 0.0) ** 2
-        mask |= dist2 <= clearance * clearance
-    return mask
 
 
 class World:
@@ -215,7 +103,7 @@ class World:
         ray_height: float = DEFAULT_RAY_HEIGHT,
         ground_friction: float = 1.0,
     ) -> None:
-        width, height = _finite_pair(size, "World size")
+        width, height = finite_pair(size, "World size")
         if width <= 0 or height <= 0:
             raise ValueError(f"World size must be positive (width, height), got {size!r}")
         time_step = float(time_step)
@@ -242,7 +130,9 @@ class World:
         self._dynamic = 0
         self._robot_bodies: list[int] = []
         self._kinematic: list[Any] = []
+        self._pool_key: tuple[Any, ...] | None = None  # set by open_world when reused
 
+        p = bullet()
         with silenced_stdout():
             client = p.connect(p.DIRECT)
         if client < 0:  # pragma: no cover - pybullet failure
@@ -302,11 +192,36 @@ class World:
         return self._client is None
 
     def close(self) -> None:
-        """Disconnect the client. Idempotent."""
-        if self._client is not None:
-            with contextlib.suppress(Exception):
-                p.disconnect(physicsClientId=self._client)
-            self._client = None
+        """Disconnect the client. Idempotent.
+
+        A world from :func:`open_world` while :func:`reuse_worlds` is on is released instead:
+        :meth:`reset` and kept for the next :func:`open_world` of the same settings.
+        """
+        if self._client is None:
+            return
+        if self._pool_key is not None and _POOL.enabled:
+            _POOL.release(self)
+            return
+        with contextlib.suppress(Exception):
+            bullet().disconnect(physicsClientId=self._client)
+        self._client = None
+
+    def reset(self) -> None:
+        """Remove every attached robot and set the clock to zero: the world as built.
+
+        Physics robots' bodies are removed from the client (the ground and the obstacles keep
+        their bodies); kinematic robots are forgotten. A robot attached afterwards starts in a
+        world whose bodies, settings and clock are those of a new one
+        (``tests/sim/physics/test_world.py`` compares the runs).
+        """
+        p = bullet()
+        cid = self.client
+        for body in reversed(self._robot_bodies):
+            p.removeBody(body, physicsClientId=cid)
+        self._robot_bodies.clear()
+        self._kinematic.clear()
+        self._dynamic = 0
+        self._steps = 0
 
     def __enter__(self) -> World:
         return self
@@ -336,6 +251,7 @@ class World:
             # Robots pass through each other: multi-robot collision avoidance is outside the
             # paper's scope, and sequential plans share cells (meeting points, alpha-inflated
             # routes). They still collide with obstacles and the ground.
+            p = bullet()
             cid = self.client
             body = int(robot.body_id)
             links = range(-1, p.getNumJoints(body, physicsClientId=cid))
@@ -380,8 +296,9 @@ class World:
             raise ValueError(f"n must be an integer >= 0, got {n!r}")
         cid = self.client
         if self._dynamic:
+            step = bullet().stepSimulation
             for _ in range(int(n)):
-                p.stepSimulation(physicsClientId=cid)
+                step(physicsClientId=cid)
         if n:
             for robot in self._kinematic:
                 robot.step(int(n) * self.time_step)
@@ -443,6 +360,7 @@ class World:
         n_obs = len(self.obstacles)
         if k == 0 or n_obs == 0:
             return np.zeros(k, dtype=np.int64)
+        p = bullet()
         cid = self.client
         hit = self._inside(pa)  # (k, n_obs); boxes containing the start are crossed
         degenerate = np.all(pa == pb, axis=1)
@@ -475,3 +393,67 @@ class World:
             active = rows
             number += 1
         return hit.sum(axis=1).astype(np.int64)
+
+
+class _WorldPool:
+    """The worlds of this process released for reuse, by their settings (see
+    :func:`open_world`); at most :attr:`limit` are kept, the most recently released first."""
+
+    limit = 4
+
+    def __init__(self) -> None:
+        self.enabled = False
+        self.idle: list[World] = []
+
+    def take(self, key: tuple[Any, ...]) -> World | None:
+        for i, world in enumerate(self.idle):
+            if world._pool_key == key:
+                return self.idle.pop(i)
+        return None
+
+    def release(self, world: World) -> None:
+        try:
+            world.reset()
+        except Exception:  # a world that cannot be reset is not kept
+            world._pool_key = None
+            world.close()
+            return
+        self.idle.insert(0, world)
+        for extra in self.idle[self.limit :]:
+            extra._pool_key = None
+            extra.close()
+        del self.idle[self.limit :]
+
+    def clear(self) -> None:
+        for world in self.idle:
+            world._pool_key = None
+            world.close()
+        self.idle.clear()
+
+
+_POOL = _WorldPool()
+
+
+def reuse_worlds(enabled: bool = True) -> None:
+    """Turn the reuse of worlds in this process on (a Monte Carlo worker) or off (the default;
+    turning it off closes the worlds kept)."""
+    _POOL.enabled = bool(enabled)
+    if not enabled:
+        _POOL.clear()
+
+
+def open_world(obstacles: Sequence[Box] = (), **settings: Any) -> World:
+    """A :class:`World` of ``obstacles`` and ``settings`` (the keyword arguments of
+    :class:`World`): a released one of the same obstacles and settings when :func:`reuse_worlds`
+    is on and one is kept (reset: no robot, clock at zero), else a new one.
+
+    Its :meth:`World.close` releases it for the next call while reuse is on.
+    """
+    if not _POOL.enabled:
+        return World(obstacles, **settings)
+    key = (tuple(obstacles), tuple(sorted(settings.items())))
+    world = _POOL.take(key)
+    if world is None:
+        world = World(obstacles, **settings)
+        world._pool_key = key
+    return world

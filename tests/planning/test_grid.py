@@ -236,3 +236,17 @@ def test_motion_matrix_holds_the_graph_and_reachable_matches_networkx():
         want = nx.descendants(grid.graph, start) | {start}
         assert set(np.flatnonzero(grid.reachable([start])).tolist()) == want
     assert not grid.reachable(np.zeros(0, dtype=int)).any()
+
+
+@settings(max_examples=60, deadline=None)
+@given(nx_=st.integers(1, 12), ny=st.integers(1, 12), density=st.floats(0.0, 0.6),
+       seed=st.integers(0, 2**32 - 1), sources=st.integers(1, 3))
+def test_reachable_is_the_union_of_the_graphs_descendants(nx_, ny, density, seed, sources):
+    """The 4-neighbour search equals networkx's descendants in the 8-connected motion graph."""
+    rng = np.random.default_rng(seed)
+    grid = Grid(nx_, ny, 1.0, blocked=rng.random((ny, nx_)) < density)
+    if grid.free_indices.size == 0:
+        return
+    starts = rng.choice(grid.free_indices, size=min(sources, grid.free_indices.size))
+    want = set().union(*(nx.descendants(grid.graph, int(s)) | {int(s)} for s in starts))
+    assert set(np.flatnonzero(grid.reachable(starts)).tolist()) == want

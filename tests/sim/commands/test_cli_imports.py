@@ -12,8 +12,10 @@ import subprocess
 import sys
 
 HEAVY = ("matplotlib", "rerun", "scipy.stats", "scipy.optimize")
-#: Validation still loads pybullet (sim.physics.world, for the obstacle mask); nothing else here.
-HEAVIER = (*HEAVY, "pybullet")
+#: Also beyond what validation needs: the physics engine (the obstacle mask is pure geometry),
+#: the motion graph's libraries (reachability is a search over the grid in numpy), any of scipy,
+#: and the package metadata behind ``rmipp.__version__``.
+HEAVIER = (*HEAVY, "pybullet", "networkx", "scipy", "numba")
 
 
 def _loaded_after(code: str, heavy: tuple[str, ...] = HEAVY) -> list[str]:
@@ -37,7 +39,15 @@ def test_validating_a_scenario_loads_no_heavy_library():
         "from rmipp.sim.commands.cli import main\n"
         "assert main(['validate', 'quickstart']) == 0"
     )
-    assert _loaded_after(code) == []
+    assert _loaded_after(code, HEAVIER) == []
+
+
+def test_importing_the_package_reads_no_metadata_until_the_version_is_asked():
+    code = ("import sys, rmipp\n"
+            "assert 'importlib.metadata' not in sys.modules\n"
+            "assert rmipp.__version__")
+    assert _loaded_after(code, ("importlib.metadata",)) == ["importlib.metadata"]
+    assert _loaded_after("import rmipp", ("importlib.metadata",)) == []
 
 
 def test_the_probe_sees_a_heavy_import():
