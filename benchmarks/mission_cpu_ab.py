@@ -37,6 +37,11 @@ from rmipp.sim.mission.scenario import load_scenario, scenario_to_dict, with_ove
 from rmipp.sim.threads import limit_loaded_blas, set_single_thread_environment
 set_single_thread_environment(force=True)
 limit_loaded_blas()
+try:  # the experiment workers' reuse of worlds, where the code has it
+    from rmipp.sim.physics.world import reuse_worlds
+    reuse_worlds()
+except ImportError:
+    pass
 scenarios = Path(sys.argv[1])
 names = sys.argv[2].split(",")
 data = {n: scenario_to_dict(with_overrides(load_scenario(scenarios / f"{n}.toml"),
