@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from rmipp.planning.gp import se_kernel
-from rmipp.planning.information import greedy_mi, lazy_greedy_mi, naive_greedy_mi
+from rmipp.planning.information import greedy_mi, lazy_greedy_mi
+from rmipp.planning.information_reference import naive_greedy_mi
 
 SIDE = 25
 NAIVE_CANDIDATES = 12

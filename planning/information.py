@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import heapq
 import logging
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +34,6 @@ __all__ = [
     "greedy_mi",
     "information_gains",
     "lazy_greedy_mi",
-    "naive_greedy_mi",
 ]
 
 logger = logging.getLogger(__name__)
@@ -393,7 +391,7 @@ def greedy_mi(
     The precision matrix of the unsensed set and the conditional covariance of the candidates
     are factorised once (O(N^3)) and then kept current by rank-one updates, O(N^2) per pick,
     instead of O(N^3) per candidate per pick for the direct computation
-    (:func:`naive_greedy_mi`).
+    (:func:`rmipp.planning.information_reference.naive_greedy_mi`).
     """
     k = _check_k(k)
     sigma, cand, sens = _inputs(covariance, candidates, sensed)
@@ -468,51 +466,4 @@ def lazy_greedy_mi(
         gains.append(gy)
         if len(picks) < k:
             state.add(y)
-    return Selection(np.array(picks, dtype=np.intp), np.array(gains, dtype=float))
-
-
-def _naive_gain(sigma: NDArray[np.float64], y: int, sensed: NDArray[np.bool_]) -> float:
-    """0.5 log(sigma^2(y|A) / sigma^2(y|V - A - y)) by direct solves (paper eq. 2)."""
-
-    def cond_var(given: NDArray[np.intp]) -> float:
-        if given.size == 0:
-            return float(sigma[y, y])
-        s_gy = sigma[given, y]
-        return float(sigma[y, y] - s_gy @ np.linalg.solve(sigma[np.ix_(given, given)], s_gy))
-
-    a = np.flatnonzero(sensed)
-    rest = np.flatnonzero(~sensed)
-    rest = rest[rest != y]
-    return 0.5 * (math.log(max(cond_var(a), 1e-300)) - math.log(max(cond_var(rest), 1e-300)))
-
-
-def naive_greedy_mi(
-    covariance: ArrayLike,
-    k: int,
-    *,
-    candidates: ArrayLike | None = None,
-    sensed: ArrayLike | None = None,
-) -> Selection:
-    """Reference greedy selection: both conditional variances solved directly per candidate.
-
-    Same contract and tie rule as :func:`greedy_mi`; O(k N^4). Kept as the test oracle.
-    """
-    k = _check_k(k)
-    sigma, cand, sens = _inputs(covariance, candidates, sensed)
-    # The same (possibly jittered) matrix as the fast methods use.
-    sigma = _GreedyState(sigma, cand, sens, full=False).sigma
-    n = sigma.shape[0]
-    sens = sens.copy()
-    picks: list[int] = []
-    gains: list[float] = []
-    for _ in range(k):
-        g = np.full(n, -np.inf)
-        for y in np.flatnonzero(cand & ~sens):
-            g[y] = _naive_gain(sigma, int(y), sens)
-        if not np.any(np.isfinite(g)):
-            break
-        y = _pick(g)
-        picks.append(y)
-        gains.append(float(g[y]))
-        sens[y] = True
     return Selection(np.array(picks, dtype=np.intp), np.array(gains, dtype=float))

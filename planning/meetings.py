@@ -24,7 +24,6 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
 
@@ -33,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 
 from rmipp.planning.grid import Grid
+from rmipp.planning.meeting_plan import AreaMeeting, MeetingError, MeetingPlan, SubareaScore
 from rmipp.resilience.probability import expected_rounds, probability_rs_robust
 
 __all__ = [
@@ -57,170 +57,6 @@ LinkProbability = Callable[[NDArray[np.float64], NDArray[np.float64]], ArrayLike
 ``pos_a[i]`` is heard by one at ``pos_b[j]`` (edge a_i -> b_j), as in the project convention."""
 
 Mapper = Callable[[Callable[..., Any], Iterable[Any]], Iterable[Any]]
-
-
-class MeetingError(ValueError):
-    """A meeting area cannot hold the team (no subarea has n free cells)."""
-
-
-@dataclass(frozen=True, eq=False)
-class SubareaScore:
-    """Evaluation of one candidate meeting subarea.
-
-    Attributes
-    ----------
-    area, subarea : int
-        Area index and subarea index within the area.
-    cells : ndarray of int
-        Free cells of the subarea.
-    feasible : bool
-        False when the subarea has fewer free cells than robots (then ``reason`` says so and
-        the arrays below are empty, the statistics nan).
-    reason : str
-    placements : ndarray of int, shape (K, n)
-        Sampled placements: ``placements[i, u]`` is the cell of robot u in placement i.
-    probabilities, probability_stderr : ndarray, shape (K,)
-        ``P_r`` of each placement and the standard error of its estimate (0 when exact).
-    methods : tuple of str
-        Method used by the probability computation for each placement.
-    rounds, rounds_stderr : ndarray, shape (K,)
-        Expected number of rounds of each placement and its standard error (empty when not
-        computed; ``inf`` where robustness is impossible).
-    rounds_truncated : ndarray of bool, shape (K,)
-        True where the rounds count hit the cap of
-        :func:`resilience.probability.expected_rounds` (the value is then a lower bound).
-    probability_samples : ndarray of int, shape (K,)
-        Graphs sampled per placement by the adaptive search (0 where exact; empty for the
-        exhaustive search, which samples the full budget everywhere).
-    """
-
-    area: int
-    subarea: int
-    cells: NDArray[np.intp]
-    feasible: bool
-    reason: str = ""
-    placements: NDArray[np.intp] = field(default_factory=lambda: np.empty((0, 0), np.intp))
-    probabilities: NDArray[np.float64] = field(default_factory=lambda: np.empty(0))
-    probability_stderr: NDArray[np.float64] = field(default_factory=lambda: np.empty(0))
-    methods: tuple[str, ...] = ()
-    rounds: NDArray[np.float64] = field(default_factory=lambda: np.empty(0))
-    rounds_stderr: NDArray[np.float64] = field(default_factory=lambda: np.empty(0))
-    rounds_truncated: NDArray[np.bool_] = field(default_factory=lambda: np.empty(0, bool))
-    probability_samples: NDArray[np.int64] = field(default_factory=lambda: np.empty(0, np.int64))
-
-    @property
-    def mean(self) -> float:
-        """Score of the subarea: mean ``P_r`` over the placements (nan if infeasible)."""
-        return float(np.mean(self.probabilities)) if self.probabilities.size else math.nan
-
-    @property
-    def spread(self) -> float:
-        """Standard deviation of ``P_r`` over the placements."""
-        return float(np.std(self.probabilities)) if self.probabilities.size else math.nan
-
-    @property
-    def stderr(self) -> float:
-        """Standard error of :attr:`mean` as an estimate of the subarea's expected ``P_r``.
-
-        Combines the spread over placements (sample std / sqrt(K)) with the estimators' own
-        errors (root mean square of ``probability_stderr`` / sqrt(K)).
-        """
-        k = self.probabilities.size
-        if k == 0:
-            return math.nan
-        between = float(np.var(self.probabilities, ddof=1)) if k > 1 else 0.0
-        within = float(np.mean(self.probability_stderr**2))
-        return math.sqrt((between + within) / k)
-
-    @property
-    def mean_rounds(self) -> float:
-        """Mean expected number of communication rounds over the placements."""
-        return float(np.mean(self.rounds)) if self.rounds.size else math.nan
-
-    @property
-    def mean_rounds_stderr(self) -> float:
-        """Standard error of :attr:`mean_rounds` from the estimators' own errors:
-        ``sqrt(sum_i stderr_i^2) / K`` (the adaptive search's target, see
-        :mod:`planning.meeting_search`)."""
-        if not self.rounds_stderr.size:
-            return math.nan
-        return float(np.sqrt(np.sum(self.rounds_stderr**2)) / self.rounds_stderr.size)
-
-    @property
-    def best(self) -> int:
-        """Index of the placement with the highest ``P_r`` (first one on ties)."""
-        if not self.probabilities.size:
-            raise ValueError(f"subarea {self.subarea} of area {self.area} is not feasible")
-        return int(np.argmax(self.probabilities))
-
-
-@dataclass(frozen=True, eq=False)
-class AreaMeeting:
-    """Meeting chosen for one area.
-
-    Attributes
-    ----------
-    area : int
-    chosen : int
-        sb*, the subarea with the highest mean ``P_r``.
-    scores : tuple of SubareaScore
-        Every subarea of the area, by subarea index.
-    random_subarea : int
-        sb^r, a seeded uniformly random feasible subarea, for comparison (paper Table II).
-    """
-
-    area: int
-    chosen: int
-    scores: tuple[SubareaScore, ...]
-    random_subarea: int
-
-    @property
-    def chosen_score(self) -> SubareaScore:
-        return self.scores[self.chosen]
-
-    @property
-    def random_score(self) -> SubareaScore:
-        return self.scores[self.random_subarea]
-
-    @property
-    def means(self) -> NDArray[np.float64]:
-        """Mean ``P_r`` of every subarea (nan where infeasible)."""
-        return np.array([s.mean for s in self.scores])
-
-    @property
-    def placement(self) -> NDArray[np.intp]:
-        """Cells (n,) of the best sampled placement in sb*: where the robots meet."""
-        sc = self.chosen_score
-        return sc.placements[sc.best]
-
-    @property
-    def probability(self) -> float:
-        """``P_r`` of :attr:`placement`."""
-        sc = self.chosen_score
-        return float(sc.probabilities[sc.best])
-
-
-@dataclass(frozen=True, eq=False)
-class MeetingPlan:
-    """Result of :func:`select_meetings`: one :class:`AreaMeeting` per area but the last."""
-
-    meetings: tuple[AreaMeeting, ...]
-    n: int
-    r: int
-    s: int
-    m: int
-    f: int
-    samples: int
-    entropy: int
-    """Root entropy of the seed sequence: passing it back as ``seed`` reproduces the plan."""
-
-    def goal_cells(self, area: int) -> NDArray[np.intp]:
-        """Meeting cells at the end of ``area`` (valid for ``0 <= area < m - 1``)."""
-        if not 0 <= area < len(self.meetings):
-            raise ValueError(
-                f"area {area} has no meeting; meetings exist for areas 0..{len(self.meetings) - 1}"
-            )
-        return self.meetings[area].placement
 
 
 def link_matrix(link_probability: LinkProbability, positions: ArrayLike) -> NDArray[np.float64]:
@@ -429,39 +265,37 @@ def select_meetings(
     -----
     Cost: ``(m - 1) f K`` evaluations of ``P_r`` (and of the expected rounds).
     """
-    for name, value, low in (("n", n, 2), ("m", m, 1), ("f", f, 1), ("samples", samples, 1)):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
-            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    if isinstance(F, bool) or not isinstance(F, int | np.integer) or F < 0:
-        raise ValueError(f"F must be an integer >= 0, got {F!r}")
-    rr = F + 1 if r is None else int(r)
-    ss_ = F + 1 if s is None else int(s)
-    entropy = np.random.SeedSequence(seed).entropy
-    if not isinstance(entropy, int):
-        raise ValueError(f"seed must be an int or None, got {seed!r}")
-    if search not in ("exhaustive", "adaptive"):
-        raise ValueError(f"search must be 'exhaustive' or 'adaptive', got {search!r}")
+    rr, ss_, entropy = _check_settings(n=n, F=F, m=m, f=f, samples=samples, seed=seed,
+                                       search=search, r=r, s=s)
     areas = grid.areas(m)
     blocks = {a: grid.subareas(areas[a], f) for a in range(m - 1)}
+    probability_options = dict(probability_options or {})
+    rounds_options = dict(rounds_options or {})
     if search == "adaptive":
         from rmipp.planning.meeting_search import SearchOptions, adaptive_meetings
 
         return adaptive_meetings(
             grid, link_probability, blocks, n=n, r=rr, s=ss_, m=m, f=f, samples=samples,
-            entropy=int(entropy), method=method, rounds=rounds,
-            probability_options=dict(probability_options or {}),
-            rounds_options=dict(rounds_options or {}),
+            entropy=entropy, method=method, rounds=rounds,
+            probability_options=probability_options, rounds_options=rounds_options,
             options=search_options or SearchOptions(), mapper=mapper,
         )
-    jobs = [(a, j, cells) for a in range(m - 1) for j, cells in enumerate(blocks[a])]
-    logger.info(
-        "selecting meetings: %d areas x %d subareas x %d placements, n=%d, (r, s)=(%d, %d)",
-        m - 1, f, samples, n, rr, ss_,
-    )
+    logger.info("selecting meetings: %d areas x %d subareas x %d placements, n=%d, "
+                "(r, s)=(%d, %d)", m - 1, f, samples, n, rr, ss_)
     evaluate = partial(
         _evaluate_job, grid, link_probability, n, rr, ss_, samples, entropy, method, rounds,
-        dict(probability_options or {}), dict(rounds_options or {}),
+        probability_options, rounds_options,
     )
+    jobs = [(a, j, cells) for a in range(m - 1) for j, cells in enumerate(blocks[a])]
+    results = _scores(mapper, evaluate, jobs)
+    meetings = [area_meeting(a, tuple(results[a, j] for j in range(f)), n, entropy)
+                for a in range(m - 1)]
+    return MeetingPlan(tuple(meetings), n, rr, ss_, m, f, samples, entropy)
+
+
+def _scores(mapper: Mapper, evaluate: Callable[[Any], SubareaScore],
+            jobs: list[Any]) -> dict[tuple[int, int], SubareaScore]:
+    """Every job's score by (area, subarea), in the order ``mapper`` returns them (logged)."""
     results: dict[tuple[int, int], SubareaScore] = {}
     for done, score in enumerate(mapper(evaluate, jobs), start=1):
         results[score.area, score.subarea] = score
@@ -469,11 +303,23 @@ def select_meetings(
             "subarea %d/%d (area %d, subarea %d): mean P_r %.4f",
             done, len(jobs), score.area, score.subarea, score.mean,
         )
-    meetings = [
-        area_meeting(a, tuple(results[a, j] for j in range(f)), n, int(entropy))
-        for a in range(m - 1)
-    ]
-    return MeetingPlan(tuple(meetings), n, rr, ss_, m, f, samples, int(entropy))
+    return results
+
+
+def _check_settings(*, n: int, F: int, m: int, f: int, samples: int, seed: int | None,
+                    search: str, r: int | None, s: int | None) -> tuple[int, int, int]:
+    """``(r, s, entropy)`` of a meeting plan after checking its sizes and settings."""
+    for name, value, low in (("n", n, 2), ("m", m, 1), ("f", f, 1), ("samples", samples, 1)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    if isinstance(F, bool) or not isinstance(F, int | np.integer) or F < 0:
+        raise ValueError(f"F must be an integer >= 0, got {F!r}")
+    entropy = np.random.SeedSequence(seed).entropy
+    if not isinstance(entropy, int):
+        raise ValueError(f"seed must be an int or None, got {seed!r}")
+    if search not in ("exhaustive", "adaptive"):
+        raise ValueError(f"search must be 'exhaustive' or 'adaptive', got {search!r}")
+    return F + 1 if r is None else int(r), F + 1 if s is None else int(s), int(entropy)
 
 
 def area_meeting(

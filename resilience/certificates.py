@@ -233,30 +233,7 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
             nbad = bad.sum(axis=1)
             hit = nbad >= max(1, size - s + 1)  # v[S] < s: a small set a pair may start from
             if hit.any():
-                # A partner with v = 0 is an r-closed set outside S; one exists exactly when
-                # the r-core of the complement is nonempty, and then (S, core) is a
-                # violating pair. Without it, v[S] = s - 1 leaves no partner at all.
-                k = np.flatnonzero(hit)
-                core = r_core(adjacency[g[k]], ~mem[k], r).any(axis=1)
-                witnessed[np.unique(g[k[core]])] = True
-                # A partner with v = w <= s - 1 - v[S] keeps w nodes with r outside
-                # in-neighbours; the others have at most r - 1 + w outside the rest, so they
-                # lie in the (r + w)-core of the complement: without it, S has no partner.
-                slack_v = s - 1 - (size - nbad[k])
-                harmless = ~core & (slack_v == 0)
-                # A wider core K_w (w <= s - 1 - v[S]) with |X_K| <= s - 1 - v[S] and
-                # X_K != K is itself such a partner: (S, K_w) is a violating pair.
-                for q in np.unique(slack_v[~core & (slack_v > 0)]):
-                    sel = np.flatnonzero(~core & (slack_v == q))
-                    sub, outside = adjacency[g[k[sel]]], ~mem[k[sel]]
-                    for w in range(1, int(q) + 1):
-                        wide = r_core(sub, outside, r + w)
-                        size_k = wide.sum(axis=1)
-                        x = x_counts(sub, wide, r).sum(axis=1)
-                        pair = (size_k > 0) & (x <= q) & (x < size_k)
-                        witnessed[np.unique(g[k[sel[pair]]])] = True
-                    harmless[sel[size_k == 0]] = True
-                hit[k[harmless]] = False
+                hit = _partnered(adjacency, g, mem, hit, size - nbad, r, s, witnessed)
                 failed[np.unique(g[hit])] = True
             if rem == 0:
                 continue
@@ -276,3 +253,40 @@ def small_set_certificates(adjacency: NDArray[np.bool_], r: int, s: int) -> NDAr
     verdict = np.where(failed, np.int8(-1), np.int8(1))
     verdict[witnessed] = 0
     return verdict
+
+
+def _partnered(adjacency: NDArray[np.bool_], g: NDArray[np.intp], mem: NDArray[np.bool_],
+               hit: NDArray[np.bool_], v: NDArray[np.intp], r: int, s: int,
+               witnessed: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The small sets of ``hit`` (``v[S] < s``, graphs ``g``, members ``mem``) that may still
+    have a partner; the graphs where a violating pair is found are marked in ``witnessed``.
+
+    See :func:`small_set_certificates` for why an empty core of the complement leaves a set
+    without partner and a nonempty one gives the pair.
+    """
+    hit = hit.copy()
+    # A partner with v = 0 is an r-closed set outside S; one exists exactly when the r-core
+    # of the complement is nonempty, and then (S, core) is a violating pair. Without it,
+    # v[S] = s - 1 leaves no partner at all.
+    k = np.flatnonzero(hit)
+    core = r_core(adjacency[g[k]], ~mem[k], r).any(axis=1)
+    witnessed[np.unique(g[k[core]])] = True
+    # A partner with v = w <= s - 1 - v[S] keeps w nodes with r outside in-neighbours; the
+    # others have at most r - 1 + w outside the rest, so they lie in the (r + w)-core of the
+    # complement: without it, S has no partner.
+    slack_v = s - 1 - v[k]
+    harmless = ~core & (slack_v == 0)
+    # A wider core K_w (w <= s - 1 - v[S]) with |X_K| <= s - 1 - v[S] and X_K != K is itself
+    # such a partner: (S, K_w) is a violating pair.
+    for q in np.unique(slack_v[~core & (slack_v > 0)]):
+        sel = np.flatnonzero(~core & (slack_v == q))
+        sub, outside = adjacency[g[k[sel]]], ~mem[k[sel]]
+        for w in range(1, int(q) + 1):
+            wide = r_core(sub, outside, r + w)
+            size_k = wide.sum(axis=1)
+            x = x_counts(sub, wide, r).sum(axis=1)
+            pair = (size_k > 0) & (x <= q) & (x < size_k)
+            witnessed[np.unique(g[k[sel[pair]]])] = True
+        harmless[sel[size_k == 0]] = True
+    hit[k[harmless]] = False
+    return hit

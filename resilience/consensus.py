@@ -38,6 +38,17 @@ from rmipp.resilience.attackers import (
     PaperAttacker,
     StubbornAttacker,
 )
+from rmipp.resilience.consensus_step import (
+    _check_adjacency,
+    _check_F,
+    _check_values,
+    _check_weights,
+    _linear,
+    _wmsr_average,
+    _wmsr_kept,
+    linear_step,
+    wmsr_step,
+)
 from rmipp.resilience.robustness import MAX_NODES, is_rs_robust
 
 __all__ = [
@@ -58,217 +69,6 @@ logger = logging.getLogger(__name__)
 RULES = ("linear", "wmsr", "sw-msr")
 
 GraphSource = ArrayLike | Callable[[int], ArrayLike] | Iterable[ArrayLike]
-
-
-# ----------------------------------------------------------------------------- validation
-
-
-def _check_values(values: ArrayLike, name: str = "values") -> NDArray[np.float64]:
-    arr = np.asarray(values, dtype=float)
-    if arr.ndim != 2:
-        raise ValueError(
-            f"{name} must be a 2-D array (n robots, d components), got shape {arr.shape}; "
-            "reshape a scalar state with values[:, None]"
-        )
-    if arr.shape[0] < 1 or arr.shape[1] < 1:
-        raise ValueError(f"{name} must have at least one robot and one component, got {arr.shape}")
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        i, k = np.argwhere(bad)[0]
-        raise ValueError(f"{name} must be finite; found {arr[i, k]} at robot {i}, component {k}")
-    return arr
-
-
-def _check_adjacency(adjacency: ArrayLike, n: int, name: str = "adjacency") -> NDArray[np.bool_]:
-    arr = np.asarray(adjacency)
-    if arr.shape != (n, n):
-        raise ValueError(f"{name} must have shape ({n}, {n}) to match the values, got {arr.shape}")
-    if arr.dtype != np.bool_:
-        if not np.issubdtype(arr.dtype, np.number):
-            raise ValueError(f"{name} must be boolean or 0/1, got dtype {arr.dtype}")
-        if not np.isin(arr, (0, 1)).all():
-            raise ValueError(f"{name} must be boolean or 0/1 entries, got other values")
-        arr = arr != 0
-    out = arr.copy()
-    np.fill_diagonal(out, False)  # the diagonal is ignored (convention)
-    return out
-
-
-def _check_messages(messages: ArrayLike | None, values: NDArray[np.float64]) -> NDArray:
-    n, d = values.shape
-    if messages is None:
-        return np.broadcast_to(values[:, None, :], (n, n, d))
-    arr = np.asarray(messages, dtype=float)
-    if arr.shape != (n, n, d):
-        raise ValueError(
-            f"messages must have shape (n, n, d) = ({n}, {n}, {d}) with messages[j, i] the value "
-            f"j sent to i, got {arr.shape}"
-        )
-    if not np.isfinite(arr).all():
-        raise ValueError("messages must be finite")
-    return arr
-
-
-def _check_F(F: int, n: int | None = None) -> int:
-    if isinstance(F, bool) or not isinstance(F, int | np.integer) or F < 0:
-        raise ValueError(f"F must be a non-negative integer, got {F!r}")
-    if n is not None and n < 2 * F + 1:
-        raise ValueError(
-            f"F={F} needs at least 2F+1={2 * F + 1} robots under the F-total model "
-            f"(no graph on fewer is ({F + 1}, {F + 1})-robust), got n={n}"
-        )
-    return int(F)
-
-
-# ----------------------------------------------------------------------------- one round
-
-
-def linear_step(
-    values: ArrayLike,
-    adjacency: ArrayLike,
-    *,
-    messages: ArrayLike | None = None,
-    weights: ArrayLike | None = None,
-) -> NDArray[np.float64]:
-    """One round of linear consensus (paper eq. 5, ``equ:linear_consen``).
-
-    ``x_i(t+1) = w_ii x_i(t) + sum_{j in N_i^in} w_ij m_ji`` with ``m_ji`` the value ``j``
-    sent to ``i`` (its state unless ``messages`` says otherwise).
-
-    Parameters
-    ----------
-    values : array_like, shape (n, d)
-        Current states.
-    adjacency : array_like of bool, shape (n, n)
-        ``adjacency[j, i]`` True when ``i`` hears ``j`` this round; diagonal ignored.
-    messages : array_like, shape (n, n, d), optional
-        ``messages[j, i]`` is what ``j`` sent to ``i``; default: every robot sends its state.
-    weights : array_like, shape (n, n), optional
-        Row-stochastic ``weights[i, j]``: the weight receiver ``i`` gives sender ``j``
-        (``weights[i, i]`` its own state). Weight on a sender not heard this round is moved to
-        the robot's own state, so each row still sums to one. Default: equal weights,
-        ``w_ij = 1 / (1 + |N_i^in|)``.
-
-    Returns
-    -------
-    ndarray, shape (n, d)
-    """
-    x = _check_values(values)
-    n = x.shape[0]
-    heard = _check_adjacency(adjacency, n)
-    m = _check_messages(messages, x)
-    w_full = None if weights is None else _check_weights(weights, n)
-    return _linear(x, heard, m, w_full)
-
-
-def _check_weights(weights: ArrayLike, n: int) -> NDArray[np.float64]:
-    w = np.asarray(weights, dtype=float)
-    if w.shape != (n, n):
-        raise ValueError(f"weights must have shape ({n}, {n}), got {w.shape}")
-    if not np.isfinite(w).all() or (w < 0).any():
-        raise ValueError("weights must be finite and non-negative")
-    if not np.allclose(w.sum(axis=1), 1.0, rtol=0.0, atol=1e-9):
-        raise ValueError(f"weights rows must sum to 1 (row-stochastic), got {w.sum(axis=1)}")
-    return w
-
-
-def _linear(x: NDArray, heard: NDArray, m: NDArray, weights: NDArray | None) -> NDArray:
-    """Linear step on validated input (see :func:`linear_step`)."""
-    if weights is None:
-        w = heard.T.astype(float)  # w[i, j]: receiver i, sender j
-        w /= (1.0 + w.sum(axis=1))[:, None]
-    else:
-        w = np.where(heard.T, weights, 0.0)
-        np.fill_diagonal(w, 0.0)
-    self_w = 1.0 - w.sum(axis=1)  # weight of senders not heard moves to the robot itself
-    # new[i] = self_w[i] x[i] + sum_j w[i, j] m[j, i]
-    return self_w[:, None] * x + np.einsum("ij,jid->id", w, m)
-
-
-def wmsr_step(
-    values: ArrayLike,
-    adjacency: ArrayLike,
-    F: int,
-    *,
-    messages: ArrayLike | None = None,
-) -> NDArray[np.float64]:
-    """One round of W-MSR (LeBlanc et al. 2013; paper Sec. II-C), every component on its own.
-
-    Robot ``i`` collects the values received from its in-neighbours. Among those strictly larger
-    than its own value it removes the ``F`` largest (all of them if fewer than ``F``); among
-    those strictly smaller it removes the ``F`` smallest (all if fewer); values equal to its own
-    are kept. It then averages its own value with the ``k`` kept ones, each weight
-    ``1 / (1 + k)``. The trimming is done independently per component.
-
-    Parameters
-    ----------
-    values : array_like, shape (n, d)
-        Current states (each robot's own value).
-    adjacency : array_like of bool, shape (n, n)
-        ``adjacency[j, i]`` True when ``i`` received a value from ``j``; diagonal ignored.
-    F : int
-        Number of values trimmed on each side.
-    messages : array_like, shape (n, n, d), optional
-        ``messages[j, i]`` is the value ``j`` sent to ``i`` (a Byzantine robot may send
-        different values to different robots; the sliding window passes remembered values).
-        Default: every robot sends its own state.
-
-    Returns
-    -------
-    ndarray, shape (n, d)
-
-    Notes
-    -----
-    Vectorised over receivers and components: one sort per (receiver, component) row of
-    ``n`` received values, O(n^2 d log n) per round.
-    """
-    x = _check_values(values)
-    F = _check_F(F)
-    heard = _check_adjacency(adjacency, x.shape[0])
-    m = _check_messages(messages, x)
-    return _wmsr(x, heard, m, F)
-
-
-def _rank(keys: NDArray) -> NDArray[np.intp]:
-    """Position of every entry in its row when the last axis is sorted ascending."""
-    return np.argsort(np.argsort(keys, axis=-1, kind="stable"), axis=-1, kind="stable")
-
-
-def _wmsr(x: NDArray, heard: NDArray, m: NDArray, F: int) -> NDArray:
-    """W-MSR step on validated input (see :func:`wmsr_step`)."""
-    return _wmsr_average(x, *_wmsr_kept(x, heard, m, F))
-
-
-def _wmsr_average(x: NDArray, recv: NDArray, kept: NDArray) -> NDArray:
-    """Each robot's own value averaged with the values it kept, equal weights ``1 / (1 + k)``.
-
-    Only the kept values are summed, so huge trimmed values cannot swamp them.
-    """
-    total = x + np.where(kept, recv, 0.0).sum(axis=-1)
-    return total / (1.0 + kept.sum(axis=-1))
-
-
-def _wmsr_kept(x: NDArray, heard: NDArray, m: NDArray, F: int) -> tuple[NDArray, NDArray]:
-    """The values every robot received and which of them W-MSR keeps (LeBlanc et al. 2013).
-
-    Returns ``recv`` and ``kept``, both (receiver i, component k, sender j): ``recv`` is what
-    ``j`` sent ``i``, ``kept`` True where ``i`` heard ``j`` and did not trim that value. Among
-    equal values on a trimmed side the lower-indexed sender is trimmed first (any choice leaves
-    the same multiset, hence the same average).
-    """
-    n, d = x.shape
-    recv = np.moveaxis(m, 0, -1)  # (receiver i, component k, sender j)
-    h = np.broadcast_to(heard.T[:, None, :], (n, d, n))
-    own = x[:, :, None]
-    greater = h & (recv > own)
-    less = h & (recv < own)
-    # rank among the strictly larger values, largest first, and among the strictly smaller,
-    # smallest first; ties in any order (dropping either of two equal values leaves the same
-    # multiset).
-    rank_hi = _rank(-np.where(greater, recv, -np.inf))
-    rank_lo = _rank(np.where(less, recv, np.inf))
-    removed = (greater & (rank_hi < F)) | (less & (rank_lo < F))
-    return recv, h & ~removed
 
 
 # ----------------------------------------------------------------------------- the run
@@ -483,7 +283,19 @@ def run_consensus(
     and applies the W-MSR trimming to that set (Saldana et al. 2017).
     """
     x = _check_values(initial, "initial").copy()
-    n, d = x.shape
+    F, window, w_linear = _check_run(rule, F, x.shape[0], window, weights, max_rounds, tol)
+    attackers = _check_attackers(attackers, x.shape[0], F, beyond_tolerance)
+    run = _Rounds(x, attackers, seed, rule=rule, F=F, window=window, weights=w_linear,
+                  exchanges=exchanges)
+    run.until(_graph_stream(graphs), max_rounds, tol)
+    if check_robustness is None:
+        check_robustness = x.shape[0] <= MAX_NODES
+    return run.result(tol, check_robustness)
+
+
+def _check_run(rule: str, F: int, n: int, window: int, weights: ArrayLike | None,
+               max_rounds: int, tol: float) -> tuple[int, int, NDArray[np.float64] | None]:
+    """``(F, window, linear weights)`` of a run after checking its settings."""
     if rule not in RULES:
         raise ValueError(f"unknown rule {rule!r}; expected one of {', '.join(map(repr, RULES))}")
     F = _check_F(F, n)
@@ -501,7 +313,12 @@ def run_consensus(
         raise ValueError(f"max_rounds must be a non-negative integer, got {max_rounds!r}")
     if not np.isfinite(tol) or tol < 0:
         raise ValueError(f"tol must be finite and >= 0, got {tol!r}")
+    return F, window, w_linear
 
+
+def _check_attackers(attackers: Mapping[int, Attacker] | None, n: int, F: int,
+                     beyond_tolerance: bool) -> dict[int, Attacker]:
+    """The compromised robots and their behaviours, checked against the team and F."""
     attackers = dict(attackers or {})
     for robot, behaviour in attackers.items():
         if isinstance(robot, bool) or not isinstance(robot, int | np.integer):
@@ -518,100 +335,129 @@ def run_consensus(
             f"{len(attackers)} attackers {sorted(attackers)} exceed F={F} "
             "(F-total model: at most F compromised robots)"
         )
-    normal = np.ones(n, dtype=bool)
-    normal[list(attackers)] = False
-    rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n)]
-    for robot, behaviour in attackers.items():
-        x[robot] = _attacker_output(behaviour.start(x[robot].copy()), (d,), robot, "start value")
+    return attackers
 
-    def spread_of(state: NDArray) -> NDArray:
-        return state[normal].max(axis=0) - state[normal].min(axis=0)
 
-    next_graph = _graph_stream(graphs)
-    history = [x.copy()]
-    spreads = [spread_of(x)]
-    realised: list[NDArray[np.bool_]] = []
-    memory = np.zeros((n, n, d))  # sw-msr: memory[j, i] last value i heard from j
-    last_heard = np.full((n, n), -window - 1)  # round of that value
-    received: list[NDArray[np.float64]] = []  # exchanges=True: per round (j, i, k)
-    kept: list[NDArray[np.bool_]] = []
-    t = 0
-    while t < max_rounds and not (spreads[-1] <= tol).all():
-        raw = next_graph(t)
-        if raw is None:
-            logger.debug("graph source exhausted after %d rounds", t)
-            break
-        adjacency = _check_adjacency(raw, n, f"graph of round {t}")
-        realised.append(adjacency)
+class _Rounds:
+    """The state of a consensus run, advanced one communication round at a time."""
 
-        messages = np.repeat(x[:, None, :], n, axis=1)
+    def __init__(self, x: NDArray[np.float64], attackers: dict[int, Attacker],
+                 seed: int | None, *, rule: str, F: int, window: int,
+                 weights: NDArray[np.float64] | None, exchanges: bool) -> None:
+        n, d = x.shape
+        self.normal = np.ones(n, dtype=bool)
+        self.normal[list(attackers)] = False
+        self.rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n)]
         for robot, behaviour in attackers.items():
+            x[robot] = _attacker_output(behaviour.start(x[robot].copy()), (d,), robot,
+                                        "start value")
+        self.x, self.attackers = x, attackers
+        self.rule, self.F, self.window, self.weights = rule, F, window, weights
+        self.recording = exchanges
+        self.history = [x.copy()]
+        self.spreads = [self.spread_of(x)]
+        self.realised: list[NDArray[np.bool_]] = []
+        self.memory = np.zeros((n, n, d))  # sw-msr: memory[j, i] last value i heard from j
+        self.last_heard = np.full((n, n), -window - 1)  # round of that value
+        self.received: list[NDArray[np.float64]] = []  # exchanges=True: per round (j, i, k)
+        self.kept: list[NDArray[np.bool_]] = []
+
+    def spread_of(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
+        return state[self.normal].max(axis=0) - state[self.normal].min(axis=0)
+
+    def until(self, next_graph: Callable[[int], ArrayLike | None], max_rounds: int,
+              tol: float) -> None:
+        """Rounds until the normal robots agree within ``tol``, ``max_rounds`` are run or the
+        graphs run out."""
+        t = 0
+        while t < max_rounds and not (self.spreads[-1] <= tol).all():
+            raw = next_graph(t)
+            if raw is None:
+                logger.debug("graph source exhausted after %d rounds", t)
+                break
+            self.round(t, _check_adjacency(raw, self.x.shape[0], f"graph of round {t}"))
+            t += 1
+
+    def round(self, t: int, adjacency: NDArray[np.bool_]) -> None:
+        """Round ``t`` on its graph: the messages (the attackers' own), the rule's update and
+        the attackers' states."""
+        x, n, d = self.x, self.x.shape[0], self.x.shape[1]
+        self.realised.append(adjacency)
+        messages = np.repeat(x[:, None, :], n, axis=1)
+        for robot, behaviour in self.attackers.items():
             receivers = np.flatnonzero(adjacency[robot])
-            sent = behaviour.send(t, x[robot].copy(), receivers, rngs[robot])
+            sent = behaviour.send(t, x[robot].copy(), receivers, self.rngs[robot])
             messages[robot, receivers] = _attacker_output(
                 sent, (len(receivers), d), robot, f"message of round {t}"
             )
-
-        if rule == "linear":
-            proposed = _linear(x, adjacency, messages, w_linear)
-            if exchanges:
+        if self.rule == "linear":
+            proposed = _linear(x, adjacency, messages, self.weights)
+            if self.recording:
                 heard = np.broadcast_to(adjacency[:, :, None], messages.shape)
-                received.append(np.where(heard, messages, np.nan))
-                kept.append(heard.copy())
+                self.received.append(np.where(heard, messages, np.nan))
+                self.kept.append(heard.copy())
         else:
-            memory[adjacency] = messages[adjacency]
-            last_heard[adjacency] = t
-            recv, keep = _wmsr_kept(x, last_heard > t - window, memory, F)
+            self.memory[adjacency] = messages[adjacency]
+            self.last_heard[adjacency] = t
+            recent = self.last_heard > t - self.window
+            recv, keep = _wmsr_kept(x, recent, self.memory, self.F)
             proposed = _wmsr_average(x, recv, keep)
-            if exchanges:  # (receiver, component, sender) -> (sender, receiver, component)
-                heard = np.broadcast_to((last_heard > t - window).T[:, None, :], recv.shape)
-                received.append(np.transpose(np.where(heard, recv, np.nan), (2, 0, 1)))
-                kept.append(np.transpose(keep, (2, 0, 1)))
-
-        for robot, behaviour in attackers.items():
+            if self.recording:  # (receiver, component, sender) -> (sender, receiver, component)
+                heard = np.broadcast_to(recent.T[:, None, :], recv.shape)
+                self.received.append(np.transpose(np.where(heard, recv, np.nan), (2, 0, 1)))
+                self.kept.append(np.transpose(keep, (2, 0, 1)))
+        for robot, behaviour in self.attackers.items():
             proposed[robot] = _attacker_output(
                 behaviour.update(t, x[robot].copy(), proposed[robot].copy()), (d,), robot,
                 f"state after round {t}",
             )
-        x = proposed
-        history.append(x.copy())
-        spreads.append(spread_of(x))
-        t += 1
+        self.x = proposed
+        self.history.append(proposed.copy())
+        self.spreads.append(self.spread_of(proposed))
 
-    converged = bool((spreads[-1] <= tol).all())
-    robust: NDArray[np.bool_] | None = None
-    condition: bool | None = None
-    if check_robustness is None:
-        check_robustness = n <= MAX_NODES
-    if check_robustness:
-        if rule == "sw-msr" and window > 1:
-            unions = [np.any(realised[max(0, s - window + 1) : s + 1], axis=0) for s in range(t)]
-            robust = _robust_flags(unions, F)
-            # full windows only; a run shorter than one window is judged on its whole union
-            condition = bool(robust[window - 1 :].all()) if t >= window else bool(robust[-1:].all())
-        else:
-            robust = _robust_flags(realised, F)
-            condition = bool(robust.all())
-        robust = _readonly(robust)
-    logger.debug(
-        "%s consensus: %d rounds, converged=%s, robust condition=%s", rule, t, converged, condition
-    )
-    final = _readonly(x.copy())
-    return ConsensusResult(
-        final=final,
-        history=_readonly(np.stack(history)),
-        normal=_readonly(normal),
-        converged=converged,
-        rounds=t,
-        spread=_readonly(np.stack(spreads)),
-        consensus_value=_readonly(final[normal].mean(axis=0)),
-        robust=robust,
-        robust_condition_met=condition,
-        rule=rule,
-        F=F,
-        window=window,
-        exchanges=_exchanges(received, kept, (n, d)) if exchanges else None,
-    )
+
+    def result(self, tol: float, check_robustness: bool) -> ConsensusResult:
+        """The run as a :class:`ConsensusResult` (its graphs checked for robustness if
+        asked)."""
+        t = len(self.realised)
+        converged = bool((self.spreads[-1] <= tol).all())
+        robust, condition = (_robustness(self.realised, self.rule, self.window, self.F)
+                             if check_robustness else (None, None))
+        logger.debug("%s consensus: %d rounds, converged=%s, robust condition=%s", self.rule,
+                     t, converged, condition)
+        final = _readonly(self.x.copy())
+        return ConsensusResult(
+            final=final,
+            history=_readonly(np.stack(self.history)),
+            normal=_readonly(self.normal),
+            converged=converged,
+            rounds=t,
+            spread=_readonly(np.stack(self.spreads)),
+            consensus_value=_readonly(final[self.normal].mean(axis=0)),
+            robust=robust,
+            robust_condition_met=condition,
+            rule=self.rule,
+            F=self.F,
+            window=self.window,
+            exchanges=(_exchanges(self.received, self.kept, self.x.shape) if self.recording
+                       else None),
+        )
+
+
+def _robustness(realised: list[NDArray[np.bool_]], rule: str, window: int,
+                F: int) -> tuple[NDArray[np.bool_], bool]:
+    """Whether every round's graph (for ``"sw-msr"``: every window's union) was (F+1, F+1)-
+    robust, and whether the sufficient condition held for the whole run."""
+    t = len(realised)
+    if rule == "sw-msr" and window > 1:
+        unions = [np.any(realised[max(0, s - window + 1) : s + 1], axis=0) for s in range(t)]
+        robust = _robust_flags(unions, F)
+        # full windows only; a run shorter than one window is judged on its whole union
+        condition = bool(robust[window - 1 :].all()) if t >= window else bool(robust[-1:].all())
+    else:
+        robust = _robust_flags(realised, F)
+        condition = bool(robust.all())
+    return _readonly(robust), condition
 
 
 def _exchanges(received: list[NDArray], kept: list[NDArray], shape: tuple[int, int]) -> Exchanges:

@@ -254,28 +254,13 @@ def fit_hyperparameters(
         return _fallback(initial, "non-finite observations")
 
     d2 = _sqdist(px, px)
-    n = px.shape[0]
     objective = _Objective(d2, vy, initial.noise, fit_noise)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     starts = [np.log(np.array([getattr(initial, name) for name in names]))]
-    for _ in range(restarts):
-        starts.append(rng.uniform(log_box[:, 0], log_box[:, 1]))
-
-    def run(points: list[NDArray[np.float64]], obj: _Objective = objective,
-            **tolerances: float) -> list[Outcome]:
-        return maximise_lockstep(np.array(points), log_box[:, 0], log_box[:, 1],
-                                 obj.values, obj.derivatives, **tolerances)
-
-    screen = max(SCREEN_MIN_POINTS, n // SCREEN_DIVISOR)
-    if restarts and 2 * screen <= n:
-        sub = np.round(np.linspace(0.0, n - 1.0, screen)).astype(np.intp)
-        coarse = _Objective(d2[np.ix_(sub, sub)], vy[sub], initial.noise, fit_noise)
-        # The warm start is screened too, so that restarts heading for its optimum merge into
-        # it; on the full data it starts again from where it started.
-        screened = run(starts, coarse, **_SCREEN_OPTIONS)
-        starts = starts[:1] + [o.point for o in screened[1:]
-                               if o.status not in (Status.MERGED, Status.FAILED)]
-    outcomes = run(starts)
+    starts += [rng.uniform(log_box[:, 0], log_box[:, 1]) for _ in range(restarts)]
+    if restarts:
+        starts = _screened(starts, objective, log_box)
+    outcomes = _run(starts, objective, log_box)
     best = _best(outcomes)
     if best is None:
         return _fallback(initial, "every optimiser start failed (singular covariance)")
@@ -285,7 +270,7 @@ def fit_hyperparameters(
     rescued = ""
     if on_bound:
         extra = _rescue_starts(prior or initial, names, d2, vy, initial.noise)
-        outcomes += run(extra)
+        outcomes += _run(extra, objective, log_box)
         best = _best(outcomes)
         assert best is not None
         on_bound = _on_bound(best.point, log_box, spacing)
@@ -293,13 +278,37 @@ def fit_hyperparameters(
                    f"{'still' if on_bound else 'no longer'} on a bound")
         logger.info("GP fit ended on a bound; restarted from the prior and the data's scale, "
                     "now %s", "still on a bound" if on_bound else "inside the box")
-    signal, length, noise = objective.natural(best.point)[0].tolist()
-    hyper = Hyperparameters(signal, length, noise)
+    hyper = Hyperparameters(*objective.natural(best.point)[0].tolist())
     converged = best.status is Status.CONVERGED
     message = f"{best.status.value} after {best.steps} steps{rescued}"
     if not converged:
         logger.info("GP fit: best start did not converge: %s", message)
     return FitResult(hyper, best.value, converged, restarts, message, False, on_bound)
+
+
+def _run(points: list[NDArray[np.float64]], objective: _Objective,
+         log_box: NDArray[np.float64], **tolerances: float) -> list[Outcome]:
+    """Every start of ``points`` in lockstep on ``objective`` inside ``log_box``."""
+    return maximise_lockstep(np.array(points), log_box[:, 0], log_box[:, 1],
+                             objective.values, objective.derivatives, **tolerances)
+
+
+def _screened(starts: list[NDArray[np.float64]], objective: _Objective,
+              log_box: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    """The starts worth running on all the readings: the warm start, and the distinct end
+    points of the restarts on every k-th reading (when that subset is at most half of them)."""
+    n = objective.y.shape[0]
+    screen = max(SCREEN_MIN_POINTS, n // SCREEN_DIVISOR)
+    if 2 * screen > n:
+        return starts
+    sub = np.round(np.linspace(0.0, n - 1.0, screen)).astype(np.intp)
+    coarse = _Objective(objective.d2[np.ix_(sub, sub)], objective.y[sub], objective.noise,
+                        objective.fit_noise)
+    # The warm start is screened too, so that restarts heading for its optimum merge into
+    # it; on the full data it starts again from where it started.
+    screened = _run(starts, coarse, log_box, **_SCREEN_OPTIONS)
+    return starts[:1] + [o.point for o in screened[1:]
+                         if o.status not in (Status.MERGED, Status.FAILED)]
 
 
 def _rescue_starts(prior: Hyperparameters, names: list[str], d2: NDArray[np.float64],

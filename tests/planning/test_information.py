@@ -19,8 +19,8 @@ from rmipp.planning.information import (
     greedy_mi,
     information_gains,
     lazy_greedy_mi,
-    naive_greedy_mi,
 )
+from rmipp.planning.information_reference import naive_greedy_mi
 
 
 def grid_points(side: int, spacing: float = 1.0) -> np.ndarray:
