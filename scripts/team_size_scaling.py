@@ -48,8 +48,28 @@ TOLERANCE_SHOWN = (4, 6, 8, 12, 16, 20)
 logger = logging.getLogger("team_size_scaling")
 
 
-def team_scenario(n: int):
-    """paper_n7_f2 with a team of ``n`` robots (kinematic, adaptive meeting search)."""
+def clustered_goals(base, n: int) -> list[list[float]]:
+    """The n free cells nearest the centre of the paper's goals (ties by cell index).
+
+    paper_n7_f2 puts its seven goals in a 2 x 4 block at the middle of the right edge, where
+    the final meeting's links are strong. ``team.goals = "right"`` would spread n goals over the
+    whole 25 m of the right column instead: at n = 12, F = 3 the final meeting's graph is then
+    never (4, 4)-robust and its 30 rounds took a quarter of the mission. The team keeps the
+    paper's layout, grown around the same centre.
+    """
+    import numpy as np
+
+    grid = base.grid()
+    free = grid.free_indices
+    centre = np.mean(np.asarray(base.team.goal_positions, dtype=float), axis=0)
+    d2 = ((grid.centres[free] - centre) ** 2).sum(axis=1)
+    chosen = free[np.lexsort((free, d2))[:n]]
+    return grid.centres[np.sort(chosen)].tolist()
+
+
+def team_scenario(n: int, goals: str = "clustered"):
+    """paper_n7_f2 with a team of ``n`` robots (kinematic, adaptive meeting search); goals
+    ``"clustered"`` (:func:`clustered_goals`, the default) or ``"right"`` (the schema's)."""
     from rmipp.sim.mission.scenario import load_scenario, with_overrides
 
     f_tol = TOLERANCE[n]
@@ -58,7 +78,7 @@ def team_scenario(n: int):
         base,
         {
             "team.n": n,
-            "team.goals": "right",
+            "team.goals": clustered_goals(base, n) if goals == "clustered" else goals,
             "consensus.F": f_tol,
             # F attackers spread over the team (robots 0, n / F, 2 n / F, ...)
             "attack.robots": [k * n // f_tol for k in range(f_tol)],
