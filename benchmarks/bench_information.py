@@ -81,3 +81,52 @@ def test_fifty_picks_625(benchmark, setting, method):
     per_pick = benchmark.stats.stats.min / 50
     benchmark.extra_info["ms_per_pick_amortised"] = round(per_pick * 1e3, 2)
     print(f"\n50 picks ({method.__name__}): {per_pick * 1e3:.2f} ms per pick amortised")
+
+
+def _gains_whole_inverse(cov, candidates, sensed):
+    """The information gains as computed before the candidates-last factorisation (6f077e7):
+    the Cholesky factor of S_UU in index order and the inverse of all of it."""
+    from scipy.linalg import lapack, solve_triangular
+
+    n = len(cov)
+    sens = np.zeros(n, bool)
+    sens[sensed] = True
+    cand = np.flatnonzero(candidates & ~sens)
+    u = np.flatnonzero(~sens)
+    chol, _ = lapack.dpotrf(cov[np.ix_(u, u)].T, lower=1, clean=1)
+    inv_l, _ = lapack.dtrtri(chol, lower=1)
+    prec = np.einsum("ij,ij->j", inv_l, inv_l)
+    upos = np.full(n, -1)
+    upos[u] = np.arange(u.size)
+    a = np.flatnonzero(sens)
+    chol_a, _ = lapack.dpotrf(cov[np.ix_(a, a)].T, lower=1, clean=1)
+    w = solve_triangular(chol_a, cov[np.ix_(cand, a)].T, lower=True)
+    cond = np.diag(cov)[cand] - np.einsum("ij,ij->j", w, w)
+    out = np.full(n, -np.inf)
+    out[cand] = 0.5 * (np.log(cond) + np.log(prec[upos[cand]]))
+    return out
+
+
+def test_gains_candidates_last_against_the_whole_inverse(setting):
+    """information_gains (the candidates' block of the factor inverted) against the previous
+    computation (the whole factor inverted), same run, min of 20 calls each; same gains to
+    1e-10 and the same argmax."""
+    from rmipp.planning.information import information_gains
+
+    cov, area, sensed = setting
+    times = {}
+    for name, fn in (("previous", lambda: _gains_whole_inverse(cov, area, sensed)),
+                     ("now", lambda: information_gains(cov, candidates=area, sensed=sensed,
+                                                       check=False))):
+        best = np.inf
+        for _ in range(20):
+            start = time.process_time()
+            out = fn()
+            best = min(best, time.process_time() - start)
+        times[name] = (best, out)
+    (old_s, old), (new_s, new) = times["previous"], times["now"]
+    finite = np.isfinite(old)
+    np.testing.assert_allclose(new[finite], old[finite], rtol=1e-10, atol=1e-12)
+    assert int(np.argmax(new)) == int(np.argmax(old))
+    print(f"gains: previous {old_s * 1e3:.2f} ms, now {new_s * 1e3:.2f} ms CPU, "
+          f"{old_s / new_s:.2f}x")
