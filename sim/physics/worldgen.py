@@ -63,7 +63,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from rmipp.planning.grid import Grid
-from rmipp.sim.physics.world import Box, obstacle_mask
+from rmipp.sim.physics.obstacles import Box, obstacle_mask
 
 __all__ = [
     "DEFAULT_DENSITY",
