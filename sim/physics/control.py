@@ -30,7 +30,7 @@ from rmipp.sim.physics.pursuit import (
     polyline_distance,
 )
 from rmipp.sim.physics.robot import KinematicRobot, PhysicsRobot
-from rmipp.sim.physics.team_drive import TeamDrive
+from rmipp.sim.physics.team_drive import Replanner, TeamDrive
 
 __all__ = [
     "PROJECTION_WINDOW",
@@ -66,8 +66,10 @@ class DriveReport:
     ``est_trajectory`` (m, 3) are sampled every ``record_every`` seconds (every control tick
     by default) plus the final tick; ``final_pose`` and ``final_est_pose`` are the true and
     estimated poses when the robot finished. Cross-track error is the distance of
-    the TRUE position to the commanded polyline, sampled at every control tick; localisation
-    error is the distance between true and estimated positions.
+    the TRUE position to the commanded polyline (after a recovery, the replanned one), sampled
+    at every control tick; localisation error is the distance between true and estimated
+    positions. ``waypoints_skipped`` are the waypoints the robot gave up after its recoveries
+    (no reading is taken there); ``recoveries`` counts the recoveries it started.
     """
 
     status: Literal["arrived", "stuck", "timeout"]
@@ -81,6 +83,8 @@ class DriveReport:
     localization_error_final: float
     distance: float
     waypoints_passed: tuple[int, ...] = field(default=())
+    waypoints_skipped: tuple[int, ...] = field(default=())
+    recoveries: int = 0
     final_pose: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
     final_est_pose: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
 
@@ -104,6 +108,7 @@ def drive(
     on_tick: Callable[[float, NDArray[np.float64], NDArray[np.float64]], None] | None = None,
     tick_every: float | None = None,
     record_every: float | None = None,
+    replan: Replanner | None = None,
 ) -> list[DriveReport]:
     """Drive every robot along its path until all arrived or got stuck, or ``max_time``.
 
@@ -119,6 +124,11 @@ def drive(
 
     Returns one :class:`DriveReport` per robot (status "arrived", "stuck" or "timeout";
     ``time`` is the drive's duration for that robot).
+
+    A robot that makes no progress recovers (stop for a fix, back off, replan from its
+    estimate: :func:`rmipp.sim.physics.kernel.pursue`); ``replan(robot, estimate, waypoint)``
+    gives the detour's points, e.g. a shortest path over the grid's motion graph (default:
+    straight to the waypoint).
 
     The loop is :class:`~rmipp.sim.physics.team_drive.TeamDrive` on the compiled kernel of
     :mod:`rmipp.sim.physics.kernel` for either backend (n = 1 included). The robot and
@@ -158,7 +168,7 @@ def drive(
     team = TeamDrive(
         world, robots, estimators, polys, prm, substeps=substeps,
         max_ticks=math.floor(max_time / period + 1e-9), tick_n=tick_n, record_n=record_n,
-        publish=on_tick is not None,
+        publish=on_tick is not None, replan=replan,
     )
     team.run(on_waypoint, on_tick)
     tracks = team.tracks
@@ -181,6 +191,8 @@ def drive(
                 localization_error_final=tr.loc_last,
                 distance=distance,
                 waypoints_passed=tuple(tr.passed),
+                waypoints_skipped=tuple(tr.skipped),
+                recoveries=tr.recoveries,
                 final_pose=true_traj[-1].copy() if len(true_traj) else np.full(3, np.nan),
                 final_est_pose=est_traj[-1].copy() if len(est_traj) else np.full(3, np.nan),
             )

@@ -29,6 +29,7 @@ import math
 from numba import njit
 
 __all__ = [
+    "acceptance_radius",
     "arc_step",
     "ekf_fix",
     "ekf_predict",
@@ -51,13 +52,19 @@ MX, MY, MTH, P11, P12, P13, P22, P23, P33 = range(9, 18)  # estimate and covaria
 PROG, REF_T, REF_PROG, REF_DIST, REF_CLOSE = range(18, 23)  # pursuit progress, stuck clock
 LOC_SUM, LOC_LAST, END_T = range(23, 26)  # statistics
 INC, ZX, ZY = 26, 31, 32  # odometry increment (5) and position fix for the caller's hooks
-NF = 33
+REC_T, BACK_X, BACK_Y = range(33, 36)  # recovery: phase start, where the back-off started
+NF = 36
 # N: per-robot integers
 STATUS, PASSED, TURNING, REF_PASSED, HAS_READ, NEXT_FIX, FIXES, TICKS = range(8)
 PATH0, NPTS, MSTREAM, FSTREAM, EST, HOOK, NPOS, NREC = range(8, 16)
-NN = 16
+RMODE, RCOUNT, RTOTAL, SKIPS = range(16, 20)  # recovery phase and counters
+NN = 20
 # status codes (STATUS); PASSIVE: a robot of the world that is not driven, only integrated
 DRIVING, ARRIVED, STUCK, TIMEOUT, PASSIVE = range(5)
+# recovery phases (RMODE): none, stop for a fix, back off, waiting for the caller's replan
+NO_RECOVERY, STOP, BACK_OFF, REPLAN_DUE = range(4)
+# waypoint events (EVI column 3): reached, or given up after the recoveries (skipped)
+REACHED, SKIPPED = range(2)
 # estimators (EST): dead reckoning and the EKF run here; EXTERNAL is the caller's object
 DEAD_RECKONING, EKF, EXTERNAL = range(3)
 # hooks (HOOK): what the caller must do for a robot before the control phase
@@ -66,21 +73,23 @@ NO_HOOK, ESTIMATE = range(2)
 LIM, ACT, SLIP, O1, O2, O3, O4, B1, B2, B3, B4, SLIPK, MSLIP = range(13)
 FIX_RATE, FIX_STD, RADIUS, TRACK = range(13, 17)
 NC = 17
-# PF: path tables (PI holds the first sharp vertex at or after each vertex, local index)
-PX, PY, ARC, SHARP, DX, DY, LEN, LEN2 = range(8)
-NPF = 8
+# PF: path tables (PI holds the first sharp vertex at or after each vertex, local index);
+# WPK: the vertex's index in the planned path, -1 for a vertex a recovery inserted
+PX, PY, ARC, SHARP, DX, DY, LEN, LEN2, WPK = range(9)
+NPF = 9
 # prm: pursuit parameters
 (LOOKAHEAD, MAX_SPEED, RATE, MIN_SPEED, SLOW, ARRIVE_TOL, WP_TOL, TURN_ANGLE, ALIGN,
  TURN_GAIN, STUCK_TIME, STUCK_DIST, STUCK_REACH, WINDOW) = range(14)
-NPRM = 14
+ACC_K, ACC_CAP, MAX_RECOV, BACK_DIST, BACK_SPEED = range(14, 19)
+NPRM = 19
 # L: loop registers (integers); G: loop constants (floats)
 TICK, PHASE, MAX_TICKS, RECORD_N, TICK_N, STEPS0, SUBSTEPS, INTEGRATE = range(8)
-N_DRIVE, NEV, NPUB, INTEGRATED, ERR_ROBOT, PUBLISH = range(8, 14)
-NL = 14
+N_DRIVE, NEV, NPUB, INTEGRATED, ERR_ROBOT, PUBLISH, REPLANS = range(8, 15)
+NL = 15
 TIME_STEP, T0, DT = range(3)
 NG = 3
 # exit codes of run_team
-DONE, REFILL, FULL, HOOKS, STEP, NONFINITE = range(6)
+DONE, REFILL, FULL, HOOKS, STEP, NONFINITE, REPLAN = range(7)
 
 
 # ----------------------------------------------------------------------- scalar equations
@@ -371,17 +380,76 @@ def _point_at(PF, off, npts, s):
 
 
 @_jit
-def _pass(F, N, i, EVI, EVF, nev, tick, t):
-    """Count robot i's next waypoint as passed and log it (tick, robot, waypoint; true and
-    estimated pose, t) at ``nev``; returns the new event count."""
-    EVI[nev, 0], EVI[nev, 1], EVI[nev, 2] = tick, i, N[i, PASSED]
+def _log(F, N, PF, i, EVI, EVF, nev, tick, t, kind):
+    """Log robot i's next vertex (tick, robot, planned waypoint, kind; true and estimated
+    pose, t) at ``nev`` unless a recovery inserted it; returns the new event count."""
+    wp = PF[N[i, PATH0] + N[i, PASSED], WPK]
+    if wp < 0.0:
+        return nev
+    EVI[nev, 0], EVI[nev, 1], EVI[nev, 2], EVI[nev, 3] = tick, i, int(wp), kind
     for c in range(3):
         EVF[nev, c] = F[i, X + c]
         EVF[nev, 3 + c] = F[i, MX + c]
     EVF[nev, 6] = t
+    return nev + 1
+
+
+@_jit
+def _pass(F, N, PF, i, EVI, EVF, nev, tick, t):
+    """Count robot i's next vertex as passed and log it (a planned waypoint also restarts
+    the count of recoveries); returns the new event count."""
+    if PF[N[i, PATH0] + N[i, PASSED], WPK] >= 0.0:  # a planned waypoint: recoveries anew
+        N[i, RCOUNT] = 0
+    nev = _log(F, N, PF, i, EVI, EVF, nev, tick, t, REACHED)
     N[i, PASSED] += 1
     N[i, TURNING] = 0
-    return nev + 1
+    return nev
+
+
+@_jit
+def acceptance_radius(p11: float, p12: float, p22: float, base: float, k: float,
+                      cap: float) -> float:
+    """The distance within which the estimate accepts a waypoint: ``k`` standard deviations
+    of the position estimate along its worst axis (the largest eigenvalue of the (x, y)
+    block of the covariance), at most ``cap`` and at least the fixed tolerance ``base``.
+
+    Inside ``k`` sigma the filter cannot tell whether the robot is nearer the waypoint:
+    closing in further chases the noise of the next fix (each moves the estimate by its
+    gain times the innovation). ``k = 0`` gives the fixed tolerance.
+    """
+    if k <= 0.0:
+        return base
+    half = 0.5 * (p11 - p22)
+    lam = 0.5 * (p11 + p22) + math.sqrt(half * half + p12 * p12)
+    r = k * math.sqrt(lam if lam > 0.0 else 0.0)
+    r = cap if cap < r else r
+    return base if base > r else r
+
+
+@_jit
+def _recover(F, N, prm, C, i, t):
+    """The recovery behaviour's phases for robot i at time t; returns (v, omega).
+
+    STOP: stand still for one fix period (``1 / fix_rate``; fixes fall on the world clock,
+    so one arrives in it), so that a fix bounds the position error with no motion noise
+    added. BACK_OFF: reverse straight at ``back_speed`` until the estimate has moved
+    ``back_distance`` (or for twice the time that takes): away from what held the robot, on a
+    straight line along which the next fixes observe the heading. Then REPLAN_DUE: the
+    caller replaces the rest of the path by one from the estimate (:func:`run_team` returns
+    REPLAN).
+    """
+    mode = N[i, RMODE]
+    if mode == STOP:
+        rate = C[i, FIX_RATE]
+        if rate > 0.0 and t - F[i, REC_T] < 1.0 / rate - 1e-9:
+            return 0.0, 0.0
+        N[i, RMODE] = BACK_OFF
+        F[i, REC_T], F[i, BACK_X], F[i, BACK_Y] = t, F[i, MX], F[i, MY]
+    moved = hypot(F[i, MX] - F[i, BACK_X], F[i, MY] - F[i, BACK_Y])
+    if moved < prm[BACK_DIST] and t - F[i, REC_T] < 2.0 * prm[BACK_DIST] / prm[BACK_SPEED]:
+        return -prm[BACK_SPEED], 0.0
+    N[i, RMODE] = REPLAN_DUE
+    return 0.0, 0.0
 
 
 @_jit
@@ -390,7 +458,9 @@ def _watch_progress(F, N, PF, prm, i, t, EVI, EVF, nev, tick):
     distance to the next waypoint improved by ``stuck_distance`` or a waypoint was passed.
     After ``stuck_time`` without, a robot that came within ``stuck_reach`` of the waypoint
     counts it as passed (it hovers where the localisation error keeps it from closing in);
-    any other is stuck. Returns the event count."""
+    any other starts a recovery (:func:`_recover`), at most ``max_recoveries`` times for one
+    waypoint; after them it gives the waypoint up (a SKIPPED event) and drives on, or, at the
+    last waypoint or with ``max_recoveries = 0``, is stuck. Returns the event count."""
     off, k = N[i, PATH0], N[i, PASSED]
     dist = hypot(PF[off + k, PX] - F[i, MX], PF[off + k, PY] - F[i, MY])
     if (
@@ -405,13 +475,25 @@ def _watch_progress(F, N, PF, prm, i, t, EVI, EVF, nev, tick):
     if dist < F[i, REF_CLOSE]:
         F[i, REF_CLOSE] = dist
     if t - F[i, REF_T] >= prm[STUCK_TIME]:
-        if F[i, REF_CLOSE] > prm[STUCK_REACH]:
+        F[i, REF_T] = math.nan  # the clock restarts at the next update
+        last = k == N[i, NPTS] - 1
+        if F[i, REF_CLOSE] <= prm[STUCK_REACH]:
+            nev = _pass(F, N, PF, i, EVI, EVF, nev, tick, t)
+        elif N[i, RCOUNT] < prm[MAX_RECOV]:
+            N[i, RMODE], N[i, RCOUNT], F[i, REC_T] = STOP, N[i, RCOUNT] + 1, t
+            N[i, RTOTAL] += 1
+        elif last or prm[MAX_RECOV] <= 0.0:
             N[i, STATUS] = STUCK
             return nev
-        nev = _pass(F, N, i, EVI, EVF, nev, tick, t)
+        else:
+            if PF[off + k, WPK] >= 0.0:
+                N[i, RCOUNT] = 0
+            nev = _log(F, N, PF, i, EVI, EVF, nev, tick, t, SKIPPED)
+            N[i, PASSED] += 1
+            N[i, TURNING] = 0
+            N[i, SKIPS] += 1
         if N[i, PASSED] > N[i, NPTS] - 1:
             N[i, STATUS] = ARRIVED
-        F[i, REF_T] = math.nan  # the clock restarts at the next update
     return nev
 
 
@@ -453,15 +535,22 @@ def _steer(F, N, PF, PI, prm, i):
 
 
 @_jit
-def pursue(F, N, PF, PI, prm, i, t, EVI, EVF, nev, tick):
+def pursue(F, N, PF, PI, prm, C, i, t, EVI, EVF, nev, tick):
     """Pure pursuit (Coulter 1992) for robot i on its estimate at time t: pass waypoints,
-    watch progress, steer. Returns (v, omega, event count); sets ``N[i, STATUS]``.
+    watch progress, steer, recover. Returns (v, omega, event count); sets ``N[i, STATUS]``.
 
-    A waypoint is passed when the estimate comes within the tolerance (the arrival
-    tolerance for the last), or, at a vertex that is not sharp, when the projection of the
-    estimate on the path has gone beyond it; the progress never passes the next unpassed
-    sharp vertex.
+    A waypoint is passed when the estimate comes within its acceptance radius
+    (:func:`acceptance_radius` of the covariance, at least the fixed tolerance: the arrival
+    tolerance for the last, the waypoint tolerance for the others), or, at a vertex that is
+    not sharp, when the projection of the estimate on the path has gone beyond it; the
+    progress never passes the next unpassed sharp vertex. A robot in a recovery runs its
+    phases (:func:`_recover`) and passes nothing until the caller has replanned.
     """
+    if N[i, RMODE] != NO_RECOVERY:
+        if N[i, RMODE] == REPLAN_DUE:
+            return 0.0, 0.0, nev
+        v, omega = _recover(F, N, prm, C, i, t)
+        return v, omega, nev
     off, npts = N[i, PATH0], N[i, NPTS]
     mx, my = F[i, MX], F[i, MY]
     while N[i, PASSED] <= npts - 1:
@@ -470,16 +559,20 @@ def pursue(F, N, PF, PI, prm, i, t, EVI, EVF, nev, tick):
         if proj > F[i, PROG]:
             F[i, PROG] = proj
         dist = hypot(PF[k, PX] - mx, PF[k, PY] - my)
-        tol = prm[ARRIVE_TOL] if k == off + npts - 1 else prm[WP_TOL]
+        base = prm[ARRIVE_TOL] if k == off + npts - 1 else prm[WP_TOL]
+        tol = acceptance_radius(F[i, P11], F[i, P12], F[i, P22], base, prm[ACC_K], prm[ACC_CAP])
         if not (dist <= tol or (PF[k, SHARP] == 0.0 and F[i, PROG] >= PF[k, ARC])):
             break
-        nev = _pass(F, N, i, EVI, EVF, nev, tick, t)
+        nev = _pass(F, N, PF, i, EVI, EVF, nev, tick, t)
     if N[i, PASSED] > npts - 1:
         N[i, STATUS] = ARRIVED
         return 0.0, 0.0, nev
     nev = _watch_progress(F, N, PF, prm, i, t, EVI, EVF, nev, tick)
     if N[i, STATUS] != DRIVING:
         return 0.0, 0.0, nev
+    if N[i, RMODE] != NO_RECOVERY:
+        v, omega = _recover(F, N, prm, C, i, t)
+        return v, omega, nev
     v, omega = _steer(F, N, PF, PI, prm, i)
     return v, omega, nev
 
@@ -597,7 +690,9 @@ def _control(F, N, C, PF, PI, prm, i, t, tick, L, EVI, EVF, POS, REC):
     else:
         if mx * 0.0 + my * 0.0 + mth * 0.0 != 0.0:  # inf or nan somewhere
             return -1
-        v, omega, nev = pursue(F, N, PF, PI, prm, i, t, EVI, EVF, nev, tick)
+        v, omega, nev = pursue(F, N, PF, PI, prm, C, i, t, EVI, EVF, nev, tick)
+        if N[i, RMODE] == REPLAN_DUE:
+            L[REPLANS] += 1
     done = N[i, STATUS] != DRIVING
     if done:
         v = omega = 0.0
@@ -639,7 +734,9 @@ def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT
     poses are published every ``L[TICK_N]`` ticks. Exits: DONE (no robot driving), REFILL
     (a random stream is short), FULL (an output buffer is), HOOKS, STEP (after every tick
     when the caller integrates, ``L[INTEGRATE] == 0``), NONFINITE (``L[ERR_ROBOT]``'s
-    estimate). The caller resumes with the same arrays; ``L[PHASE]`` says where.
+    estimate), REPLAN (after a tick in which ``L[REPLANS]`` robots finished a recovery's
+    back-off: the caller gives them new paths, then steps the world if it integrates). The
+    caller resumes with the same arrays; ``L[PHASE]`` says where.
     """
     n = L[N_DRIVE]
     while True:
@@ -684,5 +781,7 @@ def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT
         if driving == 0:
             return DONE
         L[TICK] = tick + 1
+        if L[REPLANS]:
+            return REPLAN
         if not L[INTEGRATE]:
             return STEP

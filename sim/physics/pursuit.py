@@ -30,6 +30,8 @@ __all__ = [
     "parameter_array",
     "path_tables",
     "polyline_distance",
+    "replanned_tables",
+    "restart_after_replan",
 ]
 
 
@@ -99,6 +101,22 @@ class PursuitParams:
         cell, so the reading stays in the planned cell.
     dt : float
         Controller period used as the clock when ``update`` is called without ``t``.
+    acceptance_sigmas : float
+        A waypoint is also accepted when the estimate is within this many standard deviations
+        of the position estimate (its worst axis) of it, at most ``acceptance_cap``
+        (:func:`rmipp.sim.physics.kernel.acceptance_radius`); 0 keeps the fixed tolerances.
+        The default 2 is the radius of the 2-sigma disc of the worst axis (at least 86 % of
+        the estimate's probability for a 2D Gaussian).
+    acceptance_cap : float
+        The largest acceptance radius: the estimate stays inside the waypoint's cell (the
+        mission sets 0.45 cell widths: within the cell's inscribed disc).
+    max_recoveries : int
+        Recoveries (stop for a fix, back off, replan from the estimate) a robot attempts for
+        one waypoint when it makes no progress; after them it gives the waypoint up and
+        records it (the last waypoint: stuck). 0: no recovery, stuck at once (the controller
+        before recoveries).
+    back_distance, back_speed : float
+        The recovery's straight reverse: this far (m) at this speed (m/s).
     """
 
     lookahead: float = 0.4
@@ -116,12 +134,29 @@ class PursuitParams:
     stuck_distance: float = 0.05
     stuck_reach: float = 0.3
     dt: float = 0.05
+    acceptance_sigmas: float = 2.0
+    acceptance_cap: float = 0.45
+    max_recoveries: int = 3
+    back_distance: float = 0.3
+    back_speed: float = 0.15
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
-            value = float(getattr(self, name))
-            if not math.isfinite(value) or value <= 0.0:
-                raise ValueError(f"PursuitParams.{name} must be a finite number > 0, got {value!r}")
+            value = getattr(self, name)
+            if name == "max_recoveries":
+                if isinstance(value, bool) or int(value) != value or value < 0:
+                    raise ValueError(
+                        f"PursuitParams.max_recoveries must be an integer >= 0, got {value!r}"
+                    )
+                object.__setattr__(self, name, int(value))
+                continue
+            value = float(value)
+            low_ok = name == "acceptance_sigmas" and value == 0.0
+            if not math.isfinite(value) or (value <= 0.0 and not low_ok):
+                at_least = ">= 0" if name == "acceptance_sigmas" else "> 0"
+                raise ValueError(
+                    f"PursuitParams.{name} must be a finite number {at_least}, got {value!r}"
+                )
             object.__setattr__(self, name, value)
         if self.min_speed > self.max_speed:
             raise ValueError(
@@ -156,18 +191,23 @@ def parameter_array(params: PursuitParams) -> NDArray[np.float64]:
     prm[K.STUCK_TIME], prm[K.STUCK_DIST] = params.stuck_time, params.stuck_distance
     prm[K.STUCK_REACH] = params.stuck_reach
     prm[K.WINDOW] = PROJECTION_WINDOW * max(params.lookahead, 0.5)
+    prm[K.ACC_K], prm[K.ACC_CAP] = params.acceptance_sigmas, params.acceptance_cap
+    prm[K.MAX_RECOV] = params.max_recoveries
+    prm[K.BACK_DIST], prm[K.BACK_SPEED] = params.back_distance, params.back_speed
     return prm
 
 
 def path_tables(
-    path: ArrayLike, corner_angle: float
+    path: ArrayLike, corner_angle: float, waypoints: ArrayLike | None = None
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """The kernel's tables of a waypoint polyline (k, 2), k >= 1.
 
     ``PF`` (k, :data:`~rmipp.sim.physics.kernel.NPF`): per vertex its point, the arc length
     there, whether it is sharp (the path turns by more than ``corner_angle``; the last vertex
-    always) and the segment that starts there (direction, length, squared length; zeros at
-    the last vertex). ``PI`` (k,): the first sharp vertex at or after each vertex.
+    always), the segment that starts there (direction, length, squared length; zeros at
+    the last vertex) and its index in the planned path (``waypoints``, default 0..k-1; -1
+    marks a vertex a recovery inserted). ``PI`` (k,): the first sharp vertex at or after
+    each vertex.
     """
     poly = np.asarray(path, dtype=float)
     if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) == 0:
@@ -190,6 +230,7 @@ def path_tables(
     PF[:, K.SHARP] = sharp
     PF[:-1, K.DX], PF[:-1, K.DY] = seg[:, 0], seg[:, 1]
     PF[:-1, K.LEN], PF[:-1, K.LEN2] = seg_len, seg_len * seg_len
+    PF[:, K.WPK] = np.arange(k) if waypoints is None else waypoints
     PI = np.empty(k, dtype=np.int64)
     upcoming = k - 1
     for i in range(k - 1, -1, -1):
@@ -197,6 +238,38 @@ def path_tables(
             upcoming = i
         PI[i] = upcoming
     return PF, PI
+
+
+def restart_after_replan(F: NDArray[np.float64], N: NDArray[np.int64], i: int,
+                         npts: int) -> None:
+    """Robot i's pursuit state at the start of its replanned path of ``npts`` vertices:
+    vertex 0 (its estimate) passed, no progress, the stuck clock and the recovery reset (its
+    counter for the waypoint kept)."""
+    N[i, K.NPTS], N[i, K.PASSED], N[i, K.TURNING], N[i, K.REF_PASSED] = npts, 1, 0, 0
+    N[i, K.RMODE] = K.NO_RECOVERY
+    F[i, K.PROG] = 0.0
+    F[i, [K.REF_T, K.REF_DIST, K.REF_CLOSE]] = (math.nan, math.inf, math.inf)
+
+
+def replanned_tables(
+    PF: NDArray[np.float64],
+    off: int,
+    npts: int,
+    passed: int,
+    start: ArrayLike,
+    via: ArrayLike,
+    corner_angle: float,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The tables of a path after a recovery's replan: from ``start`` (the estimate), through
+    the points ``via`` (m, 2) (a detour, e.g. over the grid's motion graph), to the first
+    unpassed vertex ``passed`` of the robot's path (rows ``off .. off + npts`` of ``PF``) and
+    on along the rest of it. The start and the detour are marked as inserted (planned index
+    -1): passing them logs nothing; the rest keeps its planned indices."""
+    rest = PF[off + passed : off + npts]
+    via = np.asarray(via, dtype=float).reshape(-1, 2)
+    pts = np.vstack([np.asarray(start, dtype=float).reshape(1, 2), via, rest[:, [K.PX, K.PY]]])
+    wps = np.concatenate([np.full(1 + len(via), -1.0), rest[:, K.WPK]])
+    return path_tables(pts, corner_angle, wps)
 
 
 _STATUS: tuple[Status, ...] = ("driving", "arrived", "stuck")
@@ -212,15 +285,20 @@ class PurePursuit:
     :func:`rmipp.sim.physics.kernel.pursue` on it: the team driver's code at n = 1.
     """
 
-    def __init__(self, params: PursuitParams | None = None) -> None:
+    def __init__(self, params: PursuitParams | None = None, *, fix_rate: float = 0.0) -> None:
         self.params = params or PursuitParams()
         if not isinstance(self.params, PursuitParams):
             raise ValueError(f"params must be PursuitParams, got {params!r}")
+        if not (math.isfinite(fix_rate) and fix_rate >= 0.0):
+            raise ValueError(f"fix_rate must be a finite number >= 0 (Hz), got {fix_rate!r}")
         self.newly_passed: list[int] = []
+        self.newly_skipped: list[int] = []
         self._path = np.zeros((0, 2))
         self._prm = parameter_array(self.params)
         self._F = np.zeros((1, K.NF))
         self._N = np.zeros((1, K.NN), dtype=np.int64)
+        self._C = np.zeros((1, K.NC))
+        self._C[0, K.FIX_RATE] = fix_rate
         self._idle = True
 
     @property
@@ -234,7 +312,13 @@ class PurePursuit:
         return int(self._N[0, K.PASSED])
 
     @property
+    def recoveries(self) -> int:
+        """Recoveries started so far."""
+        return int(self._N[0, K.RTOTAL])
+
+    @property
     def path(self) -> NDArray[np.float64]:
+        """The planned path (a recovery's replan does not change it)."""
         return self._path.copy()
 
     @property
@@ -250,30 +334,39 @@ class PurePursuit:
         self._F[0, [K.REF_T, K.REF_DIST, K.REF_CLOSE]] = (math.nan, math.inf, math.inf)
         self._N[:] = 0
         self._N[0, K.NPTS] = len(self._PF)
-        self._events_i = np.zeros((len(self._PF) + 1, 3), dtype=np.int64)
+        self._events_i = np.zeros((len(self._PF) + 1, 4), dtype=np.int64)
         self._events_f = np.zeros((len(self._PF) + 1, 7))
-        self.newly_passed = []
+        self.newly_passed, self.newly_skipped = [], []
         self._clock = 0.0
         self._idle = False
 
     # ------------------------------------------------------------------ control
-    def update(self, pose_est: ArrayLike, t: float | None = None) -> tuple[float, float]:
-        """Command (v, omega) for the estimated pose ``(x, y, theta)`` at time ``t`` (s)."""
+    def update(
+        self, pose_est: ArrayLike, t: float | None = None, covariance: ArrayLike | None = None
+    ) -> tuple[float, float]:
+        """Command (v, omega) for the estimated pose ``(x, y, theta)`` at time ``t`` (s);
+        ``covariance`` (3, 3) of the estimate, if given, sets the acceptance radius."""
         if self._idle:
             raise ValueError("call reset(path) before update()")
         if self.status != "driving":
-            self.newly_passed = []
+            self.newly_passed, self.newly_skipped = [], []
             return 0.0, 0.0
         px, py, th = (float(c) for c in np.asarray(pose_est, dtype=float).reshape(3))
-        return self.update_values(px, py, th, t)
+        cov = None
+        if covariance is not None:
+            P = np.asarray(covariance, dtype=float).reshape(3, 3)
+            cov = (float(P[0, 0]), float(P[0, 1]), float(P[1, 1]))
+        return self.update_values(px, py, th, t, cov)
 
     def update_values(
-        self, px: float, py: float, th: float, t: float | None = None
+        self, px: float, py: float, th: float, t: float | None = None,
+        cov: tuple[float, float, float] | None = None,
     ) -> tuple[float, float]:
-        """:meth:`update` for a pose given as three floats."""
+        """:meth:`update` for a pose given as three floats (and ``cov`` as (P11, P12,
+        P22)). A recovery's replan goes straight from the estimate to the waypoint."""
         if self._idle:
             raise ValueError("call reset(path) before update()")
-        self.newly_passed = []
+        self.newly_passed, self.newly_skipped = [], []
         if self.status != "driving":
             return 0.0, 0.0
         if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(th)):
@@ -281,10 +374,20 @@ class PurePursuit:
         if t is None:
             t = self._clock
             self._clock += self.params.dt
-        self._F[0, K.MX], self._F[0, K.MY], self._F[0, K.MTH] = px, py, th
+        F = self._F
+        F[0, K.MX], F[0, K.MY], F[0, K.MTH] = px, py, th
+        F[0, K.P11], F[0, K.P12], F[0, K.P22] = cov if cov is not None else (0.0, 0.0, 0.0)
         v, omega, nev = K.pursue(
-            self._F, self._N, self._PF, self._PI, self._prm, 0, float(t),
+            F, self._N, self._PF, self._PI, self._prm, self._C, 0, float(t),
             self._events_i, self._events_f, 0, 0,
         )
-        self.newly_passed = self._events_i[:nev, 2].tolist()
+        ev = self._events_i[:nev]
+        self.newly_passed = ev[ev[:, 3] == K.REACHED, 2].tolist()
+        self.newly_skipped = ev[ev[:, 3] == K.SKIPPED, 2].tolist()
+        if self._N[0, K.RMODE] == K.REPLAN_DUE:
+            self._PF, self._PI = replanned_tables(
+                self._PF, 0, len(self._PF), int(self._N[0, K.PASSED]), (px, py), np.zeros((0, 2)),
+                self.params.corner_angle,
+            )
+            restart_after_replan(F, self._N, 0, len(self._PF))
         return v, omega

@@ -44,10 +44,16 @@ from rmipp.sim.physics import kernel as K
 from rmipp.sim.physics.chassis import TRACK_WIDTH, WHEEL_RADIUS
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.normals import BufferedNormals
-from rmipp.sim.physics.pursuit import PursuitParams, parameter_array, path_tables
+from rmipp.sim.physics.pursuit import (
+    PursuitParams,
+    parameter_array,
+    path_tables,
+    replanned_tables,
+    restart_after_replan,
+)
 from rmipp.sim.physics.robot import KinematicRobot
 
-__all__ = ["TeamDrive", "Track"]
+__all__ = ["Replanner", "TeamDrive", "Track"]
 
 _STATUS = ("driving", "arrived", "stuck", "timeout")
 #: Standard normals per block of a stream that drives odometry (five a tick) and of one
@@ -58,6 +64,9 @@ BUFFER_TICKS = 2048
 
 WaypointCallback = Callable[[int, int, NDArray[np.float64], NDArray[np.float64], float], None]
 TickCallback = Callable[[float, NDArray[np.float64], NDArray[np.float64]], None]
+#: ``replan(robot, estimate (2,), waypoint (2,))``: the points (m, 2) of a detour from the
+#: estimate to the waypoint (neither included; empty: straight there).
+Replanner = Callable[[int, NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
 
 
 @dataclass
@@ -75,6 +84,8 @@ class Track:
     loc_last: float = 0.0
     ticks: int = 0
     passed: list[int] = field(default_factory=list)
+    skipped: list[int] = field(default_factory=list)
+    recoveries: int = 0
     status: str = "driving"
     end_time: float = 0.0
 
@@ -106,6 +117,8 @@ class TeamDrive:
         Timeout tick; ticks between published poses and between records.
     publish : bool
         Whether poses are published (for ``on_tick``).
+    replan : Replanner, optional
+        The detour of a recovery's replan (default: straight from the estimate).
     """
 
     def __init__(
@@ -121,8 +134,10 @@ class TeamDrive:
         tick_n: int,
         record_n: int,
         publish: bool,
+        replan: Replanner | None = None,
     ) -> None:
         self.world, self.n = world, len(robots)
+        self.replan, self.corner_angle = replan, params.corner_angle
         self.kinematic = not getattr(world, "has_bodies", True) and all(
             type(r) is KinematicRobot for r in robots
         ) and callable(getattr(world, "advance_clock", None))
@@ -161,7 +176,7 @@ class TeamDrive:
         self.REC = np.zeros((self.n, min(cap, max_ticks // record_n + 3), 7))
         self.PUB = np.zeros((min(cap, max_ticks // tick_n + 2), self.n, 6))
         self.PUBT = np.zeros((len(self.PUB), 2))  # t and tick
-        self.EVI = np.zeros((len(self.PF) + 1, 3), dtype=np.int64)
+        self.EVI = np.zeros((len(self.PF) + 1, 4), dtype=np.int64)
         self.EVF = np.zeros((len(self.PF) + 1, 7))
         self.tracks = [Track() for _ in range(self.n)]
         self._chunks: list[list[tuple[NDArray, NDArray]]] = [[] for _ in range(self.n)]
@@ -240,6 +255,8 @@ class TeamDrive:
         self.N[i, K.EST] = kind
         if kind == K.EXTERNAL:
             self.F[i, [K.MX, K.MY, K.MTH]] = est.pose_values()
+            self._external_covariance(i, est)
+            self.C[i, K.FIX_RATE] = getattr(est, "fix_rate", 0.0)
             return
         mean, cov = est.filter_values()
         self.F[i, K.MX : K.MTH + 1], self.F[i, K.P11 : K.P33 + 1] = mean, cov
@@ -267,6 +284,10 @@ class TeamDrive:
                     self._hooks()
                 elif code == K.STEP:
                     self._step()
+                elif code == K.REPLAN:
+                    self._replan()
+                    if not self.kinematic:
+                        self._step()
                 elif code == K.NONFINITE:
                     i = int(self.L[K.ERR_ROBOT])
                     pose = tuple(self.F[i, K.MX : K.MTH + 1].tolist())
@@ -300,6 +321,46 @@ class TeamDrive:
             if est.fix_rate > 0.0:
                 est.maybe_fix(tuple(F[i, K.X : K.TH + 1].tolist()), t_world)
             F[i, K.MX : K.MTH + 1] = est.pose_values()
+            self._external_covariance(i, est)
+
+    def _external_covariance(self, i: int, est: Any) -> None:
+        """The (x, y) covariance of an estimator the kernel does not run, when it has one
+        (for the acceptance radius)."""
+        cov = getattr(est, "covariance", None)
+        if cov is not None:
+            P = np.asarray(cov, dtype=float)
+            self.F[i, [K.P11, K.P12, K.P22]] = P[0, 0], P[0, 1], P[1, 1]
+
+    def _replan(self) -> None:
+        """New paths for the robots whose recovery has backed off: from the estimate
+        (through the replanner's detour) to the waypoint they did not reach, then on along
+        their paths; every robot's rows of the path tables are laid out again."""
+        F, N = self.F, self.N
+        tables = []
+        for i in range(self.n):
+            off, npts = int(N[i, K.PATH0]), int(N[i, K.NPTS])
+            if N[i, K.RMODE] != K.REPLAN_DUE:
+                tables.append((self.PF[off : off + npts], self.PI[off : off + npts]))
+                continue
+            k = int(N[i, K.PASSED])
+            start = F[i, K.MX : K.MY + 1].copy()
+            target = self.PF[off + k, K.PX : K.PY + 1].copy()
+            via = np.zeros((0, 2))
+            if self.replan is not None:
+                via = np.asarray(self.replan(i, start, target), dtype=float).reshape(-1, 2)
+                if not np.all(np.isfinite(via)):
+                    raise ValueError(f"the replanned detour of robot {i} is not finite: {via!r}")
+            tables.append(replanned_tables(self.PF, off, npts, k, start, via, self.corner_angle))
+            restart_after_replan(F, N, i, len(tables[-1][0]))
+        self.PF = np.concatenate([t[0] for t in tables])
+        self.PI = np.concatenate([t[1] for t in tables])
+        offsets = np.cumsum([0] + [len(t[0]) for t in tables])
+        N[: self.n, K.PATH0] = offsets[:-1]
+        if len(self.PF) + 1 > len(self.EVI):  # pending events are kept
+            grow = len(self.PF) + 1 - len(self.EVI)
+            self.EVI = np.concatenate([self.EVI, np.zeros((grow, 4), dtype=np.int64)])
+            self.EVF = np.concatenate([self.EVF, np.zeros((grow, 7))])
+        self.L[K.REPLANS] = 0
 
     def _step(self) -> None:
         """The world integrates one control period (PyBullet); read the poses back."""
@@ -320,15 +381,15 @@ class TeamDrive:
         """The buffered waypoints and poses to the callbacks, in tick order."""
         nev, npub = int(self.L[K.NEV]), int(self.L[K.NPUB])
         events, ev_f = self.EVI[:nev].tolist(), self.EVF[:nev]
-        for _tick, i, wp in events:
-            self.tracks[i].passed.append(wp)
+        for _tick, i, wp, kind in events:
+            (self.tracks[i].passed if kind == K.REACHED else self.tracks[i].skipped).append(wp)
         self.L[[K.NEV, K.NPUB]] = 0
         e = 0
         for k in range(npub + 1):
             until = self.PUBT[k, 1] if k < npub else math.inf
             while e < nev and events[e][0] <= until:
-                if on_waypoint is not None:
-                    _, i, wp = events[e]
+                _, i, wp, kind = events[e]
+                if on_waypoint is not None and kind == K.REACHED:
                     on_waypoint(i, wp, ev_f[e, :3].copy(), ev_f[e, 3:6].copy(), float(ev_f[e, 6]))
                 e += 1
             if k < npub and on_tick is not None:
@@ -376,6 +437,7 @@ class TeamDrive:
             tr.true, tr.est = rec[:, 1:4].copy(), rec[:, 4:7].copy()
             tr.loc_sum, tr.loc_last = float(F[i, K.LOC_SUM]), float(F[i, K.LOC_LAST])
             tr.ticks = int(N[i, K.TICKS])
+            tr.recoveries = int(N[i, K.RTOTAL])
             status = int(N[i, K.STATUS])
             tr.status = _STATUS[status] if status < len(_STATUS) else "driving"
             tr.end_time = float(F[i, K.END_T])

@@ -22,6 +22,7 @@ import numpy as np
 
 from rmipp.sim.physics.chassis import TRACK_WIDTH as B
 from rmipp.sim.physics.chassis import WHEEL_RADIUS as R
+from rmipp.sim.physics.pursuit import polyline_distance  # numpy's, an independent form
 
 hypot, sin, cos, sqrt = math.hypot, math.sin, math.cos, math.sqrt
 
@@ -57,6 +58,7 @@ class Bot:
     fixes: int = 0
     status: str = "driving"
     passed: list[int] = field(default_factory=list)
+    skipped: list[int] = field(default_factory=list)
     end: float = 0.0
 
 
@@ -158,12 +160,33 @@ def fix_update(b: Bot, zx: float, zy: float) -> None:
     b.cov = tuple(joseph(i, j) for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)))
 
 
-class Pursuit:
-    """Pure pursuit (Coulter 1992) of one path, with the corner, waypoint and stuck rules."""
+def acceptance(p: object, cov: tuple[float, ...], base: float) -> float:
+    """The acceptance radius: k sigma of the worst axis of the (x, y) covariance, capped,
+    at least the fixed tolerance (the largest eigenvalue of [[p11, p12], [p12, p22]])."""
+    if p.acceptance_sigmas <= 0.0:
+        return base
+    p11, p12, _, p22, _, _ = cov
+    half = 0.5 * (p11 - p22)
+    lam = 0.5 * (p11 + p22) + sqrt(half * half + p12 * p12)
+    r = min(p.acceptance_cap, p.acceptance_sigmas * sqrt(max(lam, 0.0)))
+    return max(base, r)
 
-    def __init__(self, path: np.ndarray, p: object) -> None:
-        self.p = p
-        self.pts = [(float(a), float(b)) for a, b in path]
+
+class Pursuit:
+    """Pure pursuit (Coulter 1992) of one path, with the corner, waypoint, stuck and recovery
+    rules; ``replan(robot, estimate, waypoint)`` gives a recovery's detour (default none)."""
+
+    def __init__(self, path: np.ndarray, p: object, replan=None, robot: int = 0) -> None:
+        self.p, self.replan, self.robot = p, replan, robot
+        self.set_path([(float(a), float(b)) for a, b in path], list(range(len(path))))
+        self.k = 0  # the next vertex
+        self.mode, self.mode_t, self.back_from = "none", 0.0, (0.0, 0.0)
+        self.recoveries = self.total = 0
+
+    def set_path(self, pts: list[tuple[float, float]], wps: list[int]) -> None:
+        p = self.p
+        self.pts, self.wps = pts, wps  # wps: planned index of each vertex, -1 if inserted
+        path = np.array(pts, dtype=float)
         seg = np.diff(path, axis=0)
         self.lens = np.hypot(*seg.T).tolist() if len(seg) else []
         self.arc = np.concatenate([[0.0], np.cumsum(self.lens)]).tolist()
@@ -212,21 +235,53 @@ class Pursuit:
         frac = 0.0 if length <= 0 else min(max((s - self.arc[j]) / length, 0.0), 1.0)
         return ax + frac * dx, ay + frac * dy
 
+    def advance(self, b: Bot, new: list, kind: str) -> None:
+        """The next vertex is passed (``kind`` "reached") or given up ("skipped")."""
+        wp = self.wps[self.k]
+        if wp >= 0:
+            self.recoveries = 0
+            (new if kind == "reached" else b.skipped).append(wp)
+        self.k, self.turning = self.k + 1, False
+
+    def recover(self, b: Bot, t: float) -> tuple[float, float]:
+        """Stop for one fix period, reverse straight, then replan from the estimate."""
+        px, py, _ = b.mean
+        if self.mode == "stop":
+            if b.fix_rate > 0.0 and t - self.mode_t < 1.0 / b.fix_rate - 1e-9:
+                return 0.0, 0.0
+            self.mode, self.mode_t, self.back_from = "back", t, (px, py)
+        p = self.p
+        moved = hypot(px - self.back_from[0], py - self.back_from[1])
+        if moved < p.back_distance and t - self.mode_t < 2.0 * p.back_distance / p.back_speed:
+            return -p.back_speed, 0.0
+        # replan: from the estimate through the detour to the vertex not reached, then on
+        target = self.pts[self.k]
+        via = [] if self.replan is None else [
+            (float(a), float(c)) for a, c in self.replan(
+                self.robot, np.array([px, py]), np.array(target))]
+        self.set_path([(px, py), *via, *self.pts[self.k:]],
+                      [-1] * (1 + len(via)) + self.wps[self.k:])
+        self.k, self.mode = 1, "none"
+        return 0.0, 0.0
+
     def update(self, b: Bot, t: float) -> tuple[float, float, list[int]]:
         """(v, omega, waypoints passed now) for the estimate of ``b``; sets ``b.status``."""
-        p, (px, py, th), last, new = self.p, b.mean, len(self.pts) - 1, []
-        k = len(b.passed)
-        while k <= last:
+        p, (px, py, th), new = self.p, b.mean, []
+        if self.mode != "none":
+            return (*self.recover(b, t), new)
+        last = len(self.pts) - 1
+        while self.k <= last:
+            k = self.k
             self.progress = max(self.progress, self.project(px, py, self.arc[self.next_sharp[k]]))
-            tol = p.arrival_tolerance if k == last else p.waypoint_tolerance
+            tol = acceptance(p, b.cov, p.arrival_tolerance if k == last else p.waypoint_tolerance)
             close = hypot(self.pts[k][0] - px, self.pts[k][1] - py) <= tol
             if not (close or (not self.sharp[k] and self.progress >= self.arc[k])):
                 break
-            new.append(k)
-            k, self.turning = k + 1, False
-        if k > last:
+            self.advance(b, new, "reached")
+        if self.k > last:
             b.status = "arrived"
             return 0.0, 0.0, new
+        k = self.k
         d = hypot(self.pts[k][0] - px, self.pts[k][1] - py)
         if (self.ref_t is None or k > self.ref_passed
                 or self.progress >= self.ref_progress + p.stuck_distance
@@ -236,14 +291,23 @@ class Pursuit:
         else:
             self.ref_closest = min(self.ref_closest, d)
             if t - self.ref_t >= p.stuck_time:
-                if self.ref_closest > p.stuck_reach:
+                self.ref_t = None
+                if self.ref_closest <= p.stuck_reach:
+                    self.advance(b, new, "reached")  # hovering within reach: passed
+                elif self.recoveries < p.max_recoveries:
+                    self.mode, self.mode_t = "stop", t
+                    self.recoveries, self.total = self.recoveries + 1, self.total + 1
+                elif k == last or p.max_recoveries <= 0:
                     b.status = "stuck"
                     return 0.0, 0.0, new
-                new.append(k)  # hovering within reach: passed
-                k, self.turning, self.ref_t = k + 1, False, None
-                if k > last:
+                else:
+                    self.advance(b, new, "skipped")  # given up, recorded
+                if self.k > last:
                     b.status = "arrived"
                     return 0.0, 0.0, new
+                if self.mode != "none":
+                    return (*self.recover(b, t), new)
+        k = self.k
         limit = self.next_sharp[k]
         gx_w, gy_w = self.point_at(min(self.progress + p.lookahead, self.arc[limit]))
         if hypot(gx_w - px, gy_w - py) < 1e-9:
@@ -289,11 +353,11 @@ def _physics_step(bots: list[Bot], bodies: list, world: object, substeps: int,
 
 def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, time_step: float,
           substeps: int, steps0: int, max_ticks: int, on_waypoint=None, bodies=None,
-          world=None) -> dict:
+          world=None, replan=None) -> dict:
     """The team's drive, robot after robot and tick after tick; with ``bodies`` (physics
     robots of ``world``) PyBullet integrates instead of the exact arcs."""
-    ctrls = [Pursuit(np.asarray(path, dtype=float), p) for path in paths]
-    track = [{"pos": [], "loc": [], "rec": []} for _ in bots]
+    ctrls = [Pursuit(np.asarray(path, dtype=float), p, replan, i) for i, path in enumerate(paths)]
+    track = [{"pos": [], "loc": [], "rec": [], "xte": []} for _ in bots]
     tick = 0
     sent = [True] * len(bots)
     while True:
@@ -317,6 +381,7 @@ def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, tim
                     fix_update(b, b.x + b.fix_std * n0, b.y + b.fix_std * n1)
                     b.fixes += 1
             tr["pos"].append((b.x, b.y))
+            tr["xte"].append(polyline_distance([(b.x, b.y)], ctrl.pts)[0])
             tr["loc"].append(hypot(b.x - b.mean[0], b.y - b.mean[1]))
             v = omega = 0.0
             if tick >= max_ticks:
@@ -333,5 +398,5 @@ def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, tim
             command(b, v, omega)
             tr["rec"].append((t, b.x, b.y, b.th, *b.mean))
         if all(b.status != "driving" for b in bots):
-            return {"tracks": track, "ticks": tick}
+            return {"tracks": track, "ticks": tick, "recoveries": [c.total for c in ctrls]}
         tick += 1

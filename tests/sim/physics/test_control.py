@@ -191,8 +191,9 @@ def test_two_worlds_interleaved_equal_each_alone() -> None:
 
 
 def test_stuck_against_a_wall() -> None:
+    """Without recoveries (max_recoveries = 0) a robot held by a wall gives up at once."""
     wall = (Box((2.0, 0.0), (0.1, 1.5)),)
-    params = PursuitParams(stuck_time=2.0)
+    params = PursuitParams(stuck_time=2.0, max_recoveries=0)
     report = _run("physics", np.array([[0.0, 0.0], [4.0, 0.0]]), obstacles=wall, params=params)
     assert report.status == "stuck"
     # it reaches the wall after about 1.7 m at <= 0.5 m/s, then gives up stuck_time later
@@ -216,7 +217,7 @@ def test_hovering_at_a_sharp_waypoint_counts_it_as_passed() -> None:
     """The estimate hovers 0.15 m from a right-angle vertex (tolerance 0.1 m): no progress, so
     after stuck_time the vertex counts as passed (it is within stuck_reach) and the robot goes
     on to the next one instead of giving up."""
-    prm = PursuitParams(stuck_time=2.0)
+    prm = PursuitParams(stuck_time=2.0, max_recoveries=0)
     ctrl = PurePursuit(prm)
     ctrl.reset(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]))
     hover = [(0.85, 0.0, 0.0), (0.88, 0.05, 0.3), (0.86, -0.03, -0.2)]  # 0.12-0.15 m away
@@ -233,7 +234,7 @@ def test_hovering_at_a_sharp_waypoint_counts_it_as_passed() -> None:
 
 
 def test_hovering_beyond_reach_is_still_stuck() -> None:
-    prm = PursuitParams(stuck_time=1.0, stuck_reach=0.3)
+    prm = PursuitParams(stuck_time=1.0, stuck_reach=0.3, max_recoveries=0)
     ctrl = PurePursuit(prm)
     ctrl.reset(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]))
     steps = _hover(ctrl, [(0.6, 0.0, 0.0), (0.62, 0.02, 0.1)], until=3.0)  # 0.38-0.4 m away
@@ -304,7 +305,8 @@ def test_callbacks() -> None:
     assert all(w[0] == 0 for w in waypoints)
     for _, w, true, est, _t in waypoints[1:]:
         assert true.shape == est.shape == (3,)
-        assert np.hypot(*(est[:2] - SQUARE[w])) <= PursuitParams().waypoint_tolerance + 1e-9
+        # within the acceptance radius: the covariance's, at most acceptance_cap
+        assert np.hypot(*(est[:2] - SQUARE[w])) <= PursuitParams().acceptance_cap + 1e-9
     assert np.allclose(np.diff(ticks), 0.5)
     assert len(report.times) == len(report.true_trajectory) == len(report.est_trajectory)
     assert np.allclose(np.diff(report.times)[:-1], 0.2)
@@ -380,8 +382,8 @@ def _reference_drive(world, robots, estimators, paths, *, control_rate, max_time
     substeps = round(1.0 / (control_rate * world.time_step))
     period = substeps * world.time_step
     ctrls = []
-    for path in paths:
-        ctrls.append(PurePursuit(PursuitParams(dt=period)))
+    for path, est in zip(paths, estimators, strict=True):
+        ctrls.append(PurePursuit(PursuitParams(dt=period), fix_rate=est.fix_rate))
         ctrls[-1].reset(path)
     n = len(robots)
     status = ["driving"] * n
@@ -404,7 +406,7 @@ def _reference_drive(world, robots, estimators, paths, *, control_rate, max_time
                 status[i] = "timeout"
                 robot.command(0.0, 0.0)
                 continue
-            v, omega = ctrl.update(est.pose, t)
+            v, omega = ctrl.update(est.pose, t, est.covariance)
             passed[i] += ctrl.newly_passed
             if ctrl.status != "driving":
                 status[i] = ctrl.status

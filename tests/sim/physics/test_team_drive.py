@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rmipp.sim.physics.control import PursuitParams, drive, polyline_distance
+from rmipp.sim.physics.control import PursuitParams, drive
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.robot import DriveParams, KinematicWorld, OdometryNoise, make_robot
 from rmipp.sim.physics.team_drive import BUFFER_TICKS, MOTION_BLOCK
@@ -31,6 +31,19 @@ HOVER = PursuitParams(
     lookahead=0.6, corner_angle=1e-3, waypoint_tolerance=0.02, arrival_tolerance=0.02,
     stuck_time=3.0, stuck_reach=0.3,
 )
+
+NOISE_8 = OdometryNoise(**{**NOISE.__dict__, "scale": 8.0})
+#: progress of 0.3 m every 0.6 s or a recovery; short, fast back-offs
+RECOVER = PursuitParams(lookahead=0.6, arrival_tolerance=0.25, stuck_time=0.6,
+                        stuck_distance=0.3, stuck_reach=0.05, back_distance=0.2,
+                        back_speed=0.3, max_recoveries=2)
+
+
+def _detour(i: int, start: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """A recovery's detour for the tests: two points beside the straight line."""
+    mid = 0.5 * (start + target)
+    side = np.array([-(target - start)[1], (target - start)[0]]) * 0.25
+    return np.array([mid + side, target + 0.5 * side])
 
 
 def _paths(rng: np.random.Generator, n: int, max_len: int) -> list[np.ndarray]:
@@ -90,17 +103,29 @@ def _compare(case: dict) -> list:
     max_ticks = math.floor(case.get("max_time", 120.0) / period + 1e-9)
     got_wp: list = []
     steps0 = world.steps
+    calls: dict[str, list] = {"lib": [], "ref": []}
+
+    def replanner(log: list):
+        def replan(i: int, start: np.ndarray, target: np.ndarray) -> np.ndarray:
+            log.append((i, *start.tolist(), *target.tolist()))
+            return case["replan"](i, start, target)
+        return replan if "replan" in case else None
+
     reports = drive(
         world, robots, ests, paths, params=params, control_rate=rate,
         max_time=case.get("max_time", 120.0),
         on_waypoint=lambda i, wp, tp, ep, t: got_wp.append((i, wp, *tp, *ep, t)),
+        replan=replanner(calls["lib"]),
     )
     want_wp: list = []
     out = ref.drive(
         bots, paths, params, dt=period, time_step=world.time_step, substeps=substeps,
         steps0=steps0, max_ticks=max_ticks,
         on_waypoint=lambda i, wp, tp, ep, t: want_wp.append((i, wp, *tp, *ep, t)),
+        replan=replanner(calls["ref"]),
     )
+    assert calls["lib"] == calls["ref"]  # the same detours asked for, from the same estimates
+    assert bool(calls["lib"]) or "replan" not in case
     # callbacks: the same waypoints with the same poses and times, in the same order (the
     # reference calls back as it goes, the driver when the kernel returns)
     assert got_wp == want_wp
@@ -116,8 +141,10 @@ def _compare(case: dict) -> list:
         assert rep.localization_error_mean == sum(tr["loc"]) / len(tr["loc"])
         assert rep.localization_error_final == tr["loc"][-1]
         xy = np.array(tr["pos"])
-        xte = polyline_distance(xy, paths[i])  # numpy's, on the reference's positions
+        xte = np.array(tr["xte"])  # numpy's, to the reference's path of each tick
         assert (rep.cross_track_mean, rep.cross_track_max) == (xte.mean(), xte.max())
+        assert list(rep.waypoints_skipped) == b.skipped
+        assert rep.recoveries == out["recoveries"][i]
         assert rep.distance == (float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
                                 if len(xy) > 1 else 0.0)
         # final states of the objects and of the random streams
@@ -154,6 +181,16 @@ CASES = {
     "hovering at waypoints": dict(seed=14, n=4, params=HOVER),
     "a long drive (buffers refilled and emptied)": dict(seed=15, n=2, max_len=60,
                                                          max_time=400.0),
+    # progress is hard to make (0.3 m in 0.6 s): robots recover, replan straight from their
+    # estimates, and give waypoints up after their recoveries
+    "recoveries, straight replans": dict(seed=16, n=4, max_len=10, noise=NOISE_8, params=RECOVER),
+    "recoveries through detours": dict(seed=17, n=4, max_len=10, noise=NOISE_8, params=RECOVER,
+                                       replan=_detour),
+    "recoveries without fixes": dict(seed=18, n=3, max_len=8, noise=NOISE_8, params=RECOVER,
+                                     fix_rate=0.0),
+    "the fixed tolerances (acceptance_sigmas = 0)": dict(
+        seed=19, n=3, params=PursuitParams(lookahead=0.6, arrival_tolerance=0.25,
+                                           acceptance_sigmas=0.0)),
 }
 
 
@@ -170,6 +207,12 @@ def test_cases_reach_every_outcome() -> None:
     assert statuses == {"arrived", "stuck", "timeout"}
     hover = _compare(CASES["hovering at waypoints"])
     assert {rep.status for rep in hover} == {"arrived"}  # passed by reach, none gave up
+    for name in ("recoveries, straight replans", "recoveries through detours",
+                 "recoveries without fixes"):
+        reps = _compare(CASES[name])
+        assert sum(r.recoveries for r in reps) >= 3, name  # recoveries, replans
+        assert any(r.waypoints_skipped for r in reps), name  # and waypoints given up
+        assert "arrived" in {r.status for r in reps}, name
     long = _compare(CASES["a long drive (buffers refilled and emptied)"])
     assert max(len(r.times) for r in long) > BUFFER_TICKS  # the buffers were emptied
     assert 5 * max(len(r.times) for r in long) > 2 * MOTION_BLOCK  # and the streams refilled
