@@ -69,10 +69,13 @@ class DriveReport:
     the TRUE position to the commanded polyline (after a recovery, the replanned one), sampled
     at every control tick; localisation error is the distance between true and estimated
     positions. ``waypoints_skipped`` are the waypoints the robot gave up after its recoveries
-    (no reading is taken there); ``recoveries`` counts the recoveries it started.
+    (no reading is taken there); ``recoveries`` counts the recoveries it started;
+    ``robot_contacts`` the contacts with other robots it began (physics: PyBullet's contact
+    points between robot bodies after each tick; kinematic: its footprint disc began to
+    overlap another's).
     """
 
-    status: Literal["arrived", "stuck", "timeout"]
+    status: Literal["arrived", "parked", "stuck", "timeout"]
     time: float
     times: NDArray[np.float64]
     true_trajectory: NDArray[np.float64]
@@ -85,6 +88,7 @@ class DriveReport:
     waypoints_passed: tuple[int, ...] = field(default=())
     waypoints_skipped: tuple[int, ...] = field(default=())
     recoveries: int = 0
+    robot_contacts: int = 0
     final_pose: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
     final_est_pose: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
 
@@ -122,7 +126,7 @@ def drive(
     seconds likewise. In callbacks and reports ``t`` is the time since the start of this
     drive (position fixes are scheduled on the world's clock).
 
-    Returns one :class:`DriveReport` per robot (status "arrived", "stuck" or "timeout";
+    Returns one :class:`DriveReport` per robot (status "arrived", "parked", "stuck" or "timeout";
     ``time`` is the drive's duration for that robot).
 
     A robot that makes no progress recovers (stop for a fix, back off, replan from its
@@ -193,6 +197,7 @@ def drive(
                 waypoints_passed=tuple(tr.passed),
                 waypoints_skipped=tuple(tr.skipped),
                 recoveries=tr.recoveries,
+                robot_contacts=tr.contacts,
                 final_pose=true_traj[-1].copy() if len(true_traj) else np.full(3, np.nan),
                 final_est_pose=est_traj[-1].copy() if len(est_traj) else np.full(3, np.nan),
             )

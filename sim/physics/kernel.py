@@ -34,8 +34,11 @@ __all__ = [
     "ekf_fix",
     "ekf_predict",
     "hypot",
+    "lp_closest",
+    "lp_least_violation",
     "odometry_covariance",
     "odometry_increment",
+    "orca_half_plane",
     "pursue",
     "run_team",
     "wheel_command",
@@ -53,14 +56,16 @@ PROG, REF_T, REF_PROG, REF_DIST, REF_CLOSE = range(18, 23)  # pursuit progress, 
 LOC_SUM, LOC_LAST, END_T = range(23, 26)  # statistics
 INC, ZX, ZY = 26, 31, 32  # odometry increment (5) and position fix for the caller's hooks
 REC_T, BACK_X, BACK_Y = range(33, 36)  # recovery: phase start, where the back-off started
-NF = 36
+VCMD, WCMD, EPX, EPY, EVX, EVY = range(36, 42)  # pursuit's command; ORCA's effective centre
+NF = 42
 # N: per-robot integers
 STATUS, PASSED, TURNING, REF_PASSED, HAS_READ, NEXT_FIX, FIXES, TICKS = range(8)
 PATH0, NPTS, MSTREAM, FSTREAM, EST, HOOK, NPOS, NREC = range(8, 16)
 RMODE, RCOUNT, RTOTAL, SKIPS = range(16, 20)  # recovery phase and counters
-NN = 20
+CONTACTS = 20  # robot-robot contacts begun (kinematic: body overlaps; physics: the driver's)
+NN = 21
 # status codes (STATUS); PASSIVE: a robot of the world that is not driven, only integrated
-DRIVING, ARRIVED, STUCK, TIMEOUT, PASSIVE = range(5)
+DRIVING, ARRIVED, STUCK, TIMEOUT, PASSIVE, PARKED = range(6)
 # recovery phases (RMODE): none, stop for a fix, back off, waiting for the caller's replan
 NO_RECOVERY, STOP, BACK_OFF, REPLAN_DUE = range(4)
 # waypoint events (EVI column 3): reached, or given up after the recoveries (skipped)
@@ -81,7 +86,8 @@ NPF = 9
 (LOOKAHEAD, MAX_SPEED, RATE, MIN_SPEED, SLOW, ARRIVE_TOL, WP_TOL, TURN_ANGLE, ALIGN,
  TURN_GAIN, STUCK_TIME, STUCK_DIST, STUCK_REACH, WINDOW) = range(14)
 ACC_K, ACC_CAP, MAX_RECOV, BACK_DIST, BACK_SPEED = range(14, 19)
-NPRM = 19
+ORCA_ON, ORCA_R, ORCA_TAU, ORCA_D, ORCA_RANGE, BODY_R, PARK_REACH = range(19, 26)
+NPRM = 26
 # L: loop registers (integers); G: loop constants (floats)
 TICK, PHASE, MAX_TICKS, RECORD_N, TICK_N, STEPS0, SUBSTEPS, INTEGRATE = range(8)
 N_DRIVE, NEV, NPUB, INTEGRATED, ERR_ROBOT, PUBLISH, REPLANS = range(8, 15)
@@ -459,8 +465,10 @@ def _watch_progress(F, N, PF, prm, i, t, EVI, EVF, nev, tick):
     After ``stuck_time`` without, a robot that came within ``stuck_reach`` of the waypoint
     counts it as passed (it hovers where the localisation error keeps it from closing in);
     any other starts a recovery (:func:`_recover`), at most ``max_recoveries`` times for one
-    waypoint; after them it gives the waypoint up (a SKIPPED event) and drives on, or, at the
-    last waypoint or with ``max_recoveries = 0``, is stuck. Returns the event count."""
+    waypoint; after them it gives the waypoint up (a SKIPPED event) and drives on; at the last
+    waypoint it parks where it is (PARKED, the waypoint SKIPPED) when its estimate is within
+    ``park_reach`` of it (a teammate holds the goal, or the localisation error keeps it out),
+    else, and always with ``max_recoveries = 0``, it is stuck. Returns the event count."""
     off, k = N[i, PATH0], N[i, PASSED]
     dist = hypot(PF[off + k, PX] - F[i, MX], PF[off + k, PY] - F[i, MY])
     if (
@@ -482,6 +490,11 @@ def _watch_progress(F, N, PF, prm, i, t, EVI, EVF, nev, tick):
         elif N[i, RCOUNT] < prm[MAX_RECOV]:
             N[i, RMODE], N[i, RCOUNT], F[i, REC_T] = STOP, N[i, RCOUNT] + 1, t
             N[i, RTOTAL] += 1
+        elif prm[MAX_RECOV] > 0.0 and last and dist <= prm[PARK_REACH]:
+            nev = _log(F, N, PF, i, EVI, EVF, nev, tick, t, SKIPPED)
+            N[i, SKIPS] += 1
+            N[i, STATUS] = PARKED
+            return nev
         elif last or prm[MAX_RECOV] <= 0.0:
             N[i, STATUS] = STUCK
             return nev
@@ -697,6 +710,7 @@ def _control(F, N, C, PF, PI, prm, i, t, tick, L, EVI, EVF, POS, REC):
     if done:
         v = omega = 0.0
         F[i, END_T] = t
+    F[i, VCMD], F[i, WCMD] = v, omega
     F[i, CL], F[i, CR] = wheel_command(v, omega, C[i, LIM], C[i, RADIUS], C[i, TRACK])
     if done or tick % L[RECORD_N] == 0:
         r = N[i, NREC]
@@ -706,6 +720,228 @@ def _control(F, N, C, PF, PI, prm, i, t, tick, L, EVI, EVF, POS, REC):
             REC[i, r, 4 + c] = F[i, MX + c]
         N[i, NREC] = r + 1
     return nev
+
+
+# ----------------------------------------------------------------------- ORCA
+@_jit
+def orca_half_plane(px, py, vx, vy, r, tau, dt):
+    """The ORCA half-plane of robot A induced by robot B (van den Berg, Guy, Lin, Manocha,
+    "Reciprocal n-body collision avoidance", ISRR 2009, Springer STAR 70, 2011, sec. 4-5).
+
+    ``(px, py) = p_B - p_A``, ``(vx, vy) = v_A - v_B`` (current velocities), ``r = r_A +
+    r_B``, time horizon ``tau``. The velocity obstacle ``VO^tau_{A|B} = {v | exists t in
+    [0, tau]: t v in D(p, r)}`` is the cone from the origin tangent to the disc ``D(p / tau,
+    r / tau)``, cut off by that disc's arc. ``u`` is the vector from ``v`` to the closest
+    point of the VO's boundary, ``n`` the outward normal there; ORCA_{A|B} is ``{x | (x - (v_A
+    + u / 2)) . n >= 0}`` (each robot takes half of ``u``). When the robots already overlap
+    (``|p| <= r``), the cut-off disc is that of one time step ``dt``: the robots separate
+    within it. Returns ``(nx, ny, ux, uy)``.
+
+    The closest boundary point lies on the cut-off arc when ``w = v - p / tau`` points into
+    the arc's sector (``w . p < 0`` and ``(w . p)^2 > r^2 |w|^2``: the angle between ``w`` and
+    ``-p`` is below the one between ``-p`` and the tangent points' radii, whose cosine is
+    ``r / |p|``); else on the nearer leg (the side of ``v`` of the cone's axis), the tangent
+    ray from the origin at ``+-asin(r / |p|)`` from ``p``, whose outward normal points away from
+    the axis.
+    """
+    dist2 = px * px + py * py
+    r2 = r * r
+    if dist2 > r2:
+        wx, wy = vx - px / tau, vy - py / tau
+        w2 = wx * wx + wy * wy
+        dot = wx * px + wy * py
+        if dot < 0.0 and dot * dot > r2 * w2:  # the cut-off arc
+            wl = math.sqrt(w2)
+            nx, ny = wx / wl, wy / wl
+            ul = r / tau - wl
+            return nx, ny, nx * ul, ny * ul
+        leg = math.sqrt(dist2 - r2)
+        if px * wy - py * wx > 0.0:  # left leg: p turned anticlockwise by asin(r / |p|)
+            dx, dy = (px * leg - py * r) / dist2, (px * r + py * leg) / dist2
+            nx, ny = -dy, dx
+        else:  # right leg: turned clockwise
+            dx, dy = (px * leg + py * r) / dist2, (-px * r + py * leg) / dist2
+            nx, ny = dy, -dx
+        s = vx * dx + vy * dy  # the projection of v on the leg
+        return nx, ny, s * dx - vx, s * dy - vy
+    wx, wy = vx - px / dt, vy - py / dt  # overlapping: separate within one step
+    wl = math.sqrt(wx * wx + wy * wy)
+    if wl == 0.0:
+        wx, wy, wl = -px, -py, math.sqrt(dist2)
+        if wl == 0.0:
+            wx, wy, wl = 1.0, 0.0, 1.0
+    nx, ny = wx / wl, wy / wl
+    ul = r / dt - wl
+    return nx, ny, nx * ul, ny * ul
+
+
+@_jit
+def _lp_line(W, i, radius, ox, oy, direction):
+    """The optimum on the boundary line ``n_i . x = c_i`` of half-plane i of ``W`` (rows
+    ``(nx, ny, c)``, unit normals, allowed side ``n . x >= c``) subject to half-planes 0..i-1
+    and ``|x| <= radius``: the point closest to ``(ox, oy)``, or, with ``direction``, the one
+    furthest along the unit vector ``(ox, oy)``. Returns ``(feasible, x, y)``."""
+    nx, ny, c = W[i, 0], W[i, 1], W[i, 2]
+    qx, qy = c * nx, c * ny  # the line's point nearest the origin
+    dx, dy = -ny, nx
+    disc = radius * radius - c * c
+    if disc < 0.0:
+        return False, 0.0, 0.0
+    root = math.sqrt(disc)
+    lo, hi = -root, root
+    for j in range(i):
+        a = W[j, 0] * dx + W[j, 1] * dy
+        h = W[j, 0] * qx + W[j, 1] * qy - W[j, 2]  # constraint j on the line: h + a t >= 0
+        if abs(a) <= 1e-12:
+            if h < 0.0:
+                return False, 0.0, 0.0
+            continue
+        t0 = -h / a
+        if a > 0.0:
+            lo = t0 if t0 > lo else lo
+        else:
+            hi = t0 if t0 < hi else hi
+        if lo > hi:
+            return False, 0.0, 0.0
+    if direction:
+        t = hi if ox * dx + oy * dy > 0.0 else lo
+    else:
+        t = (ox - qx) * dx + (oy - qy) * dy
+        t = lo if t < lo else t
+        t = hi if t > hi else t
+    return True, qx + t * dx, qy + t * dy
+
+
+@_jit
+def lp_closest(W, m, radius, ox, oy, direction):
+    """The 2D linear program of ORCA (van den Berg et al. 2011, sec. 5.2; de Berg et al.,
+    "Computational Geometry", ch. 4.3): the velocity in the half-planes 0..m-1 of ``W`` and the
+    disc ``|x| <= radius`` closest to ``(ox, oy)`` (with ``direction``: furthest along it).
+
+    Incremental: when the optimum of the first i constraints violates constraint i, the new
+    optimum lies on its boundary line (the objective is convex), a 1D problem
+    (:func:`_lp_line`). Returns ``(m, x, y)``, or ``(i, x, y)`` with the optimum of the first i
+    constraints when constraint i makes the program infeasible.
+    """
+    if direction:
+        x, y = ox * radius, oy * radius
+    else:
+        norm = math.sqrt(ox * ox + oy * oy)
+        x, y = ox, oy
+        if norm > radius:
+            x, y = ox / norm * radius, oy / norm * radius
+    for i in range(m):
+        if W[i, 0] * x + W[i, 1] * y < W[i, 2]:
+            ok, nx, ny = _lp_line(W, i, radius, ox, oy, direction)
+            if not ok:
+                return i, x, y
+            x, y = nx, ny
+    return m, x, y
+
+
+@_jit
+def lp_least_violation(W, m, start, radius, x, y, V):
+    """When ORCA's half-planes leave no velocity (van den Berg et al. 2011, sec. 5.3): the
+    velocity in ``|x| <= radius`` that minimises the largest violation ``max_i c_i - n_i .
+    x``, a 3D linear program in ``(x, y, d)`` solved incrementally from constraint ``start``:
+    when constraint i is violated by more than the current optimum's ``d``, the new optimum
+    minimises i's violation subject to ``violation_j <= violation_i`` for ``j < i``, i.e. the
+    half-planes ``(n_j - n_i) . x >= c_j - c_i`` (``V``, work rows), a 2D program in the
+    direction ``n_i`` (:func:`lp_closest`). Returns ``(x, y)``."""
+    worst = 0.0
+    for i in range(start, m):
+        if W[i, 2] - (W[i, 0] * x + W[i, 1] * y) > worst:
+            k = 0
+            for j in range(i):
+                mx, my = W[j, 0] - W[i, 0], W[j, 1] - W[i, 1]
+                norm = math.sqrt(mx * mx + my * my)
+                if norm < 1e-12:  # parallel, the same side: no constraint between them
+                    continue
+                V[k, 0], V[k, 1], V[k, 2] = mx / norm, my / norm, (W[j, 2] - W[i, 2]) / norm
+                k += 1
+            got, nx, ny = lp_closest(V, k, radius, W[i, 0], W[i, 1], True)
+            if got == k:  # (else a rounding failure: keep the velocity)
+                x, y = nx, ny
+            worst = W[i, 2] - (W[i, 0] * x + W[i, 1] * y)
+    return x, y
+
+
+@_jit
+def _effective_centres(F, C, prm):
+    """Every robot's effective centre (``orca_offset`` ahead of its axle, true pose) and its
+    velocity under the commands of the last period (:func:`_avoid`)."""
+    d = prm[ORCA_D]
+    for j in range(F.shape[0]):
+        c, s = math.cos(F[j, TH]), math.sin(F[j, TH])
+        r = C[j, RADIUS]
+        v = r * 0.5 * (F[j, CL] + F[j, CR])
+        w = r * (F[j, CR] - F[j, CL]) / C[j, TRACK]
+        F[j, EPX], F[j, EPY] = F[j, X] + d * c, F[j, Y] + d * s
+        F[j, EVX], F[j, EVY] = v * c - w * d * s, v * s + w * d * c
+
+
+@_jit
+def _avoid(F, N, C, prm, n, G, W, V):
+    """Reciprocal collision avoidance (ORCA) for every driving robot among all robots of the
+    world; the pursuit's command is replaced by the closest safe one.
+
+    Differential drive through the effective centre (Snape, van den Berg, Guy, Manocha,
+    "Smooth and collision-free navigation for multiple robots under differential-drive
+    constraints", IROS 2010; the offset-point linearisation): the point ``D = orca_offset``
+    ahead of the axle moves with ``v h + omega D h_perp`` (``h`` the heading), which any
+    planar velocity ``u`` gives exactly with ``v = u . h``, ``omega = u . h_perp / D``; the
+    robot's disc about that point has radius ``orca_radius`` (the chassis' circumscribed
+    radius plus ``D`` plus a margin). The pursuit's ``(v, omega)`` is the preferred
+    velocity; positions and velocities are the true ones (what a robot's range sensor
+    measures of its neighbours, in its own frame: ORCA is invariant under the rigid motion
+    between the frames), the neighbours' velocities those of their last commands. A robot
+    that is not driving (arrived, stuck, not driven) does not avoid: the driving robot takes
+    all of ``u``. A robot with no neighbour within ``orca_range`` keeps its command bit for
+    bit."""
+    rad, tau, d, rng = prm[ORCA_R], prm[ORCA_TAU], prm[ORCA_D], prm[ORCA_RANGE]
+    for i in range(n):
+        if N[i, STATUS] != DRIVING:
+            continue
+        m = 0
+        for j in range(F.shape[0]):
+            px, py = F[j, EPX] - F[i, EPX], F[j, EPY] - F[i, EPY]
+            if j == i or px * px + py * py > rng * rng:
+                continue
+            share = 0.5 if j < n and N[j, STATUS] == DRIVING else 1.0
+            vx, vy = F[i, EVX] - F[j, EVX], F[i, EVY] - F[j, EVY]
+            nx, ny, ux, uy = orca_half_plane(px, py, vx, vy, 2.0 * rad, tau, G[DT])
+            W[m, 0], W[m, 1] = nx, ny
+            W[m, 2] = nx * (F[i, EVX] + share * ux) + ny * (F[i, EVY] + share * uy)
+            m += 1
+        if m == 0:
+            continue
+        c, s = math.cos(F[i, TH]), math.sin(F[i, TH])
+        v, w = F[i, VCMD], F[i, WCMD]
+        ox, oy = v * c - w * d * s, v * s + w * d * c
+        speed = math.sqrt(ox * ox + oy * oy)
+        radius = prm[MAX_SPEED] if prm[MAX_SPEED] > speed else speed
+        got, x, y = lp_closest(W, m, radius, ox, oy, False)
+        if got < m:
+            x, y = lp_least_violation(W, m, got, radius, x, y, V)
+        F[i, VCMD], F[i, WCMD] = x * c + y * s, (-x * s + y * c) / d
+        F[i, CL], F[i, CR] = wheel_command(
+            F[i, VCMD], F[i, WCMD], C[i, LIM], C[i, RADIUS], C[i, TRACK]
+        )
+
+
+@_jit
+def _count_overlaps(F, N, prm, OV):
+    """Pairs of robots whose bodies (discs of ``body_radius`` about the axles, true poses)
+    start to overlap this tick, counted for both (``N[:, CONTACTS]``): the kinematic twin's
+    robot-robot contacts."""
+    lim = 2.0 * prm[BODY_R]
+    for i in range(F.shape[0]):
+        for j in range(i + 1, F.shape[0]):
+            touch = hypot(F[j, X] - F[i, X], F[j, Y] - F[i, Y]) < lim
+            if touch and not OV[i, j]:
+                N[i, CONTACTS] += 1
+                N[j, CONTACTS] += 1
+            OV[i, j] = touch
 
 
 @_jit
@@ -725,14 +961,16 @@ def _room(N, ZK, ZLEN, ZNEED, L, PUB, POS, REC):
 
 @_jit
 def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT, POS,
-             REC):
+             REC, W, V, OV):
     """Tick the team until the drive ends or the caller must act; returns the exit code.
 
     A tick: every robot of the world moves for one control period (kinematic, not at the
     first tick; ``L[INTEGRATE]``), every driving robot senses (:func:`_sense`); the caller
-    runs the hooks (HOOKS); every driving robot runs its control (:func:`_control`); the
-    poses are published every ``L[TICK_N]`` ticks. Exits: DONE (no robot driving), REFILL
-    (a random stream is short), FULL (an output buffer is), HOOKS, STEP (after every tick
+    runs the hooks (HOOKS); every driving robot runs its control (:func:`_control`), then
+    ORCA adjusts the commands of the team (:func:`_avoid`, when ``prm[ORCA_ON]``; work rows
+    ``W``, ``V``); the poses are published every ``L[TICK_N]`` ticks. A kinematic team counts
+    its bodies' overlaps (``N[:, CONTACTS]``, pair states ``OV``). Exits: DONE (no robot
+    driving), REFILL (a random stream is short), FULL (an output buffer is), HOOKS, STEP (after every tick
     when the caller integrates, ``L[INTEGRATE] == 0``), NONFINITE (``L[ERR_ROBOT]``'s
     estimate), REPLAN (after a tick in which ``L[REPLANS]`` robots finished a recovery's
     back-off: the caller gives them new paths, then steps the world if it integrates). The
@@ -759,6 +997,11 @@ def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT
             if hooks:
                 return HOOKS
         driving = 0
+        avoid = prm[ORCA_ON] > 0.0 and F.shape[0] > 1
+        if avoid:
+            _effective_centres(F, C, prm)
+        if L[INTEGRATE] and F.shape[0] > 1:
+            _count_overlaps(F, N, prm, OV)
         for i in range(n):
             if N[i, STATUS] != DRIVING:
                 continue
@@ -769,6 +1012,8 @@ def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT
                 return NONFINITE
             L[NEV] = nev
             driving += N[i, STATUS] == DRIVING
+        if avoid:
+            _avoid(F, N, C, prm, n, G, W, V)
         if L[PUBLISH] and tick % L[TICK_N] == 0:
             k = L[NPUB]
             PUBT[k, 0], PUBT[k, 1] = t, tick

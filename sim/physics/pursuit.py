@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rmipp.sim.physics import kernel as K
+from rmipp.sim.physics.chassis import BODY_RADIUS
 from rmipp.sim.physics.geometry import wrap_angle
 
 __all__ = [
@@ -27,6 +28,7 @@ __all__ = [
     "PurePursuit",
     "PursuitParams",
     "Status",
+    "orca_radius",
     "parameter_array",
     "path_tables",
     "polyline_distance",
@@ -35,7 +37,7 @@ __all__ = [
 ]
 
 
-Status = Literal["idle", "driving", "arrived", "stuck"]
+Status = Literal["idle", "driving", "arrived", "stuck", "parked"]
 
 
 def polyline_distance(points: ArrayLike, path: ArrayLike) -> NDArray[np.float64]:
@@ -117,6 +119,21 @@ class PursuitParams:
         before recoveries).
     back_distance, back_speed : float
         The recovery's straight reverse: this far (m) at this speed (m/s).
+    park_reach : float
+        A robot that gives its last waypoint up after its recoveries parks (status "parked",
+        the waypoint recorded as skipped) when its estimate is within this distance (m) of it,
+        else it is stuck (the mission sets 1.5 cell widths: in a neighbouring cell).
+    avoidance : bool
+        Reciprocal collision avoidance (ORCA, :func:`rmipp.sim.physics.kernel.orca_half_plane`)
+        among the robots of the world, on the effective centre ``orca_offset`` ahead of the
+        axle; default on.
+    orca_horizon : float
+        ORCA's time horizon tau (s): velocities that keep every pair apart for this long.
+    orca_offset : float
+        Distance (m) of the effective centre ahead of the axle; ``omega = u_perp / offset``.
+    orca_margin : float
+        Clearance (m) added to the robot's disc: ORCA's radius is the chassis' circumscribed
+        radius (:data:`~rmipp.sim.physics.chassis.BODY_RADIUS`) plus ``orca_offset`` plus this.
     """
 
     lookahead: float = 0.4
@@ -139,10 +156,19 @@ class PursuitParams:
     max_recoveries: int = 3
     back_distance: float = 0.3
     back_speed: float = 0.15
+    park_reach: float = 1.5
+    avoidance: bool = True
+    orca_horizon: float = 2.0
+    orca_offset: float = 0.08
+    orca_margin: float = 0.02
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
             value = getattr(self, name)
+            if name == "avoidance":
+                if not isinstance(value, bool):
+                    raise ValueError(f"PursuitParams.avoidance must be a boolean, got {value!r}")
+                continue
             if name == "max_recoveries":
                 if isinstance(value, bool) or int(value) != value or value < 0:
                     raise ValueError(
@@ -194,7 +220,19 @@ def parameter_array(params: PursuitParams) -> NDArray[np.float64]:
     prm[K.ACC_K], prm[K.ACC_CAP] = params.acceptance_sigmas, params.acceptance_cap
     prm[K.MAX_RECOV] = params.max_recoveries
     prm[K.BACK_DIST], prm[K.BACK_SPEED] = params.back_distance, params.back_speed
+    prm[K.ORCA_ON] = params.avoidance
+    prm[K.ORCA_R] = orca_radius(params)
+    prm[K.ORCA_TAU], prm[K.ORCA_D] = params.orca_horizon, params.orca_offset
+    # neighbours that could reach each other within the horizon at twice the top speed
+    prm[K.ORCA_RANGE] = 2.0 * prm[K.ORCA_R] + params.orca_horizon * 2.0 * params.max_speed
+    prm[K.BODY_R] = BODY_RADIUS
+    prm[K.PARK_REACH] = params.park_reach
     return prm
+
+
+def orca_radius(params: PursuitParams) -> float:
+    """ORCA's radius of one robot's disc about its effective centre (m)."""
+    return BODY_RADIUS + params.orca_offset + params.orca_margin
 
 
 def path_tables(
@@ -272,7 +310,7 @@ def replanned_tables(
     return path_tables(pts, corner_angle, wps)
 
 
-_STATUS: tuple[Status, ...] = ("driving", "arrived", "stuck")
+_STATUS: tuple[Status, ...] = ("driving", "arrived", "stuck", "driving", "driving", "parked")
 
 
 class PurePursuit:

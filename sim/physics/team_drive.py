@@ -55,7 +55,7 @@ from rmipp.sim.physics.robot import KinematicRobot
 
 __all__ = ["Replanner", "TeamDrive", "Track"]
 
-_STATUS = ("driving", "arrived", "stuck", "timeout")
+_STATUS = ("driving", "arrived", "stuck", "timeout", "driving", "parked")
 #: Standard normals per block of a stream that drives odometry (five a tick) and of one
 #: that only draws position fixes (two a second).
 MOTION_BLOCK, FIX_BLOCK = 4096, 256
@@ -64,9 +64,13 @@ BUFFER_TICKS = 2048
 
 WaypointCallback = Callable[[int, int, NDArray[np.float64], NDArray[np.float64], float], None]
 TickCallback = Callable[[float, NDArray[np.float64], NDArray[np.float64]], None]
-#: ``replan(robot, estimate (2,), waypoint (2,))``: the points (m, 2) of a detour from the
-#: estimate to the waypoint (neither included; empty: straight there).
-Replanner = Callable[[int, NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
+#: ``replan(robot, estimate (2,), waypoint (2,), teammates (k, 2))``: the points (m, 2) of a
+#: detour from the estimate to the waypoint (neither included; empty: straight there);
+#: ``teammates`` are where the robots that stand still (not driving) are, as the robot
+#: perceives them (its estimate plus their sensed offsets).
+Replanner = Callable[
+    [int, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]
+]
 
 
 @dataclass
@@ -86,6 +90,7 @@ class Track:
     passed: list[int] = field(default_factory=list)
     skipped: list[int] = field(default_factory=list)
     recoveries: int = 0
+    contacts: int = 0
     status: str = "driving"
     end_time: float = 0.0
 
@@ -176,9 +181,16 @@ class TeamDrive:
         self.REC = np.zeros((self.n, min(cap, max_ticks // record_n + 3), 7))
         self.PUB = np.zeros((min(cap, max_ticks // tick_n + 2), self.n, 6))
         self.PUBT = np.zeros((len(self.PUB), 2))  # t and tick
+        self.W, self.V = np.zeros((m, 3)), np.zeros((m, 3))  # ORCA's half-planes, work rows
+        self.OV = np.zeros((m, m), dtype=np.bool_)  # body pairs overlapping (kinematic)
         self.EVI = np.zeros((len(self.PF) + 1, 4), dtype=np.int64)
         self.EVF = np.zeros((len(self.PF) + 1, 7))
         self.tracks = [Track() for _ in range(self.n)]
+        # the world's physics robots (attachment order) -> rows, for the contact count
+        order = [int(getattr(r, "body_id", -1)) for r in self.rows]
+        attached = list(getattr(world, "robot_bodies", ()))
+        self._bodies = {attached.index(b): i for i, b in enumerate(order) if b in attached}
+        self._touching: set[tuple[int, int]] = set()
         self._chunks: list[list[tuple[NDArray, NDArray]]] = [[] for _ in range(self.n)]
 
     # ------------------------------------------------------------------ set-up
@@ -275,7 +287,7 @@ class TeamDrive:
                 code = K.run_team(
                     self.F, self.N, self.C, self.prm, self.PF, self.PI, self.Z, self.ZK,
                     self.ZLEN, self.ZNEED, self.L, self.G, self.EVI, self.EVF, self.PUB,
-                    self.PUBT, self.POS, self.REC,
+                    self.PUBT, self.POS, self.REC, self.W, self.V, self.OV,
                 )
                 if code == K.REFILL:
                     self._refill()
@@ -347,7 +359,10 @@ class TeamDrive:
             target = self.PF[off + k, K.PX : K.PY + 1].copy()
             via = np.zeros((0, 2))
             if self.replan is not None:
-                via = np.asarray(self.replan(i, start, target), dtype=float).reshape(-1, 2)
+                still = [j for j in range(len(self.rows)) if j != i
+                         and (j >= self.n or N[j, K.STATUS] != K.DRIVING)]
+                mates = start + (F[still, K.X : K.Y + 1] - F[i, K.X : K.Y + 1])
+                via = np.asarray(self.replan(i, start, target, mates), dtype=float).reshape(-1, 2)
                 if not np.all(np.isfinite(via)):
                     raise ValueError(f"the replanned detour of robot {i} is not finite: {via!r}")
             tables.append(replanned_tables(self.PF, off, npts, k, start, via, self.corner_angle))
@@ -374,6 +389,20 @@ class TeamDrive:
         for i, robot in enumerate(self.rows):
             self.F[i, K.X : K.TH + 1] = robot.pose_values()
             self.F[i, K.AL : K.AR + 1] = robot.wheel_angles()
+        self._count_contacts()
+
+    def _count_contacts(self) -> None:
+        """Robot-robot contacts PyBullet reports after the tick's steps; a pair that starts
+        to touch counts once for each of its robots (``N[:, CONTACTS]``)."""
+        pairs = getattr(self.world, "robot_contact_pairs", None)
+        if pairs is None or not self._bodies:
+            return
+        now = {(self._bodies[a], self._bodies[b]) for a, b in pairs()
+               if a in self._bodies and b in self._bodies}
+        for i, j in now - self._touching:
+            self.N[i, K.CONTACTS] += 1
+            self.N[j, K.CONTACTS] += 1
+        self._touching = now
 
     def _dispatch(
         self, on_waypoint: WaypointCallback | None, on_tick: TickCallback | None
@@ -438,6 +467,7 @@ class TeamDrive:
             tr.loc_sum, tr.loc_last = float(F[i, K.LOC_SUM]), float(F[i, K.LOC_LAST])
             tr.ticks = int(N[i, K.TICKS])
             tr.recoveries = int(N[i, K.RTOTAL])
+            tr.contacts = int(N[i, K.CONTACTS])
             status = int(N[i, K.STATUS])
             tr.status = _STATUS[status] if status < len(_STATUS) else "driving"
             tr.end_time = float(F[i, K.END_T])

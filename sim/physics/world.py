@@ -333,25 +333,33 @@ class World:
         """Register a robot: physics robots (with a ``body_id``) make the world dynamic;
         others (kinematic robots, with ``step(dt)``) are advanced by :meth:`step`."""
         if hasattr(robot, "body_id"):
-            # Robots pass through each other: multi-robot collision avoidance is outside the
-            # paper's scope, and sequential plans share cells (meeting points, alpha-inflated
-            # routes). They still collide with obstacles and the ground.
-            cid = self.client
-            body = int(robot.body_id)
-            links = range(-1, p.getNumJoints(body, physicsClientId=cid))
-            for other in self._robot_bodies:
-                other_links = range(-1, p.getNumJoints(other, physicsClientId=cid))
-                for la in links:
-                    for lb in other_links:
-                        p.setCollisionFilterPair(
-                            body, other, la, lb, enableCollision=0, physicsClientId=cid
-                        )
-            self._robot_bodies.append(body)
+            # Robots are bodies: they collide with each other as with obstacles (and avoid
+            # each other with ORCA, rmipp.sim.physics.kernel; contacts: robot_contact_pairs).
+            self._robot_bodies.append(int(robot.body_id))
             self._dynamic += 1
         elif callable(getattr(robot, "step", None)):
             self._kinematic.append(robot)
         else:
             raise ValueError(f"cannot attach {robot!r}: neither a body nor a step(dt) method")
+
+    @property
+    def robot_bodies(self) -> tuple[int, ...]:
+        """The body ids of the attached physics robots, in attachment order."""
+        return tuple(self._robot_bodies)
+
+    def robot_contact_pairs(self) -> set[tuple[int, int]]:
+        """The pairs ``(a, b)``, ``a < b``, of attached physics robots (by attachment order)
+        that touch now: PyBullet's contact points of the last step (``getContactPoints``)
+        between their bodies."""
+        if len(self._robot_bodies) < 2:
+            return set()
+        order = {body: k for k, body in enumerate(self._robot_bodies)}
+        pairs = set()
+        for point in p.getContactPoints(physicsClientId=self.client):
+            a, b = order.get(point[1]), order.get(point[2])
+            if a is not None and b is not None and a != b:
+                pairs.add((min(a, b), max(a, b)))
+        return pairs
 
     @property
     def kinematic_robots(self) -> tuple[Any, ...]:

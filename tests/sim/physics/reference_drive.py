@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rmipp.sim.physics.chassis import BODY_RADIUS
 from rmipp.sim.physics.chassis import TRACK_WIDTH as B
 from rmipp.sim.physics.chassis import WHEEL_RADIUS as R
 from rmipp.sim.physics.pursuit import polyline_distance  # numpy's, an independent form
@@ -256,9 +257,11 @@ class Pursuit:
             return -p.back_speed, 0.0
         # replan: from the estimate through the detour to the vertex not reached, then on
         target = self.pts[self.k]
+        mates = np.array([(px + (o.x - b.x), py + (o.y - b.y)) for o in self.team
+                          if o is not b and o.status != "driving"]).reshape(-1, 2)
         via = [] if self.replan is None else [
             (float(a), float(c)) for a, c in self.replan(
-                self.robot, np.array([px, py]), np.array(target))]
+                self.robot, np.array([px, py]), np.array(target), mates)]
         self.set_path([(px, py), *via, *self.pts[self.k:]],
                       [-1] * (1 + len(via)) + self.wps[self.k:])
         self.k, self.mode = 1, "none"
@@ -297,6 +300,10 @@ class Pursuit:
                 elif self.recoveries < p.max_recoveries:
                     self.mode, self.mode_t = "stop", t
                     self.recoveries, self.total = self.recoveries + 1, self.total + 1
+                elif p.max_recoveries > 0 and k == last and d <= p.park_reach:
+                    self.advance(b, new, "skipped")  # parks short of its goal, recorded
+                    b.status = "parked"
+                    return 0.0, 0.0, new
                 elif k == last or p.max_recoveries <= 0:
                     b.status = "stuck"
                     return 0.0, 0.0, new
@@ -339,6 +346,143 @@ def command(b: Bot, v: float, omega: float) -> None:
     b.cl, b.cr = min(max(left, -b.lim), b.lim), min(max(right, -b.lim), b.lim)
 
 
+# ----------------------------------------------------------------------- ORCA
+def orca_plane(px, py, vx, vy, r, tau, dt):
+    """ORCA's half-plane (van den Berg et al. 2011): (n, u) for p = p_B - p_A, v = v_A - v_B:
+    the cut-off arc, a leg, or (overlapping) the disc of one time step."""
+    dist2, r2 = px * px + py * py, r * r
+    if dist2 <= r2:
+        wx, wy = vx - px / dt, vy - py / dt
+        wl = sqrt(wx * wx + wy * wy)
+        if wl == 0.0:
+            wx, wy, wl = -px, -py, sqrt(dist2)
+            if wl == 0.0:
+                wx, wy, wl = 1.0, 0.0, 1.0
+        nx, ny = wx / wl, wy / wl
+        return nx, ny, nx * (r / dt - wl), ny * (r / dt - wl)
+    wx, wy = vx - px / tau, vy - py / tau
+    w2, dot = wx * wx + wy * wy, wx * px + wy * py
+    if dot < 0.0 and dot * dot > r2 * w2:
+        wl = sqrt(w2)
+        nx, ny = wx / wl, wy / wl
+        return nx, ny, nx * (r / tau - wl), ny * (r / tau - wl)
+    leg = sqrt(dist2 - r2)
+    if px * wy - py * wx > 0.0:
+        dx, dy = (px * leg - py * r) / dist2, (px * r + py * leg) / dist2
+        nx, ny = -dy, dx
+    else:
+        dx, dy = (px * leg + py * r) / dist2, (-px * r + py * leg) / dist2
+        nx, ny = dy, -dx
+    s = vx * dx + vy * dy
+    return nx, ny, s * dx - vx, s * dy - vy
+
+
+def lp_line(planes, i, radius, o, direction):
+    nx, ny, c = planes[i]
+    qx, qy, dx, dy = c * nx, c * ny, -ny, nx
+    if radius * radius - c * c < 0.0:
+        return None
+    lo, hi = -sqrt(radius * radius - c * c), sqrt(radius * radius - c * c)
+    for mx, my, cj in planes[:i]:
+        a, h = mx * dx + my * dy, mx * qx + my * qy - cj
+        if abs(a) <= 1e-12:
+            if h < 0.0:
+                return None
+            continue
+        if a > 0.0:
+            lo = max(lo, -h / a)
+        else:
+            hi = min(hi, -h / a)
+        if lo > hi:
+            return None
+    if direction:
+        t = hi if o[0] * dx + o[1] * dy > 0.0 else lo
+    else:
+        t = min(max((o[0] - qx) * dx + (o[1] - qy) * dy, lo), hi)
+    return qx + t * dx, qy + t * dy
+
+
+def lp_closest(planes, radius, o, direction):
+    if direction:
+        x = (o[0] * radius, o[1] * radius)
+    else:
+        norm = sqrt(o[0] * o[0] + o[1] * o[1])
+        x = (o[0] / norm * radius, o[1] / norm * radius) if norm > radius else o
+    for i, (nx, ny, c) in enumerate(planes):
+        if nx * x[0] + ny * x[1] < c:
+            got = lp_line(planes, i, radius, o, direction)
+            if got is None:
+                return i, x
+            x = got
+    return len(planes), x
+
+
+def lp_least_violation(planes, start, radius, x):
+    worst = 0.0
+    for i in range(start, len(planes)):
+        ni_x, ni_y, ci = planes[i]
+        if ci - (ni_x * x[0] + ni_y * x[1]) > worst:
+            proj = []
+            for mx_, my_, cj in planes[:i]:
+                mx, my = mx_ - ni_x, my_ - ni_y
+                norm = sqrt(mx * mx + my * my)
+                if norm >= 1e-12:
+                    proj.append((mx / norm, my / norm, (cj - ci) / norm))
+            got, y = lp_closest(proj, radius, (ni_x, ni_y), True)
+            if got == len(proj):
+                x = y
+            worst = ci - (ni_x * x[0] + ni_y * x[1])
+    return x
+
+
+def centre(b: Bot, d: float) -> tuple[float, float, float, float]:
+    """The effective centre d ahead of the axle and its velocity under b's last command."""
+    v, w = R * 0.5 * (b.cl + b.cr), R * (b.cr - b.cl) / B
+    c, s = cos(b.th), sin(b.th)
+    return b.x + d * c, b.y + d * s, v * c - w * d * s, v * s + w * d * c
+
+
+def avoid(bots: list[Bot], cmds: list, centres: list, p: object, dt: float) -> None:
+    """ORCA for every driving robot with neighbours in range; its command replaced."""
+    from rmipp.sim.physics.pursuit import orca_radius
+
+    rad, d = orca_radius(p), p.orca_offset
+    rng = 2.0 * rad + p.orca_horizon * 2.0 * p.max_speed
+    for i, b in enumerate(bots):
+        if b.status != "driving":
+            continue
+        ex, ey, evx, evy = centres[i]
+        planes = []
+        for j, other in enumerate(bots):
+            ox, oy, ovx, ovy = centres[j]
+            px, py = ox - ex, oy - ey
+            if j == i or px * px + py * py > rng * rng:
+                continue
+            share = 0.5 if other.status == "driving" else 1.0
+            nx, ny, ux, uy = orca_plane(px, py, evx - ovx, evy - ovy, 2.0 * rad, p.orca_horizon, dt)
+            planes.append((nx, ny, nx * (evx + share * ux) + ny * (evy + share * uy)))
+        if not planes:
+            continue
+        c, s = cos(b.th), sin(b.th)
+        v, w = cmds[i]
+        o = (v * c - w * d * s, v * s + w * d * c)
+        radius = max(p.max_speed, sqrt(o[0] * o[0] + o[1] * o[1]))
+        got, x = lp_closest(planes, radius, o, False)
+        if got < len(planes):
+            x = lp_least_violation(planes, got, radius, x)
+        command(b, x[0] * c + x[1] * s, (-x[0] * s + x[1] * c) / d)
+
+
+def overlaps(bots: list[Bot], touching: set, contacts: list[int]) -> set:
+    """Pairs whose footprint discs begin to overlap (the kinematic twin's contacts)."""
+    now = {(i, j) for i in range(len(bots)) for j in range(i + 1, len(bots))
+           if hypot(bots[j].x - bots[i].x, bots[j].y - bots[i].y) < 2.0 * BODY_RADIUS}
+    for i, j in now - touching:
+        contacts[i] += 1
+        contacts[j] += 1
+    return now
+
+
 def _physics_step(bots: list[Bot], bodies: list, world: object, substeps: int,
                   sent: list[bool]) -> None:
     """PyBullet integrates: the last commands go to the bodies, the world steps, the poses and
@@ -357,9 +501,13 @@ def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, tim
     """The team's drive, robot after robot and tick after tick; with ``bodies`` (physics
     robots of ``world``) PyBullet integrates instead of the exact arcs."""
     ctrls = [Pursuit(np.asarray(path, dtype=float), p, replan, i) for i, path in enumerate(paths)]
+    for c in ctrls:
+        c.team = bots
     track = [{"pos": [], "loc": [], "rec": [], "xte": []} for _ in bots]
     tick = 0
     sent = [True] * len(bots)
+    touching: set = set()
+    contacts = [0] * len(bots)
     while True:
         t_world = (steps0 + tick * substeps) * time_step
         t = t_world - steps0 * time_step
@@ -369,6 +517,10 @@ def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, tim
         elif tick:
             _physics_step(bots, bodies, world, substeps, sent)
         sent = [b.status == "driving" for b in bots]
+        centres = [centre(b, p.orca_offset) for b in bots]
+        if bodies is None and len(bots) > 1:
+            touching = overlaps(bots, touching, contacts)
+        cmds = [(0.0, 0.0)] * len(bots)
         for i, (b, ctrl, tr) in enumerate(zip(bots, ctrls, track, strict=True)):
             if b.status != "driving":
                 continue
@@ -396,7 +548,11 @@ def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, tim
                 v = omega = 0.0
                 b.end = t
             command(b, v, omega)
+            cmds[i] = (v, omega)
             tr["rec"].append((t, b.x, b.y, b.th, *b.mean))
+        if p.avoidance and len(bots) > 1:
+            avoid(bots, cmds, centres, p, dt)
         if all(b.status != "driving" for b in bots):
-            return {"tracks": track, "ticks": tick, "recoveries": [c.total for c in ctrls]}
+            return {"tracks": track, "ticks": tick, "recoveries": [c.total for c in ctrls],
+                    "contacts": contacts}
         tick += 1

@@ -453,7 +453,8 @@ def test_drive_equals_the_plain_public_api_loop() -> None:
         ]
         return world, robots, ests
 
-    reports = drive(*team(5), paths, max_time=25.0)
+    # (the per-robot API has no collision avoidance: the team's ORCA is off)
+    reports = drive(*team(5), paths, max_time=25.0, params=PursuitParams(avoidance=False))
     status, true_tr, est_tr, passed = _reference_drive(
         *team(5), paths, control_rate=20.0, max_time=25.0
     )

@@ -157,10 +157,25 @@ def test_waypoints_given_up_after_the_recoveries_are_recorded() -> None:
         skipped += ctrl.newly_skipped
         passed += ctrl.newly_passed
         t += 0.05
-    assert skipped == [1]
+    assert skipped == [1, 2]
     assert passed == [0]
-    assert ctrl.status == "stuck"  # the last one: stuck after its own two recoveries
+    # the last one, 0.5 m away after its own two recoveries: parked within park_reach
+    assert ctrl.status == "parked"
     assert ctrl.recoveries == 4
+
+
+def test_a_robot_far_from_its_last_waypoint_after_the_recoveries_is_stuck() -> None:
+    prm = PursuitParams(stuck_time=0.5, stuck_reach=0.05, back_distance=0.1, back_speed=0.5,
+                        max_recoveries=1, park_reach=1.0)
+    ctrl = PurePursuit(prm)
+    ctrl.reset(np.array([[0.0, 0.0], [3.0, 0.0]]))
+    t, skipped = 0.0, []
+    while ctrl.status == "driving" and t < 60.0:
+        _feed(ctrl, (1.5, 0.0, 0.0), t)  # held 1.5 m short
+        skipped += ctrl.newly_skipped
+        t += 0.05
+    assert ctrl.status == "stuck"
+    assert skipped == []
 
 
 def test_max_recoveries_zero_is_the_controller_without_recovery() -> None:

@@ -106,8 +106,9 @@ def _compare(case: dict) -> list:
     calls: dict[str, list] = {"lib": [], "ref": []}
 
     def replanner(log: list):
-        def replan(i: int, start: np.ndarray, target: np.ndarray) -> np.ndarray:
-            log.append((i, *start.tolist(), *target.tolist()))
+        def replan(i: int, start: np.ndarray, target: np.ndarray,
+                   mates: np.ndarray) -> np.ndarray:
+            log.append((i, *start.tolist(), *target.tolist(), *mates.ravel().tolist()))
             return case["replan"](i, start, target)
         return replan if "replan" in case else None
 
@@ -145,6 +146,7 @@ def _compare(case: dict) -> list:
         assert (rep.cross_track_mean, rep.cross_track_max) == (xte.mean(), xte.max())
         assert list(rep.waypoints_skipped) == b.skipped
         assert rep.recoveries == out["recoveries"][i]
+        assert rep.robot_contacts == out["contacts"][i]
         assert rep.distance == (float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
                                 if len(xy) > 1 else 0.0)
         # final states of the objects and of the random streams
@@ -207,12 +209,15 @@ def test_cases_reach_every_outcome() -> None:
     assert statuses == {"arrived", "stuck", "timeout"}
     hover = _compare(CASES["hovering at waypoints"])
     assert {rep.status for rep in hover} == {"arrived"}  # passed by reach, none gave up
+    ends = set()
     for name in ("recoveries, straight replans", "recoveries through detours",
                  "recoveries without fixes"):
         reps = _compare(CASES[name])
         assert sum(r.recoveries for r in reps) >= 3, name  # recoveries, replans
         assert any(r.waypoints_skipped for r in reps), name  # and waypoints given up
         assert "arrived" in {r.status for r in reps}, name
+        ends |= {r.status for r in reps}
+    assert "parked" in ends  # short of the last waypoint after the recoveries
     long = _compare(CASES["a long drive (buffers refilled and emptied)"])
     assert max(len(r.times) for r in long) > BUFFER_TICKS  # the buffers were emptied
     assert 5 * max(len(r.times) for r in long) > 2 * MOTION_BLOCK  # and the streams refilled
@@ -282,14 +287,15 @@ def test_physics_drive_matches_the_reference() -> None:
 
 
 def test_the_team_kernel_is_the_per_robot_code_at_n_1() -> None:
-    # a robot driven alone equals the same robot in a team: nothing couples the rows
-    case = dict(seed=2, n=4, max_len=10)
+    # without collision avoidance a robot driven alone equals the same robot in a team:
+    # nothing else couples the rows
+    alone_params = PursuitParams(lookahead=0.6, arrival_tolerance=0.25, avoidance=False)
+    case = dict(seed=2, n=4, max_len=10, params=alone_params)
     team = _compare(case)
     for i in range(4):
         world, robots, ests, paths, _ = _team(case)
         world2 = KinematicWorld(world.time_step, robots=(robots[i],))
-        (alone,) = drive(world2, [robots[i]], [ests[i]], [paths[i]],
-                         params=PursuitParams(lookahead=0.6, arrival_tolerance=0.25))
+        (alone,) = drive(world2, [robots[i]], [ests[i]], [paths[i]], params=alone_params)
         assert alone.true_trajectory.tobytes() == team[i].true_trajectory.tobytes()
         assert alone.waypoints_passed == team[i].waypoints_passed
 

@@ -232,21 +232,26 @@ def test_two_worlds_do_not_share_obstacles() -> None:
         assert w2.count_obstacles(a, b)[0] == 0
 
 
-def test_robots_pass_through_each_other_but_not_through_obstacles() -> None:
-    """Robot-robot contacts are disabled (collision avoidance is outside the paper's scope);
-    a robot driven through a parked one leaves it where it was, and a wall still stops it."""
+def test_robots_are_bodies_that_touch_and_push() -> None:
+    """Robots collide with each other as with obstacles: a robot driven into a parked one
+    pushes it (never passes through), PyBullet reports the pair's contact points, and the
+    wall still stops them both."""
     from rmipp.sim.physics.robot import PhysicsRobot
 
-    with World([Box((3.0, 0.0), (0.1, 2.0), 1.0)], size=(10.0, 10.0)) as world:
+    with World([Box((3.5, 0.0), (0.1, 2.0), 1.0)], size=(10.0, 10.0)) as world:
         parked = PhysicsRobot(world, (1.0, 0.0, 0.0))
         mover = PhysicsRobot(world, (0.0, 0.0, 0.0))
+        assert world.robot_bodies == (parked.body_id, mover.body_id)
         world.step(_steps(world, 0.25))  # settle on the ground
+        assert world.robot_contact_pairs() == set()
         before = parked.true_pose()
         mover.command(0.4, 0.0)
         parked.set_wheel_speeds(0.0, 0.0)
-        world.step(_steps(world, 6.0))  # 6 s at 0.4 m/s: through the parked robot, up to the wall
-        after = parked.true_pose()
-        assert np.allclose(after[:2], before[:2], atol=0.02)
-        x_mover = mover.true_pose()[0]
-        assert x_mover > 1.5  # it went past the parked robot
-        assert x_mover < 2.9  # and the wall at x = 2.9 stopped it
+        touched = False
+        for _ in range(60):  # 6 s at 0.4 m/s
+            world.step(_steps(world, 0.1))
+            touched |= world.robot_contact_pairs() == {(0, 1)}
+            assert mover.true_pose()[0] < parked.true_pose()[0] - 0.3  # never through it
+        assert touched
+        assert parked.true_pose()[0] > before[0] + 0.5  # pushed along
+        assert parked.true_pose()[0] < 3.4 - 0.17  # and the wall at x = 3.4 stopped it
