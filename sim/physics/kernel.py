@@ -970,8 +970,9 @@ def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT
     ORCA adjusts the commands of the team (:func:`_avoid`, when ``prm[ORCA_ON]``; work rows
     ``W``, ``V``); the poses are published every ``L[TICK_N]`` ticks. A kinematic team counts
     its bodies' overlaps (``N[:, CONTACTS]``, pair states ``OV``). Exits: DONE (no robot
-    driving), REFILL (a random stream is short), FULL (an output buffer is), HOOKS, STEP (after every tick
-    when the caller integrates, ``L[INTEGRATE] == 0``), NONFINITE (``L[ERR_ROBOT]``'s
+    driving), REFILL (a random stream is short), FULL (an output buffer is), HOOKS, STEP
+    (after every tick when the caller integrates, ``L[INTEGRATE] == 0``), NONFINITE
+    (``L[ERR_ROBOT]``'s
     estimate), REPLAN (after a tick in which ``L[REPLANS]`` robots finished a recovery's
     back-off: the caller gives them new paths, then steps the world if it integrates). The
     caller resumes with the same arrays; ``L[PHASE]`` says where.
