@@ -1,7 +1,7 @@
 """The ``[motion]`` and ``[localization]`` tables: robots, controller, motion noise and pose
 estimation."""
 
-from rmipp.sim.mission.scenario.values import choice, real, table, vector
+from rmipp.sim.mission.scenario.values import boolean, choice, integer, real, table, vector
 
 
 @table
@@ -34,6 +34,18 @@ class MotionConfig:
         divides the control period).
     max_area_time : float
         Simulated seconds allowed per area before the robots time out (> 0). Default 600.
+    acceptance_sigmas : float
+        A waypoint is accepted when the estimate is within this many standard deviations of
+        the position estimate (its worst axis) of it, at most 0.45 cell widths, at least the
+        fixed tolerances (>= 0; 0 keeps the fixed tolerances). Default 2.
+    max_recoveries : int
+        Recoveries (stop for a fix, back off, replan from the estimate over the grid) a robot
+        attempts at a waypoint it makes no progress towards, before it gives the waypoint up
+        (recorded; the last one: it parks within 1.5 cell widths, else it is stuck) (>= 0; 0:
+        stuck at once, the controller before recoveries). Default 3.
+    avoidance : bool
+        Reciprocal collision avoidance among the robots (ORCA, van den Berg et al. 2011), both
+        backends. Default true.
     """
 
     backend: choice("physics", "kinematic") = "physics"
@@ -46,6 +58,9 @@ class MotionConfig:
     control_rate: real(0.0, lo_open=True) = 20.0
     time_step: real(0.0, lo_open=True) = 1.0 / 60.0
     max_area_time: real(0.0, lo_open=True) = 600.0
+    acceptance_sigmas: real(0.0) = 2.0
+    max_recoveries: integer(0) = 3
+    avoidance: boolean = True
 
 
 @table
