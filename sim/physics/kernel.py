@@ -4,7 +4,10 @@ Every equation of the driving loop is written here once, as a scalar function on
 the wheel commands and their limits (:func:`wheel_command`), the exact arc integration of the
 kinematic twin (:func:`arc_step`), odometry and its noise (:func:`odometry_increment`,
 :func:`odometry_covariance`, Thrun et al. 2005, sec. 5.4), the EKF prediction
-(:func:`ekf_predict`, Table 7.2) and pure pursuit (:func:`pursue`, Coulter 1992). The classes
+(:func:`ekf_predict`, Table 7.2), pure pursuit (:func:`pursue`, Coulter 1992) with the
+acceptance radius from the covariance (:func:`acceptance_radius`) and the recovery
+(:func:`_recover`), and reciprocal collision avoidance (:func:`orca_half_plane`,
+:func:`lp_closest`, :func:`lp_least_violation`; van den Berg et al. 2011). The classes
 of :mod:`rmipp.sim.physics.robot`, :mod:`~rmipp.sim.physics.odometry`,
 :mod:`~rmipp.sim.physics.localization` and :mod:`~rmipp.sim.physics.pursuit` call them for one
 robot; :func:`run_team` applies them to every row of the team's state arrays (``(n, k)``, as

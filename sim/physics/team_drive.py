@@ -20,14 +20,15 @@ pool, drawn in blocks (:class:`~rmipp.sim.physics.normals.BufferedNormals`) and 
 the order one-at-a-time draws would take, then put back where those would have left it.
 Callbacks run when the kernel returns, in tick order (waypoints of a tick before its poses).
 
-Extending (issue 30) without a second copy of an equation: a waypoint acceptance from the
-covariance is a change of the tolerance in :func:`~rmipp.sim.physics.kernel.pursue`, which has
-the robot's row (``P11``, ``P22``) at hand; a recovery behaviour is a status of its own plus an
-exit code after which this driver replans and rewrites that robot's rows of the path tables
-(the tables are per robot, addressed by ``PATH0``/``NPTS``); reciprocal collision avoidance
-(ORCA) is a team pass in :func:`~rmipp.sim.physics.kernel.run_team` between the pursuit of every
-robot and the wheel commands, on the rows of all robots; robot-robot contacts are counted by
-PyBullet in :meth:`TeamDrive._step`, the one place the physics backend steps.
+Navigation under noisy odometry and contact (docs/navigation.md): the kernel accepts a
+waypoint within the covariance's acceptance radius (:func:`~rmipp.sim.physics.kernel.
+acceptance_radius`); a robot that makes no progress recovers (stop for a fix, back off), and
+exits REPLAN, after which this driver rewrites that robot's rows of the path tables (from its
+estimate through the replanner's detour, :class:`~rmipp.sim.physics.replan.GridReplanner` in
+the mission); ORCA is a team pass of :func:`~rmipp.sim.physics.kernel.run_team` between the
+pursuit of every robot and the wheel commands; robot-robot contacts are counted by PyBullet in
+:meth:`TeamDrive._step`, the one place the physics backend steps (the kinematic twin counts its
+footprints' overlaps in the kernel).
 """
 
 from __future__ import annotations
