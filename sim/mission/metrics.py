@@ -88,6 +88,10 @@ def score_robot(
         fits_converged=robot.fits_converged,
         fits_fallback=robot.fits_fallback,
         stuck=robot.stuck,
+        parked=robot.parked,
+        recoveries=robot.recoveries,
+        waypoints_skipped=robot.skipped,
+        robot_contacts=robot.robot_contacts,
         err_signal_oracle=nan if oracle is None else abs(signal - oracle.signal),
         err_length_oracle=nan if oracle is None else abs(length - oracle.length),
         rel_err_signal=abs(signal - true_signal) / true_signal,
@@ -144,6 +148,8 @@ def mission_result(off: Offline, st: MissionState, report: Reporter) -> MissionR
         oracle_length=oracle.length,
         timings=dict(st.timer.seconds),
         faults=list(st.faults.log),
+        # every contact is counted by both its robots
+        robot_contacts=sum(r.robot_contacts for r in st.robots) // 2,
         fusion=None if st.fusion is None else st.fusion.finish(st.robots, observer, st.t),
     )
     if report.listening:

@@ -62,7 +62,17 @@ class RobotOutcome:
     fits_fallback : int
         Fits that could not run and kept the previous estimate.
     stuck : int
-        Areas in which the robot reported it could not make progress.
+        Areas in which the robot reported it could not make progress (stuck or timed out).
+    parked : int
+        Areas in which it gave its goal up after its recoveries and parked within 1.5 cells of
+        it (a teammate held the goal, or its localisation kept it out; not stuck).
+    recoveries : int
+        Recoveries it started (stop for a fix, back off, replan; docs/navigation.md).
+    waypoints_skipped : int
+        Waypoints it gave up after its recoveries (no reading taken there).
+    robot_contacts : int
+        Contacts with another robot it began (physics: PyBullet's contact points between robot
+        bodies; kinematic: its footprint disc began to overlap another's).
     err_signal_oracle, err_length_oracle : float
         ``|s_k - s_oracle|`` and ``|l_k - l_oracle|`` against the maximum-likelihood fit to one
         noisy reading at every free cell (:mod:`rmipp.sim.mission.oracle`): the error the
@@ -76,7 +86,8 @@ class RobotOutcome:
         Mean negative log predictive density of the true field under the robot's posterior
         marginals (R&W 2.5; :func:`rmipp.planning.scores.map_scores`).
 
-    The last six default to NaN so that records written before they existed still load.
+    The six from ``err_signal_oracle`` default to NaN and the four from ``parked`` to 0, so
+    that records written before they existed still load.
     """
 
     name: str
@@ -101,6 +112,10 @@ class RobotOutcome:
     rel_err_length: float = math.nan
     smse: float = math.nan
     nlpd: float = math.nan
+    parked: int = 0
+    recoveries: int = 0
+    waypoints_skipped: int = 0
+    robot_contacts: int = 0
 
 
 @dataclass(frozen=True)
@@ -192,6 +207,9 @@ class MissionResult:
     #: per-robot scores (``rmse_fused``, ...) join each robot, ``baselines`` and ``fusion``
     #: are top-level fields.
     fusion: dict[str, Any] | None = None
+    #: Robot-robot contacts begun in the run (pairs; physics: counted by PyBullet, kinematic:
+    #: footprint overlaps; docs/navigation.md). 0 in records written before they were counted.
+    robot_contacts: int = 0
 
     # ---------------------------------------------------------------- summaries
     @property
@@ -227,6 +245,10 @@ class MissionResult:
             "final_rounds": mean([float(m.rounds) for m in self.meetings if m.subarea is None]),
             "tracking_error": self.mean_over_normal("tracking_error"),
             "localization_error": self.mean_over_normal("localization_error"),
+            # navigation (docs/navigation.md): robot-areas stuck or parked, contacts (pairs)
+            "stuck": float(sum(r.stuck for r in self.robots)),
+            "parked": float(sum(r.parked for r in self.robots)),
+            "robot_contacts": float(self.robot_contacts),
         }
 
     # ---------------------------------------------------------------- serialisation

@@ -35,6 +35,7 @@ from rmipp.sim.mission.report import Reporter
 from rmipp.sim.mission.state import MissionState, Offline, Reading, RobotState, WorldProducts
 from rmipp.sim.mission.venue import meeting_cells
 from rmipp.sim.physics.control import DriveReport, drive
+from rmipp.sim.physics.replan import GridReplanner
 
 __all__ = [
     "GainModel",
@@ -203,6 +204,8 @@ def drive_area(
             # the reports' trajectories are not read (poses reach the observer through
             # on_tick): record only the first and the last tick
             record_every=sc.motion.max_area_time,
+            # a recovery replans over the grid's motion graph, around teammates standing still
+            replan=GridReplanner(off.world.grid),
         )
     st.t += max(rep.time for rep in reports)
     kept = st.faults.after_drive(st.t, readings, st.poses, st.est_poses,
@@ -222,7 +225,14 @@ def sense(
             robot.distance += rep.distance
             robot.tracking.append(rep.cross_track_mean)
             robot.localization.append(rep.localization_mean)
-            if rep.status != "arrived":
+            robot.recoveries += rep.recoveries
+            robot.skipped += len(rep.waypoints_skipped)
+            robot.robot_contacts += rep.robot_contacts
+            if rep.status == "parked":  # short of its goal cell after its recoveries
+                robot.parked += 1
+                report.event(f"{robot.name} parked short of its goal in area {area} after "
+                             f"{rep.time:.2f} s", "WARN", t=st.t)
+            elif rep.status != "arrived":
                 robot.stuck += 1
                 report.event(f"{robot.name} {rep.status} in area {area} after {rep.time:.2f} s",
                              "WARN", t=st.t)

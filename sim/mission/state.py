@@ -119,6 +119,10 @@ class RobotState:
     fits_converged: int = 0
     fits_fallback: int = 0
     stuck: int = 0
+    parked: int = 0
+    recoveries: int = 0
+    skipped: int = 0
+    robot_contacts: int = 0
     distance: float = 0.0
     tracking: list[float] = field(default_factory=list)
     localization: list[float] = field(default_factory=list)

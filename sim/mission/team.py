@@ -56,13 +56,21 @@ class Team:
 
 
 def controller_params(scenario: Scenario) -> ControllerParams:
-    """The team's pure-pursuit settings (Coulter 1992) from ``[motion]`` and ``team.speed``."""
-    mo = scenario.motion
+    """The team's pure-pursuit settings (Coulter 1992), acceptance rule, recovery and
+    collision avoidance from ``[motion]``, ``team.speed`` and the cell size."""
+    mo, cell = scenario.motion, scenario.world.cell_size
     return ControllerParams(
         lookahead=mo.lookahead,
         max_speed=scenario.team.speed,
         max_turn_rate=mo.max_turn_rate,
         arrival_tolerance=mo.arrival_tolerance,
+        # a waypoint is accepted within the cell's inscribed disc at most, a robot that cannot
+        # reach its goal parks in a neighbouring cell at most (docs/navigation.md)
+        acceptance_sigmas=mo.acceptance_sigmas,
+        acceptance_cap=max(0.45 * cell, mo.arrival_tolerance),
+        max_recoveries=mo.max_recoveries,
+        park_reach=1.5 * cell,
+        avoidance=mo.avoidance,
     )
 
 

@@ -159,7 +159,7 @@ class PursuitParams:
     park_reach: float = 1.5
     avoidance: bool = True
     orca_horizon: float = 2.0
-    orca_offset: float = 0.08
+    orca_offset: float = 0.05
     orca_margin: float = 0.02
 
     def __post_init__(self) -> None:

@@ -41,7 +41,7 @@ class GridReplanner:
 
     #: A teammate closer than this (m) to a cell's centre holds the cell (the sum of two
     #: robots' ORCA radii, :func:`rmipp.sim.physics.pursuit.orca_radius`, rounded up).
-    clearance = 0.65
+    clearance = 0.6
 
     def __init__(self, grid: Grid) -> None:
         if not isinstance(grid, Grid):
