@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import importlib.util
 import json
 import sys
@@ -48,13 +47,19 @@ def test_manifest_scenario_reads_back_its_infinities(stuck, tmp_path):
     assert stuck._scenario_of(tmp_path / "manifest.json") == scenario
 
 
+def _before_reach(**kwargs: object) -> PursuitParams:
+    """The controller before ``stuck_reach`` (a reach no robot attains), and before the
+    acceptance rule, the recoveries and ORCA (docs/navigation.md)."""
+    return PursuitParams(**{**kwargs, "stuck_reach": 1e-9, "acceptance_sigmas": 0.0,
+                            "max_recoveries": 0, "avoidance": False})
+
+
 @pytest.fixture
 def without_reach(monkeypatch):
-    """The mission's controller as it was before ``stuck_reach`` (a reach no robot attains)."""
+    """The mission's controller as it was before ``stuck_reach``."""
     from rmipp.sim.mission import team
 
-    monkeypatch.setattr(team, "ControllerParams", functools.partial(PursuitParams,
-                                                                    stuck_reach=1e-9))
+    monkeypatch.setattr(team, "ControllerParams", _before_reach)
 
 
 def test_replay_finds_the_livelock_that_stuck_reach_prevents(stuck, tmp_path, monkeypatch,
