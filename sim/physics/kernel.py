@@ -66,7 +66,8 @@ STATUS, PASSED, TURNING, REF_PASSED, HAS_READ, NEXT_FIX, FIXES, TICKS = range(8)
 PATH0, NPTS, MSTREAM, FSTREAM, EST, HOOK, NPOS, NREC = range(8, 16)
 RMODE, RCOUNT, RTOTAL, SKIPS = range(16, 20)  # recovery phase and counters
 CONTACTS = 20  # robot-robot contacts begun (kinematic: body overlaps; physics: the driver's)
-NN = 21
+YIELDED = 21  # gave way (ORCA) after it had finished
+NN = 22
 # status codes (STATUS); PASSIVE: a robot of the world that is not driven, only integrated
 DRIVING, ARRIVED, STUCK, TIMEOUT, PASSIVE, PARKED = range(6)
 # recovery phases (RMODE): none, stop for a fix, back off, waiting for the caller's replan
@@ -884,6 +885,28 @@ def _effective_centres(F, C, prm):
 
 
 @_jit
+def _settled(N, i):
+    """Robot i of the team has finished its drive (arrived, parked or stuck) and gives way."""
+    st = N[i, STATUS]
+    return st == ARRIVED or st == PARKED or st == STUCK
+
+
+@_jit
+def _settle(F, N, n, t, REC):
+    """At the end of the drive: a robot that gave way after it finished gets a last record
+    (where it stands now) and stops."""
+    for i in range(n):
+        if N[i, YIELDED]:
+            r = N[i, NREC]
+            REC[i, r, 0] = t
+            for c in range(3):
+                REC[i, r, 1 + c] = F[i, X + c]
+                REC[i, r, 4 + c] = F[i, MX + c]
+            N[i, NREC] = r + 1
+            F[i, CL], F[i, CR] = 0.0, 0.0
+
+
+@_jit
 def _avoid(F, N, C, prm, n, G, W, V):
     """Reciprocal collision avoidance (ORCA) for every driving robot among all robots of the
     world; the pursuit's command is replaced by the closest safe one.
@@ -900,24 +923,34 @@ def _avoid(F, N, C, prm, n, G, W, V):
     between the frames), the neighbours' velocities those of their last commands. A robot
     that is not driving (arrived, stuck, not driven) does not avoid: the driving robot takes
     all of ``u``. A robot with no neighbour within ``orca_range`` keeps its command bit for
-    bit."""
+    bit. A robot of the team that has finished (arrived, parked, stuck) stays in the
+    reciprocal avoidance with a preferred velocity of zero while a driving robot is near: it
+    gives way (ORCA's shared responsibility) instead of sealing a goal behind it, and stops
+    again (its final pose is recorded at the end of the drive, :func:`_settle`)."""
     rad, tau, d, rng = prm[ORCA_R], prm[ORCA_TAU], prm[ORCA_D], prm[ORCA_RANGE]
     for i in range(n):
-        if N[i, STATUS] != DRIVING:
+        driving = N[i, STATUS] == DRIVING
+        if not driving and not _settled(N, i):
             continue
-        m = 0
+        if not driving:  # a robot that has finished stands still unless it must give way
+            F[i, VCMD], F[i, WCMD], F[i, CL], F[i, CR] = 0.0, 0.0, 0.0, 0.0
+        m, near_driver = 0, False
         for j in range(F.shape[0]):
             px, py = F[j, EPX] - F[i, EPX], F[j, EPY] - F[i, EPY]
             if j == i or px * px + py * py > rng * rng:
                 continue
-            share = 0.5 if j < n and N[j, STATUS] == DRIVING else 1.0
+            mutual = j < n and (N[j, STATUS] == DRIVING or _settled(N, j))
+            near_driver = near_driver or (j < n and N[j, STATUS] == DRIVING)
+            share = 0.5 if mutual else 1.0
             vx, vy = F[i, EVX] - F[j, EVX], F[i, EVY] - F[j, EVY]
             nx, ny, ux, uy = orca_half_plane(px, py, vx, vy, 2.0 * rad, tau, G[DT])
             W[m, 0], W[m, 1] = nx, ny
             W[m, 2] = nx * (F[i, EVX] + share * ux) + ny * (F[i, EVY] + share * uy)
             m += 1
-        if m == 0:
+        if m == 0 or not (driving or near_driver):
             continue
+        if not driving:
+            N[i, YIELDED] = 1
         c, s = math.cos(F[i, TH]), math.sin(F[i, TH])
         v, w = F[i, VCMD], F[i, WCMD]
         ox, oy = v * c - w * d * s, v * s + w * d * c
@@ -957,7 +990,7 @@ def _room(N, ZK, ZLEN, ZNEED, L, PUB, POS, REC):
     if L[NPUB] >= PUB.shape[0]:
         return FULL
     for i in range(L[N_DRIVE]):
-        if N[i, NPOS] >= POS.shape[1] or N[i, NREC] >= REC.shape[1]:
+        if N[i, NPOS] >= POS.shape[1] or N[i, NREC] >= REC.shape[1] - 1:  # (room for _settle)
             return FULL
     return DONE
 
@@ -1028,6 +1061,7 @@ def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT
             L[NPUB] = k + 1
         L[PHASE] = 0
         if driving == 0:
+            _settle(F, N, n, t, REC)
             return DONE
         L[TICK] = tick + 1
         if L[REPLANS]:

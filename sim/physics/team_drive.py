@@ -179,7 +179,7 @@ class TeamDrive:
         self.G = np.array([world.time_step, world.time, substeps * world.time_step])
         cap = min(BUFFER_TICKS, max_ticks + 2)
         self.POS = np.zeros((self.n, cap, 3))  # true x, y and cross-track error
-        self.REC = np.zeros((self.n, min(cap, max_ticks // record_n + 3), 7))
+        self.REC = np.zeros((self.n, min(cap, max_ticks // record_n + 3) + 1, 7))
         self.PUB = np.zeros((min(cap, max_ticks // tick_n + 2), self.n, 6))
         self.PUBT = np.zeros((len(self.PUB), 2))  # t and tick
         self.W, self.V = np.zeros((m, 3)), np.zeros((m, 3))  # ORCA's half-planes, work rows
@@ -282,7 +282,6 @@ class TeamDrive:
     # ------------------------------------------------------------------ the drive
     def run(self, on_waypoint: WaypointCallback | None, on_tick: TickCallback | None) -> None:
         """Drive until every robot has finished; fills :attr:`tracks`."""
-        self._driving = [i for i in range(self.n)]
         try:
             while True:
                 code = K.run_team(
@@ -380,9 +379,9 @@ class TeamDrive:
 
     def _step(self) -> None:
         """The world integrates one control period (PyBullet); read the poses back."""
-        for i in self._driving:
+        # the team's commands (a robot that has finished may give way to one still driving)
+        for i in range(self.n):
             self.rows[i].apply_wheel_command(float(self.F[i, K.CL]), float(self.F[i, K.CR]))
-        self._driving = np.flatnonzero(self.N[: self.n, K.STATUS] == K.DRIVING).tolist()
         for s in self._stepped_streams:
             self.normals[s].sync(int(min(self.ZK[s], self.ZLEN[s])))
             self.ZK[s] = self.ZLEN[s]  # refilled before the next tick

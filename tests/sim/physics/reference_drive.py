@@ -61,6 +61,7 @@ class Bot:
     passed: list[int] = field(default_factory=list)
     skipped: list[int] = field(default_factory=list)
     end: float = 0.0
+    yielded: bool = False
 
 
 def integrate(b: Bot, dt: float) -> None:
@@ -448,21 +449,28 @@ def avoid(bots: list[Bot], cmds: list, centres: list, p: object, dt: float) -> N
 
     rad, d = orca_radius(p), p.orca_offset
     rng = 2.0 * rad + p.orca_horizon * 2.0 * p.max_speed
+    settled = ("arrived", "parked", "stuck")  # finished robots give way to driving ones
     for i, b in enumerate(bots):
-        if b.status != "driving":
+        if b.status != "driving" and b.status not in settled:
             continue
+        if b.status != "driving":
+            cmds[i] = (0.0, 0.0)
+            b.cl = b.cr = 0.0
         ex, ey, evx, evy = centres[i]
-        planes = []
+        planes, near_driver = [], False
         for j, other in enumerate(bots):
             ox, oy, ovx, ovy = centres[j]
             px, py = ox - ex, oy - ey
             if j == i or px * px + py * py > rng * rng:
                 continue
-            share = 0.5 if other.status == "driving" else 1.0
+            near_driver = near_driver or other.status == "driving"
+            share = 0.5 if other.status == "driving" or other.status in settled else 1.0
             nx, ny, ux, uy = orca_plane(px, py, evx - ovx, evy - ovy, 2.0 * rad, p.orca_horizon, dt)
             planes.append((nx, ny, nx * (evx + share * ux) + ny * (evy + share * uy)))
-        if not planes:
+        if not planes or not (b.status == "driving" or near_driver):
             continue
+        if b.status != "driving":
+            b.yielded = True
         c, s = cos(b.th), sin(b.th)
         v, w = cmds[i]
         o = (v * c - w * d * s, v * s + w * d * c)
@@ -483,13 +491,11 @@ def overlaps(bots: list[Bot], touching: set, contacts: list[int]) -> set:
     return now
 
 
-def _physics_step(bots: list[Bot], bodies: list, world: object, substeps: int,
-                  sent: list[bool]) -> None:
+def _physics_step(bots: list[Bot], bodies: list, world: object, substeps: int) -> None:
     """PyBullet integrates: the last commands go to the bodies, the world steps, the poses and
     encoder angles are read back."""
-    for b, body, send in zip(bots, bodies, sent, strict=True):
-        if send:
-            body.apply_wheel_command(b.cl, b.cr)
+    for b, body in zip(bots, bodies, strict=True):  # the team's commands, every step
+        body.apply_wheel_command(b.cl, b.cr)
     world.step(substeps)
     for b, body in zip(bots, bodies, strict=True):
         (b.x, b.y, b.th), (b.al, b.ar) = body.pose_values(), body.wheel_angles()
@@ -505,7 +511,6 @@ def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, tim
         c.team = bots
     track = [{"pos": [], "loc": [], "rec": [], "xte": []} for _ in bots]
     tick = 0
-    sent = [True] * len(bots)
     touching: set = set()
     contacts = [0] * len(bots)
     while True:
@@ -515,8 +520,7 @@ def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, tim
             for b in bots:
                 integrate(b, dt)
         elif tick:
-            _physics_step(bots, bodies, world, substeps, sent)
-        sent = [b.status == "driving" for b in bots]
+            _physics_step(bots, bodies, world, substeps)
         centres = [centre(b, p.orca_offset) for b in bots]
         if bodies is None and len(bots) > 1:
             touching = overlaps(bots, touching, contacts)
@@ -553,6 +557,10 @@ def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, tim
         if p.avoidance and len(bots) > 1:
             avoid(bots, cmds, centres, p, dt)
         if all(b.status != "driving" for b in bots):
+            for b, tr in zip(bots, track, strict=True):
+                if b.yielded:  # gave way after it finished: its last pose, and it stops
+                    tr["rec"].append((t, b.x, b.y, b.th, *b.mean))
+                    b.cl = b.cr = 0.0
             return {"tracks": track, "ticks": tick, "recoveries": [c.total for c in ctrls],
                     "contacts": contacts}
         tick += 1

@@ -61,7 +61,7 @@ def _team(case: dict) -> tuple:
     """(world, robots, estimators, paths, reference bots) of a case, both from one seed."""
     rng = np.random.default_rng(case["seed"])
     n = case["n"]
-    paths = _paths(rng, n, case.get("max_len", 12))
+    paths = case["paths"] if "paths" in case else _paths(rng, n, case.get("max_len", 12))
     streams = np.random.SeedSequence(case["seed"]).spawn(2 * n)
     noise, believed = case.get("noise", NOISE), case.get("believed", BELIEVED)
     if case.get("world") == "pybullet":
@@ -190,6 +190,9 @@ CASES = {
                                        replan=_detour),
     "recoveries without fixes": dict(seed=18, n=3, max_len=8, noise=NOISE_8, params=RECOVER,
                                      fix_rate=0.0),
+    # robot 0 arrives at once in robot 1's way, and gives way to it (ORCA after finishing)
+    "a robot that has finished gives way": dict(seed=20, n=2, paths=[
+        np.array([[3.0, 0.55]]), np.array([[0.5, 0.5], [6.0, 0.5]])]),
     "the fixed tolerances (acceptance_sigmas = 0)": dict(
         seed=19, n=3, params=PursuitParams(lookahead=0.6, arrival_tolerance=0.25,
                                            acceptance_sigmas=0.0)),
@@ -218,6 +221,13 @@ def test_cases_reach_every_outcome() -> None:
         assert "arrived" in {r.status for r in reps}, name
         ends |= {r.status for r in reps}
     assert "parked" in ends  # short of the last waypoint after the recoveries
+    still, mover = _compare(CASES["a robot that has finished gives way"])
+    assert (still.status, mover.status) == ("arrived", "arrived")
+    # it moved after it had arrived (its share of the avoidance; its last record is where it
+    # stands at the end), and the two never touched
+    assert np.hypot(*(still.final_pose[:2] - still.true_trajectory[0, :2])) > 1e-3
+    assert still.times[-1] > still.time
+    assert still.robot_contacts == mover.robot_contacts == 0
     long = _compare(CASES["a long drive (buffers refilled and emptied)"])
     assert max(len(r.times) for r in long) > BUFFER_TICKS  # the buffers were emptied
     assert 5 * max(len(r.times) for r in long) > 2 * MOTION_BLOCK  # and the streams refilled
