@@ -888,7 +888,7 @@ def _effective_centres(F, C, prm):
 def _settled(N, i):
     """Robot i of the team has finished its drive (arrived, parked or stuck) and gives way."""
     st = N[i, STATUS]
-    return st == ARRIVED or st == PARKED or st == STUCK
+    return st in (ARRIVED, PARKED, STUCK)
 
 
 @_jit
