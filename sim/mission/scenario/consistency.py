@@ -10,6 +10,7 @@ keys they were: a check that reads one of them is skipped, so that a problem is 
 about a value the file does not hold (the loader reports what is wrong with the key itself).
 """
 
+import math
 from collections.abc import Collection
 from dataclasses import dataclass, field
 from typing import Any
@@ -71,6 +72,7 @@ def check_settings(sc: Any, out: Findings) -> None:
                 f"{2 * f_total + 1}", "team.n")
     _check_attackers(sc.attack, n, f_total, out)
     _check_faults(sc.faults, n, sc.planning.areas, out)
+    _check_redundancy(sc.planning, n, out)
     feasibility.check_limits(sc, out)
     motion = sc.motion
     if 1.0 / motion.control_rate < motion.time_step * (1 - 1e-9):
@@ -101,6 +103,23 @@ def _check_attackers(attack: Any, n: int, f_total: int, out: Findings) -> None:
                     f"with (F+1, F+1)-robust meetings tolerates at most F attackers; raise "
                     f"consensus.F, remove attackers or set attack.beyond_tolerance = true",
                     "consensus.F", "attack.beyond_tolerance")
+
+
+def _check_redundancy(planning: Any, n: int, out: Findings) -> None:
+    k = planning.redundancy
+    if k > n:
+        out.add("planning.redundancy",
+                f"redundancy = {k} robots per region but team.n = {n} (expected <= n)", "team.n")
+    if k > 1 and math.isfinite(planning.budget):
+        out.add("planning.redundancy",
+                f"redundancy = {k} needs an unlimited planning.budget (got "
+                f"{number(planning.budget)} m): the squads' shared paths are not budgeted",
+                "planning.budget")
+    if k > 1 and planning.planner != "paper":
+        out.add("planning.redundancy",
+                f"redundancy = {k} squads the paper planner's paths; planner = "
+                f"{planning.planner!r} plans its own (expected planner = 'paper' or "
+                "redundancy = 1)", "planning.planner")
 
 
 def _check_faults(faults: Any, n: int, areas: int, out: Findings) -> None:
