@@ -98,6 +98,8 @@ N_DRIVE, NEV, NPUB, INTEGRATED, ERR_ROBOT, PUBLISH, REPLANS = range(8, 15)
 NL = 15
 TIME_STEP, T0, DT = range(3)
 NG = 3
+#: ORCA: the share of u a driving robot takes against a finished one (which takes all of it)
+DRIVER_SHARE = 0.25
 # exit codes of run_team
 DONE, REFILL, FULL, HOOKS, STEP, NONFINITE, REPLAN = range(7)
 
@@ -924,9 +926,11 @@ def _avoid(F, N, C, prm, n, G, W, V):
     that is not driving (arrived, stuck, not driven) does not avoid: the driving robot takes
     all of ``u``. A robot with no neighbour within ``orca_range`` keeps its command bit for
     bit. A robot of the team that has finished (arrived, parked, stuck) stays in the
-    reciprocal avoidance with a preferred velocity of zero while a driving robot is near: it
-    gives way (ORCA's shared responsibility) instead of sealing a goal behind it, and stops
-    again (its final pose is recorded at the end of the drive, :func:`_settle`)."""
+    avoidance with a preferred velocity of zero while a driving robot is near, and takes all
+    of ``u`` against it while the driving robot takes :data:`DRIVER_SHARE` (the shares sum
+    to more than one, so the pair stays collision-free, van den Berg et al. 2011, sec. 5.1):
+    it gets out of the way instead of sealing a goal behind it, and stops again (its final
+    pose is recorded at the end of the drive, :func:`_settle`)."""
     rad, tau, d, rng = prm[ORCA_R], prm[ORCA_TAU], prm[ORCA_D], prm[ORCA_RANGE]
     for i in range(n):
         driving = N[i, STATUS] == DRIVING
@@ -939,9 +943,13 @@ def _avoid(F, N, C, prm, n, G, W, V):
             px, py = F[j, EPX] - F[i, EPX], F[j, EPY] - F[i, EPY]
             if j == i or px * px + py * py > rng * rng:
                 continue
-            mutual = j < n and (N[j, STATUS] == DRIVING or _settled(N, j))
-            near_driver = near_driver or (j < n and N[j, STATUS] == DRIVING)
-            share = 0.5 if mutual else 1.0
+            j_drives = j < n and N[j, STATUS] == DRIVING
+            near_driver = near_driver or j_drives
+            share = 1.0  # j does not avoid (not driven, timed out)
+            if j_drives:
+                share = 0.5 if driving else 1.0  # a finished robot gets out of the way
+            elif j < n and _settled(N, j):
+                share = DRIVER_SHARE if driving else 0.5
             vx, vy = F[i, EVX] - F[j, EVX], F[i, EVY] - F[j, EVY]
             nx, ny, ux, uy = orca_half_plane(px, py, vx, vy, 2.0 * rad, tau, G[DT])
             W[m, 0], W[m, 1] = nx, ny

@@ -464,7 +464,11 @@ def avoid(bots: list[Bot], cmds: list, centres: list, p: object, dt: float) -> N
             if j == i or px * px + py * py > rng * rng:
                 continue
             near_driver = near_driver or other.status == "driving"
-            share = 0.5 if other.status == "driving" or other.status in settled else 1.0
+            share = 1.0  # the other does not avoid
+            if other.status == "driving":  # a finished robot takes all of u against a driver
+                share = 0.5 if b.status == "driving" else 1.0
+            elif other.status in settled:  # ... and a driver a quarter against it
+                share = 0.25 if b.status == "driving" else 0.5
             nx, ny, ux, uy = orca_plane(px, py, evx - ovx, evy - ovy, 2.0 * rad, p.orca_horizon, dt)
             planes.append((nx, ny, nx * (evx + share * ux) + ny * (evy + share * uy)))
         if not planes or not (b.status == "driving" or near_driver):
