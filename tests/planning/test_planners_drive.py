@@ -40,8 +40,10 @@ def drive_paths(grid: Grid, paths, seed: int, max_time: float):
             pose, 1e-4, odometry_noise=OdometryNoise(*(a + 1e-4 for a in ALPHA),
                                                      wheel_slip=0.01),
             fix_rate=1.0, fix_std=0.2, rng=np.random.default_rng(seqs[2 * i + 1])))
+    # TravelTime models driving, not waiting for teammates: the robots' collision avoidance
+    # (ORCA, docs/navigation.md) is off here, so the time limit tests the model alone
     params = ControllerParams(lookahead=0.6, max_speed=SPEED, max_turn_rate=1.5,
-                              arrival_tolerance=0.25)
+                              arrival_tolerance=0.25, avoidance=False)
     return drive(world, robots, estimators, [grid.centres[p] for p in paths], params=params,
                  control_rate=20.0, max_time=max_time)
 

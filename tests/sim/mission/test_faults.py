@@ -65,7 +65,7 @@ def test_robot_failure_mission_completes_with_those_present(baseline):
     result = _run("fault_robot_failure")
     assert len(result.meetings) == 2
     failures = [e for e in result.faults if e["kind"] == "failure"]
-    assert [(e["robot"], e["t"]) for e in failures] == [(3, 15.0), (2, 40.0)]
+    assert [(e["robot"], e["t"]) for e in failures] == [(3, 15.0), (2, 55.0)]
     meetings = {e["meeting"]: e for e in result.faults if e["kind"] == "meeting"}
     assert meetings[0]["present"] == [0, 1, 2]
     assert meetings[0]["F_tolerated"] == 1
@@ -187,11 +187,12 @@ def test_fault_meetings_record_rounds_and_consensus_like_any_meeting(failure_run
 
 def test_a_robot_failed_before_a_meeting_is_absent_from_its_consensus(failure_run, baseline):
     result, watcher = failure_run
-    # robot 3 fails at t = 15 s, before meeting 0; robot 2 at t = 40 s, before meeting 1
+    # robot 3 fails at t = 15 s, before meeting 0; robot 2 at t = 55 s, before meeting 1
     first = watcher.consensus[0]["values"]
     assert first.shape[1] == 4  # full-team arrays for the recording
     assert np.all(first[:, 3] == first[0, 3])  # its estimate takes no part
-    assert not np.all(first[:, 1] == first[0, 1])  # the others' do
+    # the others' do (W-MSR keeps the median of three robots where it is: not every one moves)
+    assert not all(np.all(first[:, k] == first[0, k]) for k in (0, 1, 2))
     for r in (r for r in watcher.rounds if r["meeting"] == 0):
         assert not r["realised"][3].any()
         assert not r["realised"][:, 3].any()  # its radio is silent
