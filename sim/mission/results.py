@@ -62,13 +62,23 @@ class RobotOutcome:
     fits_fallback : int
         Fits that could not run and kept the previous estimate.
     stuck : int
-        Areas in which the robot reported it could not make progress.
+        Areas in which the robot reported it could not make progress (stuck or timed out).
     fits_bound : int
         Fits whose estimate still lay on a bound of the search box (or on the plateau of
         length scales too short to correlate two readings) after the restarts from the prior
         and the data's scale (:attr:`rmipp.planning.likelihood.fit.FitResult.on_bound`): where
         the box stopped the search, not a maximum of the likelihood. 0 in records written
         before it existed.
+    parked : int
+        Areas in which it gave its goal up after its recoveries and parked within 1.5 cells of
+        it (a teammate held the goal, or its localisation kept it out; not stuck).
+    recoveries : int
+        Recoveries it started (stop for a fix, back off, replan; docs/navigation.md).
+    waypoints_skipped : int
+        Waypoints it gave up after its recoveries (no reading taken there).
+    robot_contacts : int
+        Contacts with another robot it began (physics: PyBullet's contact points between robot
+        bodies; kinematic: its footprint disc began to overlap another's).
     err_signal_oracle, err_length_oracle : float
         ``|s_k - s_oracle|`` and ``|l_k - l_oracle|`` against the maximum-likelihood fit to one
         noisy reading at every free cell (:mod:`rmipp.sim.mission.oracle`): the error the
@@ -89,7 +99,8 @@ class RobotOutcome:
     bias_signal, bias_length : float
         Signed errors ``s_k - s_ref`` and ``l_k - l_ref``.
 
-    The last nine default to NaN so that records written before they existed still load.
+    The six from ``err_signal_oracle`` to ``nlpd`` and the last three default to NaN, and the
+    four from ``parked`` to 0, so that records written before they existed still load.
     """
 
     name: str
@@ -115,6 +126,10 @@ class RobotOutcome:
     rel_err_length: float = math.nan
     smse: float = math.nan
     nlpd: float = math.nan
+    parked: int = 0
+    recoveries: int = 0
+    waypoints_skipped: int = 0
+    robot_contacts: int = 0
     err_mean_reference: float = math.nan
     bias_signal: float = math.nan
     bias_length: float = math.nan
@@ -220,6 +235,9 @@ class MissionResult:
     #: per-robot scores (``rmse_fused``, ...) join each robot, ``baselines`` and ``fusion``
     #: are top-level fields.
     fusion: dict[str, Any] | None = None
+    #: Robot-robot contacts begun in the run (pairs; physics: counted by PyBullet, kinematic:
+    #: footprint overlaps; docs/navigation.md). 0 in records written before they were counted.
+    robot_contacts: int = 0
 
     # ---------------------------------------------------------------- summaries
     @property
@@ -255,6 +273,10 @@ class MissionResult:
             "final_rounds": mean([float(m.rounds) for m in self.meetings if m.subarea is None]),
             "tracking_error": self.mean_over_normal("tracking_error"),
             "localization_error": self.mean_over_normal("localization_error"),
+            # navigation (docs/navigation.md): robot-areas stuck or parked, contacts (pairs)
+            "stuck": float(sum(r.stuck for r in self.robots)),
+            "parked": float(sum(r.parked for r in self.robots)),
+            "robot_contacts": float(self.robot_contacts),
         }
 
     # ---------------------------------------------------------------- serialisation

@@ -4,7 +4,10 @@ Every equation of the driving loop is written here once, as a scalar function on
 the wheel commands and their limits (:func:`wheel_command`), the exact arc integration of the
 kinematic twin (:func:`arc_step`), odometry and its noise (:func:`odometry_increment`,
 :func:`odometry_covariance`, Thrun et al. 2005, sec. 5.4), the EKF prediction
-(:func:`ekf_predict`, Table 7.2) and pure pursuit (:func:`pursue`, Coulter 1992). The classes
+(:func:`ekf_predict`, Table 7.2), pure pursuit (:func:`pursue`, Coulter 1992) with the
+acceptance radius from the covariance (:func:`acceptance_radius`) and the recovery
+(:func:`_recover`), and reciprocal collision avoidance (:func:`orca_half_plane`,
+:func:`lp_closest`, :func:`lp_least_violation`; van den Berg et al. 2011). The classes
 of :mod:`rmipp.sim.physics.robot`, :mod:`~rmipp.sim.physics.odometry`,
 :mod:`~rmipp.sim.physics.localization` and :mod:`~rmipp.sim.physics.pursuit` call them for one
 robot; :func:`run_team` applies them to every row of the team's state arrays (``(n, k)``, as
@@ -29,12 +32,16 @@ import math
 from numba import njit
 
 __all__ = [
+    "acceptance_radius",
     "arc_step",
     "ekf_fix",
     "ekf_predict",
     "hypot",
+    "lp_closest",
+    "lp_least_violation",
     "odometry_covariance",
     "odometry_increment",
+    "orca_half_plane",
     "pursue",
     "run_team",
     "wheel_command",
@@ -51,13 +58,22 @@ MX, MY, MTH, P11, P12, P13, P22, P23, P33 = range(9, 18)  # estimate and covaria
 PROG, REF_T, REF_PROG, REF_DIST, REF_CLOSE = range(18, 23)  # pursuit progress, stuck clock
 LOC_SUM, LOC_LAST, END_T = range(23, 26)  # statistics
 INC, ZX, ZY = 26, 31, 32  # odometry increment (5) and position fix for the caller's hooks
-NF = 33
+REC_T, BACK_X, BACK_Y = range(33, 36)  # recovery: phase start, where the back-off started
+VCMD, WCMD, EPX, EPY, EVX, EVY = range(36, 42)  # pursuit's command; ORCA's effective centre
+NF = 42
 # N: per-robot integers
 STATUS, PASSED, TURNING, REF_PASSED, HAS_READ, NEXT_FIX, FIXES, TICKS = range(8)
 PATH0, NPTS, MSTREAM, FSTREAM, EST, HOOK, NPOS, NREC = range(8, 16)
-NN = 16
+RMODE, RCOUNT, RTOTAL, SKIPS = range(16, 20)  # recovery phase and counters
+CONTACTS = 20  # robot-robot contacts begun (kinematic: body overlaps; physics: the driver's)
+YIELDED = 21  # gave way (ORCA) after it had finished
+NN = 22
 # status codes (STATUS); PASSIVE: a robot of the world that is not driven, only integrated
-DRIVING, ARRIVED, STUCK, TIMEOUT, PASSIVE = range(5)
+DRIVING, ARRIVED, STUCK, TIMEOUT, PASSIVE, PARKED = range(6)
+# recovery phases (RMODE): none, stop for a fix, back off, waiting for the caller's replan
+NO_RECOVERY, STOP, BACK_OFF, REPLAN_DUE = range(4)
+# waypoint events (EVI column 3): reached, or given up after the recoveries (skipped)
+REACHED, SKIPPED = range(2)
 # estimators (EST): dead reckoning and the EKF run here; EXTERNAL is the caller's object
 DEAD_RECKONING, EKF, EXTERNAL = range(3)
 # hooks (HOOK): what the caller must do for a robot before the control phase
@@ -66,21 +82,26 @@ NO_HOOK, ESTIMATE = range(2)
 LIM, ACT, SLIP, O1, O2, O3, O4, B1, B2, B3, B4, SLIPK, MSLIP = range(13)
 FIX_RATE, FIX_STD, RADIUS, TRACK = range(13, 17)
 NC = 17
-# PF: path tables (PI holds the first sharp vertex at or after each vertex, local index)
-PX, PY, ARC, SHARP, DX, DY, LEN, LEN2 = range(8)
-NPF = 8
+# PF: path tables (PI holds the first sharp vertex at or after each vertex, local index);
+# WPK: the vertex's index in the planned path, -1 for a vertex a recovery inserted
+PX, PY, ARC, SHARP, DX, DY, LEN, LEN2, WPK = range(9)
+NPF = 9
 # prm: pursuit parameters
 (LOOKAHEAD, MAX_SPEED, RATE, MIN_SPEED, SLOW, ARRIVE_TOL, WP_TOL, TURN_ANGLE, ALIGN,
  TURN_GAIN, STUCK_TIME, STUCK_DIST, STUCK_REACH, WINDOW) = range(14)
-NPRM = 14
+ACC_K, ACC_CAP, MAX_RECOV, BACK_DIST, BACK_SPEED = range(14, 19)
+ORCA_ON, ORCA_R, ORCA_TAU, ORCA_D, ORCA_RANGE, BODY_R, PARK_REACH = range(19, 26)
+NPRM = 26
 # L: loop registers (integers); G: loop constants (floats)
 TICK, PHASE, MAX_TICKS, RECORD_N, TICK_N, STEPS0, SUBSTEPS, INTEGRATE = range(8)
-N_DRIVE, NEV, NPUB, INTEGRATED, ERR_ROBOT, PUBLISH = range(8, 14)
-NL = 14
+N_DRIVE, NEV, NPUB, INTEGRATED, ERR_ROBOT, PUBLISH, REPLANS = range(8, 15)
+NL = 15
 TIME_STEP, T0, DT = range(3)
 NG = 3
+#: ORCA: the share of u a driving robot takes against a finished one (which takes all of it)
+DRIVER_SHARE = 0.25
 # exit codes of run_team
-DONE, REFILL, FULL, HOOKS, STEP, NONFINITE = range(6)
+DONE, REFILL, FULL, HOOKS, STEP, NONFINITE, REPLAN = range(7)
 
 
 # ----------------------------------------------------------------------- scalar equations
@@ -371,17 +392,76 @@ def _point_at(PF, off, npts, s):
 
 
 @_jit
-def _pass(F, N, i, EVI, EVF, nev, tick, t):
-    """Count robot i's next waypoint as passed and log it (tick, robot, waypoint; true and
-    estimated pose, t) at ``nev``; returns the new event count."""
-    EVI[nev, 0], EVI[nev, 1], EVI[nev, 2] = tick, i, N[i, PASSED]
+def _log(F, N, PF, i, EVI, EVF, nev, tick, t, kind):
+    """Log robot i's next vertex (tick, robot, planned waypoint, kind; true and estimated
+    pose, t) at ``nev`` unless a recovery inserted it; returns the new event count."""
+    wp = PF[N[i, PATH0] + N[i, PASSED], WPK]
+    if wp < 0.0:
+        return nev
+    EVI[nev, 0], EVI[nev, 1], EVI[nev, 2], EVI[nev, 3] = tick, i, int(wp), kind
     for c in range(3):
         EVF[nev, c] = F[i, X + c]
         EVF[nev, 3 + c] = F[i, MX + c]
     EVF[nev, 6] = t
+    return nev + 1
+
+
+@_jit
+def _pass(F, N, PF, i, EVI, EVF, nev, tick, t):
+    """Count robot i's next vertex as passed and log it (a planned waypoint also restarts
+    the count of recoveries); returns the new event count."""
+    if PF[N[i, PATH0] + N[i, PASSED], WPK] >= 0.0:  # a planned waypoint: recoveries anew
+        N[i, RCOUNT] = 0
+    nev = _log(F, N, PF, i, EVI, EVF, nev, tick, t, REACHED)
     N[i, PASSED] += 1
     N[i, TURNING] = 0
-    return nev + 1
+    return nev
+
+
+@_jit
+def acceptance_radius(p11: float, p12: float, p22: float, base: float, k: float,
+                      cap: float) -> float:
+    """The distance within which the estimate accepts a waypoint: ``k`` standard deviations
+    of the position estimate along its worst axis (the largest eigenvalue of the (x, y)
+    block of the covariance), at most ``cap`` and at least the fixed tolerance ``base``.
+
+    Inside ``k`` sigma the filter cannot tell whether the robot is nearer the waypoint:
+    closing in further chases the noise of the next fix (each moves the estimate by its
+    gain times the innovation). ``k = 0`` gives the fixed tolerance.
+    """
+    if k <= 0.0:
+        return base
+    half = 0.5 * (p11 - p22)
+    lam = 0.5 * (p11 + p22) + math.sqrt(half * half + p12 * p12)
+    r = k * math.sqrt(lam if lam > 0.0 else 0.0)
+    r = cap if cap < r else r
+    return base if base > r else r
+
+
+@_jit
+def _recover(F, N, prm, C, i, t):
+    """The recovery behaviour's phases for robot i at time t; returns (v, omega).
+
+    STOP: stand still for one fix period (``1 / fix_rate``; fixes fall on the world clock,
+    so one arrives in it), so that a fix bounds the position error with no motion noise
+    added. BACK_OFF: reverse straight at ``back_speed`` until the estimate has moved
+    ``back_distance`` (or for twice the time that takes): away from what held the robot, on a
+    straight line along which the next fixes observe the heading. Then REPLAN_DUE: the
+    caller replaces the rest of the path by one from the estimate (:func:`run_team` returns
+    REPLAN).
+    """
+    mode = N[i, RMODE]
+    if mode == STOP:
+        rate = C[i, FIX_RATE]
+        if rate > 0.0 and t - F[i, REC_T] < 1.0 / rate - 1e-9:
+            return 0.0, 0.0
+        N[i, RMODE] = BACK_OFF
+        F[i, REC_T], F[i, BACK_X], F[i, BACK_Y] = t, F[i, MX], F[i, MY]
+    moved = hypot(F[i, MX] - F[i, BACK_X], F[i, MY] - F[i, BACK_Y])
+    if moved < prm[BACK_DIST] and t - F[i, REC_T] < 2.0 * prm[BACK_DIST] / prm[BACK_SPEED]:
+        return -prm[BACK_SPEED], 0.0
+    N[i, RMODE] = REPLAN_DUE
+    return 0.0, 0.0
 
 
 @_jit
@@ -390,7 +470,11 @@ def _watch_progress(F, N, PF, prm, i, t, EVI, EVF, nev, tick):
     distance to the next waypoint improved by ``stuck_distance`` or a waypoint was passed.
     After ``stuck_time`` without, a robot that came within ``stuck_reach`` of the waypoint
     counts it as passed (it hovers where the localisation error keeps it from closing in);
-    any other is stuck. Returns the event count."""
+    any other starts a recovery (:func:`_recover`), at most ``max_recoveries`` times for one
+    waypoint; after them it gives the waypoint up (a SKIPPED event) and drives on; at the last
+    waypoint it parks where it is (PARKED, the waypoint SKIPPED) when its estimate is within
+    ``park_reach`` of it (a teammate holds the goal, or the localisation error keeps it out),
+    else, and always with ``max_recoveries = 0``, it is stuck. Returns the event count."""
     off, k = N[i, PATH0], N[i, PASSED]
     dist = hypot(PF[off + k, PX] - F[i, MX], PF[off + k, PY] - F[i, MY])
     if (
@@ -405,13 +489,30 @@ def _watch_progress(F, N, PF, prm, i, t, EVI, EVF, nev, tick):
     if dist < F[i, REF_CLOSE]:
         F[i, REF_CLOSE] = dist
     if t - F[i, REF_T] >= prm[STUCK_TIME]:
-        if F[i, REF_CLOSE] > prm[STUCK_REACH]:
+        F[i, REF_T] = math.nan  # the clock restarts at the next update
+        last = k == N[i, NPTS] - 1
+        if F[i, REF_CLOSE] <= prm[STUCK_REACH]:
+            nev = _pass(F, N, PF, i, EVI, EVF, nev, tick, t)
+        elif N[i, RCOUNT] < prm[MAX_RECOV]:
+            N[i, RMODE], N[i, RCOUNT], F[i, REC_T] = STOP, N[i, RCOUNT] + 1, t
+            N[i, RTOTAL] += 1
+        elif prm[MAX_RECOV] > 0.0 and last and dist <= prm[PARK_REACH]:
+            nev = _log(F, N, PF, i, EVI, EVF, nev, tick, t, SKIPPED)
+            N[i, SKIPS] += 1
+            N[i, STATUS] = PARKED
+            return nev
+        elif last or prm[MAX_RECOV] <= 0.0:
             N[i, STATUS] = STUCK
             return nev
-        nev = _pass(F, N, i, EVI, EVF, nev, tick, t)
+        else:
+            if PF[off + k, WPK] >= 0.0:
+                N[i, RCOUNT] = 0
+            nev = _log(F, N, PF, i, EVI, EVF, nev, tick, t, SKIPPED)
+            N[i, PASSED] += 1
+            N[i, TURNING] = 0
+            N[i, SKIPS] += 1
         if N[i, PASSED] > N[i, NPTS] - 1:
             N[i, STATUS] = ARRIVED
-        F[i, REF_T] = math.nan  # the clock restarts at the next update
     return nev
 
 
@@ -453,15 +554,22 @@ def _steer(F, N, PF, PI, prm, i):
 
 
 @_jit
-def pursue(F, N, PF, PI, prm, i, t, EVI, EVF, nev, tick):
+def pursue(F, N, PF, PI, prm, C, i, t, EVI, EVF, nev, tick):
     """Pure pursuit (Coulter 1992) for robot i on its estimate at time t: pass waypoints,
-    watch progress, steer. Returns (v, omega, event count); sets ``N[i, STATUS]``.
+    watch progress, steer, recover. Returns (v, omega, event count); sets ``N[i, STATUS]``.
 
-    A waypoint is passed when the estimate comes within the tolerance (the arrival
-    tolerance for the last), or, at a vertex that is not sharp, when the projection of the
-    estimate on the path has gone beyond it; the progress never passes the next unpassed
-    sharp vertex.
+    A waypoint is passed when the estimate comes within its acceptance radius
+    (:func:`acceptance_radius` of the covariance, at least the fixed tolerance: the arrival
+    tolerance for the last, the waypoint tolerance for the others), or, at a vertex that is
+    not sharp, when the projection of the estimate on the path has gone beyond it; the
+    progress never passes the next unpassed sharp vertex. A robot in a recovery runs its
+    phases (:func:`_recover`) and passes nothing until the caller has replanned.
     """
+    if N[i, RMODE] != NO_RECOVERY:
+        if N[i, RMODE] == REPLAN_DUE:
+            return 0.0, 0.0, nev
+        v, omega = _recover(F, N, prm, C, i, t)
+        return v, omega, nev
     off, npts = N[i, PATH0], N[i, NPTS]
     mx, my = F[i, MX], F[i, MY]
     while N[i, PASSED] <= npts - 1:
@@ -470,16 +578,20 @@ def pursue(F, N, PF, PI, prm, i, t, EVI, EVF, nev, tick):
         if proj > F[i, PROG]:
             F[i, PROG] = proj
         dist = hypot(PF[k, PX] - mx, PF[k, PY] - my)
-        tol = prm[ARRIVE_TOL] if k == off + npts - 1 else prm[WP_TOL]
+        base = prm[ARRIVE_TOL] if k == off + npts - 1 else prm[WP_TOL]
+        tol = acceptance_radius(F[i, P11], F[i, P12], F[i, P22], base, prm[ACC_K], prm[ACC_CAP])
         if not (dist <= tol or (PF[k, SHARP] == 0.0 and F[i, PROG] >= PF[k, ARC])):
             break
-        nev = _pass(F, N, i, EVI, EVF, nev, tick, t)
+        nev = _pass(F, N, PF, i, EVI, EVF, nev, tick, t)
     if N[i, PASSED] > npts - 1:
         N[i, STATUS] = ARRIVED
         return 0.0, 0.0, nev
     nev = _watch_progress(F, N, PF, prm, i, t, EVI, EVF, nev, tick)
     if N[i, STATUS] != DRIVING:
         return 0.0, 0.0, nev
+    if N[i, RMODE] != NO_RECOVERY:
+        v, omega = _recover(F, N, prm, C, i, t)
+        return v, omega, nev
     v, omega = _steer(F, N, PF, PI, prm, i)
     return v, omega, nev
 
@@ -597,11 +709,14 @@ def _control(F, N, C, PF, PI, prm, i, t, tick, L, EVI, EVF, POS, REC):
     else:
         if mx * 0.0 + my * 0.0 + mth * 0.0 != 0.0:  # inf or nan somewhere
             return -1
-        v, omega, nev = pursue(F, N, PF, PI, prm, i, t, EVI, EVF, nev, tick)
+        v, omega, nev = pursue(F, N, PF, PI, prm, C, i, t, EVI, EVF, nev, tick)
+        if N[i, RMODE] == REPLAN_DUE:
+            L[REPLANS] += 1
     done = N[i, STATUS] != DRIVING
     if done:
         v = omega = 0.0
         F[i, END_T] = t
+    F[i, VCMD], F[i, WCMD] = v, omega
     F[i, CL], F[i, CR] = wheel_command(v, omega, C[i, LIM], C[i, RADIUS], C[i, TRACK])
     if done or tick % L[RECORD_N] == 0:
         r = N[i, NREC]
@@ -611,6 +726,266 @@ def _control(F, N, C, PF, PI, prm, i, t, tick, L, EVI, EVF, POS, REC):
             REC[i, r, 4 + c] = F[i, MX + c]
         N[i, NREC] = r + 1
     return nev
+
+
+# ----------------------------------------------------------------------- ORCA
+@_jit
+def orca_half_plane(px, py, vx, vy, r, tau, dt):
+    """The ORCA half-plane of robot A induced by robot B (van den Berg, Guy, Lin, Manocha,
+    "Reciprocal n-body collision avoidance", ISRR 2009, Springer STAR 70, 2011, sec. 4-5).
+
+    ``(px, py) = p_B - p_A``, ``(vx, vy) = v_A - v_B`` (current velocities), ``r = r_A +
+    r_B``, time horizon ``tau``. The velocity obstacle ``VO^tau_{A|B} = {v | exists t in
+    [0, tau]: t v in D(p, r)}`` is the cone from the origin tangent to the disc ``D(p / tau,
+    r / tau)``, cut off by that disc's arc. ``u`` is the vector from ``v`` to the closest
+    point of the VO's boundary, ``n`` the outward normal there; ORCA_{A|B} is ``{x | (x - (v_A
+    + u / 2)) . n >= 0}`` (each robot takes half of ``u``). When the robots already overlap
+    (``|p| <= r``), the cut-off disc is that of one time step ``dt``: the robots separate
+    within it. Returns ``(nx, ny, ux, uy)``.
+
+    The closest boundary point lies on the cut-off arc when ``w = v - p / tau`` points into
+    the arc's sector (``w . p < 0`` and ``(w . p)^2 > r^2 |w|^2``: the angle between ``w`` and
+    ``-p`` is below the one between ``-p`` and the tangent points' radii, whose cosine is
+    ``r / |p|``); else on the nearer leg (the side of ``v`` of the cone's axis), the tangent
+    ray from the origin at ``+-asin(r / |p|)`` from ``p``, whose outward normal points away from
+    the axis.
+    """
+    dist2 = px * px + py * py
+    r2 = r * r
+    if dist2 > r2:
+        wx, wy = vx - px / tau, vy - py / tau
+        w2 = wx * wx + wy * wy
+        dot = wx * px + wy * py
+        if dot < 0.0 and dot * dot > r2 * w2:  # the cut-off arc
+            wl = math.sqrt(w2)
+            nx, ny = wx / wl, wy / wl
+            ul = r / tau - wl
+            return nx, ny, nx * ul, ny * ul
+        leg = math.sqrt(dist2 - r2)
+        if px * wy - py * wx > 0.0:  # left leg: p turned anticlockwise by asin(r / |p|)
+            dx, dy = (px * leg - py * r) / dist2, (px * r + py * leg) / dist2
+            nx, ny = -dy, dx
+        else:  # right leg: turned clockwise
+            dx, dy = (px * leg + py * r) / dist2, (-px * r + py * leg) / dist2
+            nx, ny = dy, -dx
+        s = vx * dx + vy * dy  # the projection of v on the leg
+        return nx, ny, s * dx - vx, s * dy - vy
+    wx, wy = vx - px / dt, vy - py / dt  # overlapping: separate within one step
+    wl = math.sqrt(wx * wx + wy * wy)
+    if wl == 0.0:
+        wx, wy, wl = -px, -py, math.sqrt(dist2)
+        if wl == 0.0:
+            wx, wy, wl = 1.0, 0.0, 1.0
+    nx, ny = wx / wl, wy / wl
+    ul = r / dt - wl
+    return nx, ny, nx * ul, ny * ul
+
+
+@_jit
+def _lp_line(W, i, radius, ox, oy, direction):
+    """The optimum on the boundary line ``n_i . x = c_i`` of half-plane i of ``W`` (rows
+    ``(nx, ny, c)``, unit normals, allowed side ``n . x >= c``) subject to half-planes 0..i-1
+    and ``|x| <= radius``: the point closest to ``(ox, oy)``, or, with ``direction``, the one
+    furthest along the unit vector ``(ox, oy)``. Returns ``(feasible, x, y)``."""
+    nx, ny, c = W[i, 0], W[i, 1], W[i, 2]
+    qx, qy = c * nx, c * ny  # the line's point nearest the origin
+    dx, dy = -ny, nx
+    disc = radius * radius - c * c
+    if disc < 0.0:
+        return False, 0.0, 0.0
+    root = math.sqrt(disc)
+    lo, hi = -root, root
+    for j in range(i):
+        a = W[j, 0] * dx + W[j, 1] * dy
+        h = W[j, 0] * qx + W[j, 1] * qy - W[j, 2]  # constraint j on the line: h + a t >= 0
+        if abs(a) <= 1e-12:
+            if h < 0.0:
+                return False, 0.0, 0.0
+            continue
+        t0 = -h / a
+        if a > 0.0:
+            lo = t0 if t0 > lo else lo
+        else:
+            hi = t0 if t0 < hi else hi
+        if lo > hi:
+            return False, 0.0, 0.0
+    if direction:
+        t = hi if ox * dx + oy * dy > 0.0 else lo
+    else:
+        t = (ox - qx) * dx + (oy - qy) * dy
+        t = lo if t < lo else t
+        t = hi if t > hi else t
+    return True, qx + t * dx, qy + t * dy
+
+
+@_jit
+def lp_closest(W, m, radius, ox, oy, direction):
+    """The 2D linear program of ORCA (van den Berg et al. 2011, sec. 5.2; de Berg et al.,
+    "Computational Geometry", ch. 4.3): the velocity in the half-planes 0..m-1 of ``W`` and the
+    disc ``|x| <= radius`` closest to ``(ox, oy)`` (with ``direction``: furthest along it).
+
+    Incremental: when the optimum of the first i constraints violates constraint i, the new
+    optimum lies on its boundary line (the objective is convex), a 1D problem
+    (:func:`_lp_line`). Returns ``(m, x, y)``, or ``(i, x, y)`` with the optimum of the first i
+    constraints when constraint i makes the program infeasible.
+    """
+    if direction:
+        x, y = ox * radius, oy * radius
+    else:
+        norm = math.sqrt(ox * ox + oy * oy)
+        x, y = ox, oy
+        if norm > radius:
+            x, y = ox / norm * radius, oy / norm * radius
+    for i in range(m):
+        if W[i, 0] * x + W[i, 1] * y < W[i, 2]:
+            ok, nx, ny = _lp_line(W, i, radius, ox, oy, direction)
+            if not ok:
+                return i, x, y
+            x, y = nx, ny
+    return m, x, y
+
+
+@_jit
+def lp_least_violation(W, m, start, radius, x, y, V):
+    """When ORCA's half-planes leave no velocity (van den Berg et al. 2011, sec. 5.3): the
+    velocity in ``|x| <= radius`` that minimises the largest violation ``max_i c_i - n_i .
+    x``, a 3D linear program in ``(x, y, d)`` solved incrementally from constraint ``start``:
+    when constraint i is violated by more than the current optimum's ``d``, the new optimum
+    minimises i's violation subject to ``violation_j <= violation_i`` for ``j < i``, i.e. the
+    half-planes ``(n_j - n_i) . x >= c_j - c_i`` (``V``, work rows), a 2D program in the
+    direction ``n_i`` (:func:`lp_closest`). Returns ``(x, y)``."""
+    worst = 0.0
+    for i in range(start, m):
+        if W[i, 2] - (W[i, 0] * x + W[i, 1] * y) > worst:
+            k = 0
+            for j in range(i):
+                mx, my = W[j, 0] - W[i, 0], W[j, 1] - W[i, 1]
+                norm = math.sqrt(mx * mx + my * my)
+                if norm < 1e-12:  # parallel, the same side: no constraint between them
+                    continue
+                V[k, 0], V[k, 1], V[k, 2] = mx / norm, my / norm, (W[j, 2] - W[i, 2]) / norm
+                k += 1
+            got, nx, ny = lp_closest(V, k, radius, W[i, 0], W[i, 1], True)
+            if got == k:  # (else a rounding failure: keep the velocity)
+                x, y = nx, ny
+            worst = W[i, 2] - (W[i, 0] * x + W[i, 1] * y)
+    return x, y
+
+
+@_jit
+def _effective_centres(F, C, prm):
+    """Every robot's effective centre (``orca_offset`` ahead of its axle, true pose) and its
+    velocity under the commands of the last period (:func:`_avoid`)."""
+    d = prm[ORCA_D]
+    for j in range(F.shape[0]):
+        c, s = math.cos(F[j, TH]), math.sin(F[j, TH])
+        r = C[j, RADIUS]
+        v = r * 0.5 * (F[j, CL] + F[j, CR])
+        w = r * (F[j, CR] - F[j, CL]) / C[j, TRACK]
+        F[j, EPX], F[j, EPY] = F[j, X] + d * c, F[j, Y] + d * s
+        F[j, EVX], F[j, EVY] = v * c - w * d * s, v * s + w * d * c
+
+
+@_jit
+def _settled(N, i):
+    """Robot i of the team has finished its drive (arrived, parked or stuck) and gives way."""
+    st = N[i, STATUS]
+    return st in (ARRIVED, PARKED, STUCK)
+
+
+@_jit
+def _settle(F, N, n, t, REC):
+    """At the end of the drive: a robot that gave way after it finished gets a last record
+    (where it stands now) and stops."""
+    for i in range(n):
+        if N[i, YIELDED]:
+            r = N[i, NREC]
+            REC[i, r, 0] = t
+            for c in range(3):
+                REC[i, r, 1 + c] = F[i, X + c]
+                REC[i, r, 4 + c] = F[i, MX + c]
+            N[i, NREC] = r + 1
+            F[i, CL], F[i, CR] = 0.0, 0.0
+
+
+@_jit
+def _avoid(F, N, C, prm, n, G, W, V):
+    """Reciprocal collision avoidance (ORCA) for every driving robot among all robots of the
+    world; the pursuit's command is replaced by the closest safe one.
+
+    Differential drive through the effective centre (Snape, van den Berg, Guy, Manocha,
+    "Smooth and collision-free navigation for multiple robots under differential-drive
+    constraints", IROS 2010; the offset-point linearisation): the point ``D = orca_offset``
+    ahead of the axle moves with ``v h + omega D h_perp`` (``h`` the heading), which any
+    planar velocity ``u`` gives exactly with ``v = u . h``, ``omega = u . h_perp / D``; the
+    robot's disc about that point has radius ``orca_radius`` (the chassis' circumscribed
+    radius plus ``D`` plus a margin). The pursuit's ``(v, omega)`` is the preferred
+    velocity; positions and velocities are the true ones (what a robot's range sensor
+    measures of its neighbours, in its own frame: ORCA is invariant under the rigid motion
+    between the frames), the neighbours' velocities those of their last commands. A robot
+    that is not driving (arrived, stuck, not driven) does not avoid: the driving robot takes
+    all of ``u``. A robot with no neighbour within ``orca_range`` keeps its command bit for
+    bit. A robot of the team that has finished (arrived, parked, stuck) stays in the
+    avoidance with a preferred velocity of zero while a driving robot is near, and takes all
+    of ``u`` against it while the driving robot takes :data:`DRIVER_SHARE` (the shares sum
+    to more than one, so the pair stays collision-free, van den Berg et al. 2011, sec. 5.1):
+    it gets out of the way instead of sealing a goal behind it, and stops again (its final
+    pose is recorded at the end of the drive, :func:`_settle`)."""
+    rad, tau, d, rng = prm[ORCA_R], prm[ORCA_TAU], prm[ORCA_D], prm[ORCA_RANGE]
+    for i in range(n):
+        driving = N[i, STATUS] == DRIVING
+        if not driving and not _settled(N, i):
+            continue
+        if not driving:  # a robot that has finished stands still unless it must give way
+            F[i, VCMD], F[i, WCMD], F[i, CL], F[i, CR] = 0.0, 0.0, 0.0, 0.0
+        m, near_driver = 0, False
+        for j in range(F.shape[0]):
+            px, py = F[j, EPX] - F[i, EPX], F[j, EPY] - F[i, EPY]
+            if j == i or px * px + py * py > rng * rng:
+                continue
+            j_drives = j < n and N[j, STATUS] == DRIVING
+            near_driver = near_driver or j_drives
+            share = 1.0  # j does not avoid (not driven, timed out)
+            if j_drives:
+                share = 0.5 if driving else 1.0  # a finished robot gets out of the way
+            elif j < n and _settled(N, j):
+                share = DRIVER_SHARE if driving else 0.5
+            vx, vy = F[i, EVX] - F[j, EVX], F[i, EVY] - F[j, EVY]
+            nx, ny, ux, uy = orca_half_plane(px, py, vx, vy, 2.0 * rad, tau, G[DT])
+            W[m, 0], W[m, 1] = nx, ny
+            W[m, 2] = nx * (F[i, EVX] + share * ux) + ny * (F[i, EVY] + share * uy)
+            m += 1
+        if m == 0 or not (driving or near_driver):
+            continue
+        if not driving:
+            N[i, YIELDED] = 1
+        c, s = math.cos(F[i, TH]), math.sin(F[i, TH])
+        v, w = F[i, VCMD], F[i, WCMD]
+        ox, oy = v * c - w * d * s, v * s + w * d * c
+        speed = math.sqrt(ox * ox + oy * oy)
+        radius = prm[MAX_SPEED] if prm[MAX_SPEED] > speed else speed
+        got, x, y = lp_closest(W, m, radius, ox, oy, False)
+        if got < m:
+            x, y = lp_least_violation(W, m, got, radius, x, y, V)
+        F[i, VCMD], F[i, WCMD] = x * c + y * s, (-x * s + y * c) / d
+        F[i, CL], F[i, CR] = wheel_command(
+            F[i, VCMD], F[i, WCMD], C[i, LIM], C[i, RADIUS], C[i, TRACK]
+        )
+
+
+@_jit
+def _count_overlaps(F, N, prm, OV):
+    """Pairs of robots whose bodies (discs of ``body_radius`` about the axles, true poses)
+    start to overlap this tick, counted for both (``N[:, CONTACTS]``): the kinematic twin's
+    robot-robot contacts."""
+    lim = 2.0 * prm[BODY_R]
+    for i in range(F.shape[0]):
+        for j in range(i + 1, F.shape[0]):
+            touch = hypot(F[j, X] - F[i, X], F[j, Y] - F[i, Y]) < lim
+            if touch and not OV[i, j]:
+                N[i, CONTACTS] += 1
+                N[j, CONTACTS] += 1
+            OV[i, j] = touch
 
 
 @_jit
@@ -623,23 +998,28 @@ def _room(N, ZK, ZLEN, ZNEED, L, PUB, POS, REC):
     if L[NPUB] >= PUB.shape[0]:
         return FULL
     for i in range(L[N_DRIVE]):
-        if N[i, NPOS] >= POS.shape[1] or N[i, NREC] >= REC.shape[1]:
+        if N[i, NPOS] >= POS.shape[1] or N[i, NREC] >= REC.shape[1] - 1:  # (room for _settle)
             return FULL
     return DONE
 
 
 @_jit
 def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT, POS,
-             REC):
+             REC, W, V, OV):
     """Tick the team until the drive ends or the caller must act; returns the exit code.
 
     A tick: every robot of the world moves for one control period (kinematic, not at the
     first tick; ``L[INTEGRATE]``), every driving robot senses (:func:`_sense`); the caller
-    runs the hooks (HOOKS); every driving robot runs its control (:func:`_control`); the
-    poses are published every ``L[TICK_N]`` ticks. Exits: DONE (no robot driving), REFILL
-    (a random stream is short), FULL (an output buffer is), HOOKS, STEP (after every tick
-    when the caller integrates, ``L[INTEGRATE] == 0``), NONFINITE (``L[ERR_ROBOT]``'s
-    estimate). The caller resumes with the same arrays; ``L[PHASE]`` says where.
+    runs the hooks (HOOKS); every driving robot runs its control (:func:`_control`), then
+    ORCA adjusts the commands of the team (:func:`_avoid`, when ``prm[ORCA_ON]``; work rows
+    ``W``, ``V``); the poses are published every ``L[TICK_N]`` ticks. A kinematic team counts
+    its bodies' overlaps (``N[:, CONTACTS]``, pair states ``OV``). Exits: DONE (no robot
+    driving), REFILL (a random stream is short), FULL (an output buffer is), HOOKS, STEP
+    (after every tick when the caller integrates, ``L[INTEGRATE] == 0``), NONFINITE
+    (``L[ERR_ROBOT]``'s
+    estimate), REPLAN (after a tick in which ``L[REPLANS]`` robots finished a recovery's
+    back-off: the caller gives them new paths, then steps the world if it integrates). The
+    caller resumes with the same arrays; ``L[PHASE]`` says where.
     """
     n = L[N_DRIVE]
     while True:
@@ -662,6 +1042,11 @@ def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT
             if hooks:
                 return HOOKS
         driving = 0
+        avoid = prm[ORCA_ON] > 0.0 and F.shape[0] > 1
+        if avoid:
+            _effective_centres(F, C, prm)
+        if L[INTEGRATE] and F.shape[0] > 1:
+            _count_overlaps(F, N, prm, OV)
         for i in range(n):
             if N[i, STATUS] != DRIVING:
                 continue
@@ -672,6 +1057,8 @@ def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT
                 return NONFINITE
             L[NEV] = nev
             driving += N[i, STATUS] == DRIVING
+        if avoid:
+            _avoid(F, N, C, prm, n, G, W, V)
         if L[PUBLISH] and tick % L[TICK_N] == 0:
             k = L[NPUB]
             PUBT[k, 0], PUBT[k, 1] = t, tick
@@ -682,7 +1069,10 @@ def run_team(F, N, C, prm, PF, PI, Z, ZK, ZLEN, ZNEED, L, G, EVI, EVF, PUB, PUBT
             L[NPUB] = k + 1
         L[PHASE] = 0
         if driving == 0:
+            _settle(F, N, n, t, REC)
             return DONE
         L[TICK] = tick + 1
+        if L[REPLANS]:
+            return REPLAN
         if not L[INTEGRATE]:
             return STEP

@@ -20,14 +20,15 @@ pool, drawn in blocks (:class:`~rmipp.sim.physics.normals.BufferedNormals`) and 
 the order one-at-a-time draws would take, then put back where those would have left it.
 Callbacks run when the kernel returns, in tick order (waypoints of a tick before its poses).
 
-Extending (issue 30) without a second copy of an equation: a waypoint acceptance from the
-covariance is a change of the tolerance in :func:`~rmipp.sim.physics.kernel.pursue`, which has
-the robot's row (``P11``, ``P22``) at hand; a recovery behaviour is a status of its own plus an
-exit code after which this driver replans and rewrites that robot's rows of the path tables
-(the tables are per robot, addressed by ``PATH0``/``NPTS``); reciprocal collision avoidance
-(ORCA) is a team pass in :func:`~rmipp.sim.physics.kernel.run_team` between the pursuit of every
-robot and the wheel commands, on the rows of all robots; robot-robot contacts are counted by
-PyBullet in :meth:`TeamDrive._step`, the one place the physics backend steps.
+Navigation under noisy odometry and contact (docs/navigation.md): the kernel accepts a
+waypoint within the covariance's acceptance radius (:func:`~rmipp.sim.physics.kernel.
+acceptance_radius`); a robot that makes no progress recovers (stop for a fix, back off), and
+exits REPLAN, after which this driver rewrites that robot's rows of the path tables (from its
+estimate through the replanner's detour, :class:`~rmipp.sim.physics.replan.GridReplanner` in
+the mission); ORCA is a team pass of :func:`~rmipp.sim.physics.kernel.run_team` between the
+pursuit of every robot and the wheel commands; robot-robot contacts are counted by PyBullet in
+:meth:`TeamDrive._step`, the one place the physics backend steps (the kinematic twin counts its
+footprints' overlaps in the kernel).
 """
 
 from __future__ import annotations
@@ -44,12 +45,18 @@ from rmipp.sim.physics import kernel as K
 from rmipp.sim.physics.chassis import TRACK_WIDTH, WHEEL_RADIUS
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.normals import BufferedNormals
-from rmipp.sim.physics.pursuit import PursuitParams, parameter_array, path_tables
+from rmipp.sim.physics.pursuit import (
+    PursuitParams,
+    parameter_array,
+    path_tables,
+    replanned_tables,
+    restart_after_replan,
+)
 from rmipp.sim.physics.robot import KinematicRobot
 
-__all__ = ["TeamDrive", "Track"]
+__all__ = ["Replanner", "TeamDrive", "Track"]
 
-_STATUS = ("driving", "arrived", "stuck", "timeout")
+_STATUS = ("driving", "arrived", "stuck", "timeout", "driving", "parked")
 #: Standard normals per block of a stream that drives odometry (five a tick) and of one
 #: that only draws position fixes (two a second).
 MOTION_BLOCK, FIX_BLOCK = 4096, 256
@@ -58,6 +65,13 @@ BUFFER_TICKS = 2048
 
 WaypointCallback = Callable[[int, int, NDArray[np.float64], NDArray[np.float64], float], None]
 TickCallback = Callable[[float, NDArray[np.float64], NDArray[np.float64]], None]
+#: ``replan(robot, estimate (2,), waypoint (2,), teammates (k, 2))``: the points (m, 2) of a
+#: detour from the estimate to the waypoint (neither included; empty: straight there);
+#: ``teammates`` are where the robots that stand still (not driving) are, as the robot
+#: perceives them (its estimate plus their sensed offsets).
+Replanner = Callable[
+    [int, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]
+]
 
 
 @dataclass
@@ -75,6 +89,9 @@ class Track:
     loc_last: float = 0.0
     ticks: int = 0
     passed: list[int] = field(default_factory=list)
+    skipped: list[int] = field(default_factory=list)
+    recoveries: int = 0
+    contacts: int = 0
     status: str = "driving"
     end_time: float = 0.0
 
@@ -106,6 +123,8 @@ class TeamDrive:
         Timeout tick; ticks between published poses and between records.
     publish : bool
         Whether poses are published (for ``on_tick``).
+    replan : Replanner, optional
+        The detour of a recovery's replan (default: straight from the estimate).
     """
 
     def __init__(
@@ -121,8 +140,10 @@ class TeamDrive:
         tick_n: int,
         record_n: int,
         publish: bool,
+        replan: Replanner | None = None,
     ) -> None:
         self.world, self.n = world, len(robots)
+        self.replan, self.corner_angle = replan, params.corner_angle
         self.kinematic = not getattr(world, "has_bodies", True) and all(
             type(r) is KinematicRobot for r in robots
         ) and callable(getattr(world, "advance_clock", None))
@@ -158,12 +179,19 @@ class TeamDrive:
         self.G = np.array([world.time_step, world.time, substeps * world.time_step])
         cap = min(BUFFER_TICKS, max_ticks + 2)
         self.POS = np.zeros((self.n, cap, 3))  # true x, y and cross-track error
-        self.REC = np.zeros((self.n, min(cap, max_ticks // record_n + 3), 7))
+        self.REC = np.zeros((self.n, min(cap, max_ticks // record_n + 3) + 1, 7))
         self.PUB = np.zeros((min(cap, max_ticks // tick_n + 2), self.n, 6))
         self.PUBT = np.zeros((len(self.PUB), 2))  # t and tick
-        self.EVI = np.zeros((len(self.PF) + 1, 3), dtype=np.int64)
+        self.W, self.V = np.zeros((m, 3)), np.zeros((m, 3))  # ORCA's half-planes, work rows
+        self.OV = np.zeros((m, m), dtype=np.bool_)  # body pairs overlapping (kinematic)
+        self.EVI = np.zeros((len(self.PF) + 1, 4), dtype=np.int64)
         self.EVF = np.zeros((len(self.PF) + 1, 7))
         self.tracks = [Track() for _ in range(self.n)]
+        # the world's physics robots (attachment order) -> rows, for the contact count
+        order = [int(getattr(r, "body_id", -1)) for r in self.rows]
+        attached = list(getattr(world, "robot_bodies", ()))
+        self._bodies = {attached.index(b): i for i, b in enumerate(order) if b in attached}
+        self._touching: set[tuple[int, int]] = set()
         self._chunks: list[list[tuple[NDArray, NDArray]]] = [[] for _ in range(self.n)]
 
     # ------------------------------------------------------------------ set-up
@@ -240,6 +268,8 @@ class TeamDrive:
         self.N[i, K.EST] = kind
         if kind == K.EXTERNAL:
             self.F[i, [K.MX, K.MY, K.MTH]] = est.pose_values()
+            self._external_covariance(i, est)
+            self.C[i, K.FIX_RATE] = getattr(est, "fix_rate", 0.0)
             return
         mean, cov = est.filter_values()
         self.F[i, K.MX : K.MTH + 1], self.F[i, K.P11 : K.P33 + 1] = mean, cov
@@ -252,13 +282,12 @@ class TeamDrive:
     # ------------------------------------------------------------------ the drive
     def run(self, on_waypoint: WaypointCallback | None, on_tick: TickCallback | None) -> None:
         """Drive until every robot has finished; fills :attr:`tracks`."""
-        self._driving = [i for i in range(self.n)]
         try:
             while True:
                 code = K.run_team(
                     self.F, self.N, self.C, self.prm, self.PF, self.PI, self.Z, self.ZK,
                     self.ZLEN, self.ZNEED, self.L, self.G, self.EVI, self.EVF, self.PUB,
-                    self.PUBT, self.POS, self.REC,
+                    self.PUBT, self.POS, self.REC, self.W, self.V, self.OV,
                 )
                 if code == K.REFILL:
                     self._refill()
@@ -267,6 +296,10 @@ class TeamDrive:
                     self._hooks()
                 elif code == K.STEP:
                     self._step()
+                elif code == K.REPLAN:
+                    self._replan()
+                    if not self.kinematic:
+                        self._step()
                 elif code == K.NONFINITE:
                     i = int(self.L[K.ERR_ROBOT])
                     pose = tuple(self.F[i, K.MX : K.MTH + 1].tolist())
@@ -300,12 +333,55 @@ class TeamDrive:
             if est.fix_rate > 0.0:
                 est.maybe_fix(tuple(F[i, K.X : K.TH + 1].tolist()), t_world)
             F[i, K.MX : K.MTH + 1] = est.pose_values()
+            self._external_covariance(i, est)
+
+    def _external_covariance(self, i: int, est: Any) -> None:
+        """The (x, y) covariance of an estimator the kernel does not run, when it has one
+        (for the acceptance radius)."""
+        cov = getattr(est, "covariance", None)
+        if cov is not None:
+            P = np.asarray(cov, dtype=float)
+            self.F[i, [K.P11, K.P12, K.P22]] = P[0, 0], P[0, 1], P[1, 1]
+
+    def _replan(self) -> None:
+        """New paths for the robots whose recovery has backed off: from the estimate
+        (through the replanner's detour) to the waypoint they did not reach, then on along
+        their paths; every robot's rows of the path tables are laid out again."""
+        F, N = self.F, self.N
+        tables = []
+        for i in range(self.n):
+            off, npts = int(N[i, K.PATH0]), int(N[i, K.NPTS])
+            if N[i, K.RMODE] != K.REPLAN_DUE:
+                tables.append((self.PF[off : off + npts], self.PI[off : off + npts]))
+                continue
+            k = int(N[i, K.PASSED])
+            start = F[i, K.MX : K.MY + 1].copy()
+            target = self.PF[off + k, K.PX : K.PY + 1].copy()
+            via = np.zeros((0, 2))
+            if self.replan is not None:
+                still = [j for j in range(len(self.rows)) if j != i
+                         and (j >= self.n or N[j, K.STATUS] != K.DRIVING)]
+                mates = start + (F[still, K.X : K.Y + 1] - F[i, K.X : K.Y + 1])
+                via = np.asarray(self.replan(i, start, target, mates), dtype=float).reshape(-1, 2)
+                if not np.all(np.isfinite(via)):
+                    raise ValueError(f"the replanned detour of robot {i} is not finite: {via!r}")
+            tables.append(replanned_tables(self.PF, off, npts, k, start, via, self.corner_angle))
+            restart_after_replan(F, N, i, len(tables[-1][0]))
+        self.PF = np.concatenate([t[0] for t in tables])
+        self.PI = np.concatenate([t[1] for t in tables])
+        offsets = np.cumsum([0] + [len(t[0]) for t in tables])
+        N[: self.n, K.PATH0] = offsets[:-1]
+        if len(self.PF) + 1 > len(self.EVI):  # pending events are kept
+            grow = len(self.PF) + 1 - len(self.EVI)
+            self.EVI = np.concatenate([self.EVI, np.zeros((grow, 4), dtype=np.int64)])
+            self.EVF = np.concatenate([self.EVF, np.zeros((grow, 7))])
+        self.L[K.REPLANS] = 0
 
     def _step(self) -> None:
         """The world integrates one control period (PyBullet); read the poses back."""
-        for i in self._driving:
+        # the team's commands (a robot that has finished may give way to one still driving)
+        for i in range(self.n):
             self.rows[i].apply_wheel_command(float(self.F[i, K.CL]), float(self.F[i, K.CR]))
-        self._driving = np.flatnonzero(self.N[: self.n, K.STATUS] == K.DRIVING).tolist()
         for s in self._stepped_streams:
             self.normals[s].sync(int(min(self.ZK[s], self.ZLEN[s])))
             self.ZK[s] = self.ZLEN[s]  # refilled before the next tick
@@ -313,6 +389,20 @@ class TeamDrive:
         for i, robot in enumerate(self.rows):
             self.F[i, K.X : K.TH + 1] = robot.pose_values()
             self.F[i, K.AL : K.AR + 1] = robot.wheel_angles()
+        self._count_contacts()
+
+    def _count_contacts(self) -> None:
+        """Robot-robot contacts PyBullet reports after the tick's steps; a pair that starts
+        to touch counts once for each of its robots (``N[:, CONTACTS]``)."""
+        pairs = getattr(self.world, "robot_contact_pairs", None)
+        if pairs is None or not self._bodies:
+            return
+        now = {(self._bodies[a], self._bodies[b]) for a, b in pairs()
+               if a in self._bodies and b in self._bodies}
+        for i, j in now - self._touching:
+            self.N[i, K.CONTACTS] += 1
+            self.N[j, K.CONTACTS] += 1
+        self._touching = now
 
     def _dispatch(
         self, on_waypoint: WaypointCallback | None, on_tick: TickCallback | None
@@ -320,15 +410,15 @@ class TeamDrive:
         """The buffered waypoints and poses to the callbacks, in tick order."""
         nev, npub = int(self.L[K.NEV]), int(self.L[K.NPUB])
         events, ev_f = self.EVI[:nev].tolist(), self.EVF[:nev]
-        for _tick, i, wp in events:
-            self.tracks[i].passed.append(wp)
+        for _tick, i, wp, kind in events:
+            (self.tracks[i].passed if kind == K.REACHED else self.tracks[i].skipped).append(wp)
         self.L[[K.NEV, K.NPUB]] = 0
         e = 0
         for k in range(npub + 1):
             until = self.PUBT[k, 1] if k < npub else math.inf
             while e < nev and events[e][0] <= until:
-                if on_waypoint is not None:
-                    _, i, wp = events[e]
+                _, i, wp, kind = events[e]
+                if on_waypoint is not None and kind == K.REACHED:
                     on_waypoint(i, wp, ev_f[e, :3].copy(), ev_f[e, 3:6].copy(), float(ev_f[e, 6]))
                 e += 1
             if k < npub and on_tick is not None:
@@ -376,6 +466,8 @@ class TeamDrive:
             tr.true, tr.est = rec[:, 1:4].copy(), rec[:, 4:7].copy()
             tr.loc_sum, tr.loc_last = float(F[i, K.LOC_SUM]), float(F[i, K.LOC_LAST])
             tr.ticks = int(N[i, K.TICKS])
+            tr.recoveries = int(N[i, K.RTOTAL])
+            tr.contacts = int(N[i, K.CONTACTS])
             status = int(N[i, K.STATUS])
             tr.status = _STATUS[status] if status < len(_STATUS) else "driving"
             tr.end_time = float(F[i, K.END_T])

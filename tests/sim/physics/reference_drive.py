@@ -20,8 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rmipp.sim.physics.chassis import BODY_RADIUS
 from rmipp.sim.physics.chassis import TRACK_WIDTH as B
 from rmipp.sim.physics.chassis import WHEEL_RADIUS as R
+from rmipp.sim.physics.pursuit import polyline_distance  # numpy's, an independent form
 
 hypot, sin, cos, sqrt = math.hypot, math.sin, math.cos, math.sqrt
 
@@ -57,7 +59,9 @@ class Bot:
     fixes: int = 0
     status: str = "driving"
     passed: list[int] = field(default_factory=list)
+    skipped: list[int] = field(default_factory=list)
     end: float = 0.0
+    yielded: bool = False
 
 
 def integrate(b: Bot, dt: float) -> None:
@@ -158,12 +162,33 @@ def fix_update(b: Bot, zx: float, zy: float) -> None:
     b.cov = tuple(joseph(i, j) for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)))
 
 
-class Pursuit:
-    """Pure pursuit (Coulter 1992) of one path, with the corner, waypoint and stuck rules."""
+def acceptance(p: object, cov: tuple[float, ...], base: float) -> float:
+    """The acceptance radius: k sigma of the worst axis of the (x, y) covariance, capped,
+    at least the fixed tolerance (the largest eigenvalue of [[p11, p12], [p12, p22]])."""
+    if p.acceptance_sigmas <= 0.0:
+        return base
+    p11, p12, _, p22, _, _ = cov
+    half = 0.5 * (p11 - p22)
+    lam = 0.5 * (p11 + p22) + sqrt(half * half + p12 * p12)
+    r = min(p.acceptance_cap, p.acceptance_sigmas * sqrt(max(lam, 0.0)))
+    return max(base, r)
 
-    def __init__(self, path: np.ndarray, p: object) -> None:
-        self.p = p
-        self.pts = [(float(a), float(b)) for a, b in path]
+
+class Pursuit:
+    """Pure pursuit (Coulter 1992) of one path, with the corner, waypoint, stuck and recovery
+    rules; ``replan(robot, estimate, waypoint)`` gives a recovery's detour (default none)."""
+
+    def __init__(self, path: np.ndarray, p: object, replan=None, robot: int = 0) -> None:
+        self.p, self.replan, self.robot = p, replan, robot
+        self.set_path([(float(a), float(b)) for a, b in path], list(range(len(path))))
+        self.k = 0  # the next vertex
+        self.mode, self.mode_t, self.back_from = "none", 0.0, (0.0, 0.0)
+        self.recoveries = self.total = 0
+
+    def set_path(self, pts: list[tuple[float, float]], wps: list[int]) -> None:
+        p = self.p
+        self.pts, self.wps = pts, wps  # wps: planned index of each vertex, -1 if inserted
+        path = np.array(pts, dtype=float)
         seg = np.diff(path, axis=0)
         self.lens = np.hypot(*seg.T).tolist() if len(seg) else []
         self.arc = np.concatenate([[0.0], np.cumsum(self.lens)]).tolist()
@@ -212,21 +237,55 @@ class Pursuit:
         frac = 0.0 if length <= 0 else min(max((s - self.arc[j]) / length, 0.0), 1.0)
         return ax + frac * dx, ay + frac * dy
 
+    def advance(self, b: Bot, new: list, kind: str) -> None:
+        """The next vertex is passed (``kind`` "reached") or given up ("skipped")."""
+        wp = self.wps[self.k]
+        if wp >= 0:
+            self.recoveries = 0
+            (new if kind == "reached" else b.skipped).append(wp)
+        self.k, self.turning = self.k + 1, False
+
+    def recover(self, b: Bot, t: float) -> tuple[float, float]:
+        """Stop for one fix period, reverse straight, then replan from the estimate."""
+        px, py, _ = b.mean
+        if self.mode == "stop":
+            if b.fix_rate > 0.0 and t - self.mode_t < 1.0 / b.fix_rate - 1e-9:
+                return 0.0, 0.0
+            self.mode, self.mode_t, self.back_from = "back", t, (px, py)
+        p = self.p
+        moved = hypot(px - self.back_from[0], py - self.back_from[1])
+        if moved < p.back_distance and t - self.mode_t < 2.0 * p.back_distance / p.back_speed:
+            return -p.back_speed, 0.0
+        # replan: from the estimate through the detour to the vertex not reached, then on
+        target = self.pts[self.k]
+        mates = np.array([(px + (o.x - b.x), py + (o.y - b.y)) for o in self.team
+                          if o is not b and o.status != "driving"]).reshape(-1, 2)
+        via = [] if self.replan is None else [
+            (float(a), float(c)) for a, c in self.replan(
+                self.robot, np.array([px, py]), np.array(target), mates)]
+        self.set_path([(px, py), *via, *self.pts[self.k:]],
+                      [-1] * (1 + len(via)) + self.wps[self.k:])
+        self.k, self.mode = 1, "none"
+        return 0.0, 0.0
+
     def update(self, b: Bot, t: float) -> tuple[float, float, list[int]]:
         """(v, omega, waypoints passed now) for the estimate of ``b``; sets ``b.status``."""
-        p, (px, py, th), last, new = self.p, b.mean, len(self.pts) - 1, []
-        k = len(b.passed)
-        while k <= last:
+        p, (px, py, th), new = self.p, b.mean, []
+        if self.mode != "none":
+            return (*self.recover(b, t), new)
+        last = len(self.pts) - 1
+        while self.k <= last:
+            k = self.k
             self.progress = max(self.progress, self.project(px, py, self.arc[self.next_sharp[k]]))
-            tol = p.arrival_tolerance if k == last else p.waypoint_tolerance
+            tol = acceptance(p, b.cov, p.arrival_tolerance if k == last else p.waypoint_tolerance)
             close = hypot(self.pts[k][0] - px, self.pts[k][1] - py) <= tol
             if not (close or (not self.sharp[k] and self.progress >= self.arc[k])):
                 break
-            new.append(k)
-            k, self.turning = k + 1, False
-        if k > last:
+            self.advance(b, new, "reached")
+        if self.k > last:
             b.status = "arrived"
             return 0.0, 0.0, new
+        k = self.k
         d = hypot(self.pts[k][0] - px, self.pts[k][1] - py)
         if (self.ref_t is None or k > self.ref_passed
                 or self.progress >= self.ref_progress + p.stuck_distance
@@ -236,14 +295,27 @@ class Pursuit:
         else:
             self.ref_closest = min(self.ref_closest, d)
             if t - self.ref_t >= p.stuck_time:
-                if self.ref_closest > p.stuck_reach:
+                self.ref_t = None
+                if self.ref_closest <= p.stuck_reach:
+                    self.advance(b, new, "reached")  # hovering within reach: passed
+                elif self.recoveries < p.max_recoveries:
+                    self.mode, self.mode_t = "stop", t
+                    self.recoveries, self.total = self.recoveries + 1, self.total + 1
+                elif p.max_recoveries > 0 and k == last and d <= p.park_reach:
+                    self.advance(b, new, "skipped")  # parks short of its goal, recorded
+                    b.status = "parked"
+                    return 0.0, 0.0, new
+                elif k == last or p.max_recoveries <= 0:
                     b.status = "stuck"
                     return 0.0, 0.0, new
-                new.append(k)  # hovering within reach: passed
-                k, self.turning, self.ref_t = k + 1, False, None
-                if k > last:
+                else:
+                    self.advance(b, new, "skipped")  # given up, recorded
+                if self.k > last:
                     b.status = "arrived"
                     return 0.0, 0.0, new
+                if self.mode != "none":
+                    return (*self.recover(b, t), new)
+        k = self.k
         limit = self.next_sharp[k]
         gx_w, gy_w = self.point_at(min(self.progress + p.lookahead, self.arc[limit]))
         if hypot(gx_w - px, gy_w - py) < 1e-9:
@@ -275,13 +347,159 @@ def command(b: Bot, v: float, omega: float) -> None:
     b.cl, b.cr = min(max(left, -b.lim), b.lim), min(max(right, -b.lim), b.lim)
 
 
-def _physics_step(bots: list[Bot], bodies: list, world: object, substeps: int,
-                  sent: list[bool]) -> None:
+# ----------------------------------------------------------------------- ORCA
+def orca_plane(px, py, vx, vy, r, tau, dt):
+    """ORCA's half-plane (van den Berg et al. 2011): (n, u) for p = p_B - p_A, v = v_A - v_B:
+    the cut-off arc, a leg, or (overlapping) the disc of one time step."""
+    dist2, r2 = px * px + py * py, r * r
+    if dist2 <= r2:
+        wx, wy = vx - px / dt, vy - py / dt
+        wl = sqrt(wx * wx + wy * wy)
+        if wl == 0.0:
+            wx, wy, wl = -px, -py, sqrt(dist2)
+            if wl == 0.0:
+                wx, wy, wl = 1.0, 0.0, 1.0
+        nx, ny = wx / wl, wy / wl
+        return nx, ny, nx * (r / dt - wl), ny * (r / dt - wl)
+    wx, wy = vx - px / tau, vy - py / tau
+    w2, dot = wx * wx + wy * wy, wx * px + wy * py
+    if dot < 0.0 and dot * dot > r2 * w2:
+        wl = sqrt(w2)
+        nx, ny = wx / wl, wy / wl
+        return nx, ny, nx * (r / tau - wl), ny * (r / tau - wl)
+    leg = sqrt(dist2 - r2)
+    if px * wy - py * wx > 0.0:
+        dx, dy = (px * leg - py * r) / dist2, (px * r + py * leg) / dist2
+        nx, ny = -dy, dx
+    else:
+        dx, dy = (px * leg + py * r) / dist2, (-px * r + py * leg) / dist2
+        nx, ny = dy, -dx
+    s = vx * dx + vy * dy
+    return nx, ny, s * dx - vx, s * dy - vy
+
+
+def lp_line(planes, i, radius, o, direction):
+    nx, ny, c = planes[i]
+    qx, qy, dx, dy = c * nx, c * ny, -ny, nx
+    if radius * radius - c * c < 0.0:
+        return None
+    lo, hi = -sqrt(radius * radius - c * c), sqrt(radius * radius - c * c)
+    for mx, my, cj in planes[:i]:
+        a, h = mx * dx + my * dy, mx * qx + my * qy - cj
+        if abs(a) <= 1e-12:
+            if h < 0.0:
+                return None
+            continue
+        if a > 0.0:
+            lo = max(lo, -h / a)
+        else:
+            hi = min(hi, -h / a)
+        if lo > hi:
+            return None
+    if direction:
+        t = hi if o[0] * dx + o[1] * dy > 0.0 else lo
+    else:
+        t = min(max((o[0] - qx) * dx + (o[1] - qy) * dy, lo), hi)
+    return qx + t * dx, qy + t * dy
+
+
+def lp_closest(planes, radius, o, direction):
+    if direction:
+        x = (o[0] * radius, o[1] * radius)
+    else:
+        norm = sqrt(o[0] * o[0] + o[1] * o[1])
+        x = (o[0] / norm * radius, o[1] / norm * radius) if norm > radius else o
+    for i, (nx, ny, c) in enumerate(planes):
+        if nx * x[0] + ny * x[1] < c:
+            got = lp_line(planes, i, radius, o, direction)
+            if got is None:
+                return i, x
+            x = got
+    return len(planes), x
+
+
+def lp_least_violation(planes, start, radius, x):
+    worst = 0.0
+    for i in range(start, len(planes)):
+        ni_x, ni_y, ci = planes[i]
+        if ci - (ni_x * x[0] + ni_y * x[1]) > worst:
+            proj = []
+            for mx_, my_, cj in planes[:i]:
+                mx, my = mx_ - ni_x, my_ - ni_y
+                norm = sqrt(mx * mx + my * my)
+                if norm >= 1e-12:
+                    proj.append((mx / norm, my / norm, (cj - ci) / norm))
+            got, y = lp_closest(proj, radius, (ni_x, ni_y), True)
+            if got == len(proj):
+                x = y
+            worst = ci - (ni_x * x[0] + ni_y * x[1])
+    return x
+
+
+def centre(b: Bot, d: float) -> tuple[float, float, float, float]:
+    """The effective centre d ahead of the axle and its velocity under b's last command."""
+    v, w = R * 0.5 * (b.cl + b.cr), R * (b.cr - b.cl) / B
+    c, s = cos(b.th), sin(b.th)
+    return b.x + d * c, b.y + d * s, v * c - w * d * s, v * s + w * d * c
+
+
+def avoid(bots: list[Bot], cmds: list, centres: list, p: object, dt: float) -> None:
+    """ORCA for every driving robot with neighbours in range; its command replaced."""
+    from rmipp.sim.physics.pursuit import orca_radius
+
+    rad, d = orca_radius(p), p.orca_offset
+    rng = 2.0 * rad + p.orca_horizon * 2.0 * p.max_speed
+    settled = ("arrived", "parked", "stuck")  # finished robots give way to driving ones
+    for i, b in enumerate(bots):
+        if b.status != "driving" and b.status not in settled:
+            continue
+        if b.status != "driving":
+            cmds[i] = (0.0, 0.0)
+            b.cl = b.cr = 0.0
+        ex, ey, evx, evy = centres[i]
+        planes, near_driver = [], False
+        for j, other in enumerate(bots):
+            ox, oy, ovx, ovy = centres[j]
+            px, py = ox - ex, oy - ey
+            if j == i or px * px + py * py > rng * rng:
+                continue
+            near_driver = near_driver or other.status == "driving"
+            share = 1.0  # the other does not avoid
+            if other.status == "driving":  # a finished robot takes all of u against a driver
+                share = 0.5 if b.status == "driving" else 1.0
+            elif other.status in settled:  # ... and a driver a quarter against it
+                share = 0.25 if b.status == "driving" else 0.5
+            nx, ny, ux, uy = orca_plane(px, py, evx - ovx, evy - ovy, 2.0 * rad, p.orca_horizon, dt)
+            planes.append((nx, ny, nx * (evx + share * ux) + ny * (evy + share * uy)))
+        if not planes or not (b.status == "driving" or near_driver):
+            continue
+        if b.status != "driving":
+            b.yielded = True
+        c, s = cos(b.th), sin(b.th)
+        v, w = cmds[i]
+        o = (v * c - w * d * s, v * s + w * d * c)
+        radius = max(p.max_speed, sqrt(o[0] * o[0] + o[1] * o[1]))
+        got, x = lp_closest(planes, radius, o, False)
+        if got < len(planes):
+            x = lp_least_violation(planes, got, radius, x)
+        command(b, x[0] * c + x[1] * s, (-x[0] * s + x[1] * c) / d)
+
+
+def overlaps(bots: list[Bot], touching: set, contacts: list[int]) -> set:
+    """Pairs whose footprint discs begin to overlap (the kinematic twin's contacts)."""
+    now = {(i, j) for i in range(len(bots)) for j in range(i + 1, len(bots))
+           if hypot(bots[j].x - bots[i].x, bots[j].y - bots[i].y) < 2.0 * BODY_RADIUS}
+    for i, j in now - touching:
+        contacts[i] += 1
+        contacts[j] += 1
+    return now
+
+
+def _physics_step(bots: list[Bot], bodies: list, world: object, substeps: int) -> None:
     """PyBullet integrates: the last commands go to the bodies, the world steps, the poses and
     encoder angles are read back."""
-    for b, body, send in zip(bots, bodies, sent, strict=True):
-        if send:
-            body.apply_wheel_command(b.cl, b.cr)
+    for b, body in zip(bots, bodies, strict=True):  # the team's commands, every step
+        body.apply_wheel_command(b.cl, b.cr)
     world.step(substeps)
     for b, body in zip(bots, bodies, strict=True):
         (b.x, b.y, b.th), (b.al, b.ar) = body.pose_values(), body.wheel_angles()
@@ -289,13 +507,16 @@ def _physics_step(bots: list[Bot], bodies: list, world: object, substeps: int,
 
 def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, time_step: float,
           substeps: int, steps0: int, max_ticks: int, on_waypoint=None, bodies=None,
-          world=None) -> dict:
+          world=None, replan=None) -> dict:
     """The team's drive, robot after robot and tick after tick; with ``bodies`` (physics
     robots of ``world``) PyBullet integrates instead of the exact arcs."""
-    ctrls = [Pursuit(np.asarray(path, dtype=float), p) for path in paths]
-    track = [{"pos": [], "loc": [], "rec": []} for _ in bots]
+    ctrls = [Pursuit(np.asarray(path, dtype=float), p, replan, i) for i, path in enumerate(paths)]
+    for c in ctrls:
+        c.team = bots
+    track = [{"pos": [], "loc": [], "rec": [], "xte": []} for _ in bots]
     tick = 0
-    sent = [True] * len(bots)
+    touching: set = set()
+    contacts = [0] * len(bots)
     while True:
         t_world = (steps0 + tick * substeps) * time_step
         t = t_world - steps0 * time_step
@@ -303,8 +524,11 @@ def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, tim
             for b in bots:
                 integrate(b, dt)
         elif tick:
-            _physics_step(bots, bodies, world, substeps, sent)
-        sent = [b.status == "driving" for b in bots]
+            _physics_step(bots, bodies, world, substeps)
+        centres = [centre(b, p.orca_offset) for b in bots]
+        if bodies is None and len(bots) > 1:
+            touching = overlaps(bots, touching, contacts)
+        cmds = [(0.0, 0.0)] * len(bots)
         for i, (b, ctrl, tr) in enumerate(zip(bots, ctrls, track, strict=True)):
             if b.status != "driving":
                 continue
@@ -317,6 +541,7 @@ def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, tim
                     fix_update(b, b.x + b.fix_std * n0, b.y + b.fix_std * n1)
                     b.fixes += 1
             tr["pos"].append((b.x, b.y))
+            tr["xte"].append(polyline_distance([(b.x, b.y)], ctrl.pts)[0])
             tr["loc"].append(hypot(b.x - b.mean[0], b.y - b.mean[1]))
             v = omega = 0.0
             if tick >= max_ticks:
@@ -331,7 +556,15 @@ def drive(bots: list[Bot], paths: list[np.ndarray], p: object, *, dt: float, tim
                 v = omega = 0.0
                 b.end = t
             command(b, v, omega)
+            cmds[i] = (v, omega)
             tr["rec"].append((t, b.x, b.y, b.th, *b.mean))
+        if p.avoidance and len(bots) > 1:
+            avoid(bots, cmds, centres, p, dt)
         if all(b.status != "driving" for b in bots):
-            return {"tracks": track, "ticks": tick}
+            for b, tr in zip(bots, track, strict=True):
+                if b.yielded:  # gave way after it finished: its last pose, and it stops
+                    tr["rec"].append((t, b.x, b.y, b.th, *b.mean))
+                    b.cl = b.cr = 0.0
+            return {"tracks": track, "ticks": tick, "recoveries": [c.total for c in ctrls],
+                    "contacts": contacts}
         tick += 1

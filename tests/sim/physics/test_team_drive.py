@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rmipp.sim.physics.control import PursuitParams, drive, polyline_distance
+from rmipp.sim.physics.control import PursuitParams, drive
 from rmipp.sim.physics.localization import PoseEstimator
 from rmipp.sim.physics.robot import DriveParams, KinematicWorld, OdometryNoise, make_robot
 from rmipp.sim.physics.team_drive import BUFFER_TICKS, MOTION_BLOCK
@@ -31,6 +31,19 @@ HOVER = PursuitParams(
     lookahead=0.6, corner_angle=1e-3, waypoint_tolerance=0.02, arrival_tolerance=0.02,
     stuck_time=3.0, stuck_reach=0.3,
 )
+
+NOISE_8 = OdometryNoise(**{**NOISE.__dict__, "scale": 8.0})
+#: progress of 0.3 m every 0.6 s or a recovery; short, fast back-offs
+RECOVER = PursuitParams(lookahead=0.6, arrival_tolerance=0.25, stuck_time=0.6,
+                        stuck_distance=0.3, stuck_reach=0.05, back_distance=0.2,
+                        back_speed=0.3, max_recoveries=2)
+
+
+def _detour(i: int, start: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """A recovery's detour for the tests: two points beside the straight line."""
+    mid = 0.5 * (start + target)
+    side = np.array([-(target - start)[1], (target - start)[0]]) * 0.25
+    return np.array([mid + side, target + 0.5 * side])
 
 
 def _paths(rng: np.random.Generator, n: int, max_len: int) -> list[np.ndarray]:
@@ -48,7 +61,7 @@ def _team(case: dict) -> tuple:
     """(world, robots, estimators, paths, reference bots) of a case, both from one seed."""
     rng = np.random.default_rng(case["seed"])
     n = case["n"]
-    paths = _paths(rng, n, case.get("max_len", 12))
+    paths = case["paths"] if "paths" in case else _paths(rng, n, case.get("max_len", 12))
     streams = np.random.SeedSequence(case["seed"]).spawn(2 * n)
     noise, believed = case.get("noise", NOISE), case.get("believed", BELIEVED)
     if case.get("world") == "pybullet":
@@ -90,17 +103,30 @@ def _compare(case: dict) -> list:
     max_ticks = math.floor(case.get("max_time", 120.0) / period + 1e-9)
     got_wp: list = []
     steps0 = world.steps
+    calls: dict[str, list] = {"lib": [], "ref": []}
+
+    def replanner(log: list):
+        def replan(i: int, start: np.ndarray, target: np.ndarray,
+                   mates: np.ndarray) -> np.ndarray:
+            log.append((i, *start.tolist(), *target.tolist(), *mates.ravel().tolist()))
+            return case["replan"](i, start, target)
+        return replan if "replan" in case else None
+
     reports = drive(
         world, robots, ests, paths, params=params, control_rate=rate,
         max_time=case.get("max_time", 120.0),
         on_waypoint=lambda i, wp, tp, ep, t: got_wp.append((i, wp, *tp, *ep, t)),
+        replan=replanner(calls["lib"]),
     )
     want_wp: list = []
     out = ref.drive(
         bots, paths, params, dt=period, time_step=world.time_step, substeps=substeps,
         steps0=steps0, max_ticks=max_ticks,
         on_waypoint=lambda i, wp, tp, ep, t: want_wp.append((i, wp, *tp, *ep, t)),
+        replan=replanner(calls["ref"]),
     )
+    assert calls["lib"] == calls["ref"]  # the same detours asked for, from the same estimates
+    assert bool(calls["lib"]) or "replan" not in case
     # callbacks: the same waypoints with the same poses and times, in the same order (the
     # reference calls back as it goes, the driver when the kernel returns)
     assert got_wp == want_wp
@@ -116,8 +142,11 @@ def _compare(case: dict) -> list:
         assert rep.localization_error_mean == sum(tr["loc"]) / len(tr["loc"])
         assert rep.localization_error_final == tr["loc"][-1]
         xy = np.array(tr["pos"])
-        xte = polyline_distance(xy, paths[i])  # numpy's, on the reference's positions
+        xte = np.array(tr["xte"])  # numpy's, to the reference's path of each tick
         assert (rep.cross_track_mean, rep.cross_track_max) == (xte.mean(), xte.max())
+        assert list(rep.waypoints_skipped) == b.skipped
+        assert rep.recoveries == out["recoveries"][i]
+        assert rep.robot_contacts == out["contacts"][i]
         assert rep.distance == (float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
                                 if len(xy) > 1 else 0.0)
         # final states of the objects and of the random streams
@@ -154,6 +183,19 @@ CASES = {
     "hovering at waypoints": dict(seed=14, n=4, params=HOVER),
     "a long drive (buffers refilled and emptied)": dict(seed=15, n=2, max_len=60,
                                                          max_time=400.0),
+    # progress is hard to make (0.3 m in 0.6 s): robots recover, replan straight from their
+    # estimates, and give waypoints up after their recoveries
+    "recoveries, straight replans": dict(seed=16, n=4, max_len=10, noise=NOISE_8, params=RECOVER),
+    "recoveries through detours": dict(seed=17, n=4, max_len=10, noise=NOISE_8, params=RECOVER,
+                                       replan=_detour),
+    "recoveries without fixes": dict(seed=18, n=3, max_len=8, noise=NOISE_8, params=RECOVER,
+                                     fix_rate=0.0),
+    # robot 0 arrives at once in robot 1's way, and gives way to it (ORCA after finishing)
+    "a robot that has finished gives way": dict(seed=20, n=2, paths=[
+        np.array([[3.0, 0.55]]), np.array([[0.5, 0.5], [6.0, 0.5]])]),
+    "the fixed tolerances (acceptance_sigmas = 0)": dict(
+        seed=19, n=3, params=PursuitParams(lookahead=0.6, arrival_tolerance=0.25,
+                                           acceptance_sigmas=0.0)),
 }
 
 
@@ -170,6 +212,22 @@ def test_cases_reach_every_outcome() -> None:
     assert statuses == {"arrived", "stuck", "timeout"}
     hover = _compare(CASES["hovering at waypoints"])
     assert {rep.status for rep in hover} == {"arrived"}  # passed by reach, none gave up
+    ends = set()
+    for name in ("recoveries, straight replans", "recoveries through detours",
+                 "recoveries without fixes"):
+        reps = _compare(CASES[name])
+        assert sum(r.recoveries for r in reps) >= 3, name  # recoveries, replans
+        assert any(r.waypoints_skipped for r in reps), name  # and waypoints given up
+        assert "arrived" in {r.status for r in reps}, name
+        ends |= {r.status for r in reps}
+    assert "parked" in ends  # short of the last waypoint after the recoveries
+    still, mover = _compare(CASES["a robot that has finished gives way"])
+    assert (still.status, mover.status) == ("arrived", "arrived")
+    # it moved after it had arrived (its share of the avoidance; its last record is where it
+    # stands at the end), and the two never touched
+    assert np.hypot(*(still.final_pose[:2] - still.true_trajectory[0, :2])) > 1e-3
+    assert still.times[-1] > still.time
+    assert still.robot_contacts == mover.robot_contacts == 0
     long = _compare(CASES["a long drive (buffers refilled and emptied)"])
     assert max(len(r.times) for r in long) > BUFFER_TICKS  # the buffers were emptied
     assert 5 * max(len(r.times) for r in long) > 2 * MOTION_BLOCK  # and the streams refilled
@@ -239,14 +297,15 @@ def test_physics_drive_matches_the_reference() -> None:
 
 
 def test_the_team_kernel_is_the_per_robot_code_at_n_1() -> None:
-    # a robot driven alone equals the same robot in a team: nothing couples the rows
-    case = dict(seed=2, n=4, max_len=10)
+    # without collision avoidance a robot driven alone equals the same robot in a team:
+    # nothing else couples the rows
+    alone_params = PursuitParams(lookahead=0.6, arrival_tolerance=0.25, avoidance=False)
+    case = dict(seed=2, n=4, max_len=10, params=alone_params)
     team = _compare(case)
     for i in range(4):
         world, robots, ests, paths, _ = _team(case)
         world2 = KinematicWorld(world.time_step, robots=(robots[i],))
-        (alone,) = drive(world2, [robots[i]], [ests[i]], [paths[i]],
-                         params=PursuitParams(lookahead=0.6, arrival_tolerance=0.25))
+        (alone,) = drive(world2, [robots[i]], [ests[i]], [paths[i]], params=alone_params)
         assert alone.true_trajectory.tobytes() == team[i].true_trajectory.tobytes()
         assert alone.waypoints_passed == team[i].waypoints_passed
 
