@@ -20,6 +20,7 @@ from rmipp.planning.grid import Grid
 from rmipp.planning.meetings import MeetingPlan, select_meetings
 from rmipp.sim.mission.cache import cache_directory, entries, key_data, offline, world_key
 from rmipp.sim.mission.field_source import draw_truth, reference_fit
+from rmipp.sim.mission.goals import goal_placement, goal_placement_key, resolve_goals
 from rmipp.sim.mission.plan_cache import cached_plan, link_arrays, plan_key
 from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.mission.state import Offline, RobotState, Streams, WorldProducts
@@ -191,23 +192,27 @@ def meeting_plan_key(scenario: Scenario, F: int) -> str:
 def offline_products(scenario: Scenario) -> dict[tuple[str, str], object]:
     """Build the offline results of ``scenario``'s world and return them as cache entries.
 
-    The grid, the communication GPs and the meeting plan (Algorithm 1, lines 1-8), exactly as
+    The grid, the communication GPs, the meeting plan (Algorithm 1, lines 1-8) and the goal
+    placement of ``team.goals = "robust"``, exactly as
     a mission of ``scenario`` builds them (same keys, same seeds), so that a process that
     preloads them (:func:`~rmipp.sim.mission.cache.preload`) runs its missions without rebuilding
     them: Monte Carlo workers receive them from their parent instead of each building the
     plan again. Deterministic: the same scenario gives the same products.
     """
     sc = scenario
-    kinds = ("grid", "comm_map", "meetings")
+    kinds = ("grid", "comm_map", "meetings", "goals")
     grid = world_grid(sc)
     with new_world(sc) as world:
         comm, _ = comm_map(sc, grid, world, radio_model(sc))
         if sc.planning.areas > 1:
             meeting_plan(sc, grid, comm, sc.team.n, sc.consensus.F)
+        if sc.team.robust_goals:
+            goal_placement(sc, grid, comm)
     wanted = {
         ("grid", grid_key(sc)),
         ("comm_map", comm_map_key(sc)),
         ("meetings", meeting_plan_key(sc, sc.consensus.F)),
+        ("goals", goal_placement_key(sc)),
     }
     return {k: v for k, v in entries(kinds).items() if k in wanted}
 
@@ -251,10 +256,13 @@ def build_offline(scenario: Scenario, seed: int, rule: str, products: WorldProdu
     """The run's frozen record: the world's ``products``, the ``drawn`` field (from
     :func:`draw_field`), its values at the free cells, the attackers and sb^r.
 
-    A raster has no drawn (s_k, l_k): its full-field fit over the free cells stands in for
+    With ``team.goals = "robust"`` the record's scenario holds the chosen goal positions
+    (:func:`~rmipp.sim.mission.goals.resolve_goals`). A raster has no drawn (s_k, l_k): its
+    full-field fit over the free cells stands in for
     them (:func:`~rmipp.sim.mission.field_source.reference_fit`).
     """
-    sc, streams = scenario, Streams(seed)
+    # team.goals = "robust": the final goals chosen by P_r (sim.mission.goals)
+    sc, streams = resolve_goals(scenario, products.grid, products.comm), Streams(seed)
     field, signal, length = drawn
     if sc.field.is_raster:
         signal, length = reference_fit(sc, seed, products.grid, field)

@@ -121,8 +121,10 @@ def goal_cells(off: Offline, st: MissionState, area: int, starts: Path) -> Path:
     grid = off.world.grid
     choice = off.world.meeting(area)
     if choice is None:
-        targets = np.asarray(off.scenario.team.goal_positions, dtype=float)
-        return grid.index_of(targets)
+        team = off.scenario.team
+        targets = grid.index_of(np.asarray(team.goal_positions, dtype=float))
+        # chosen goals (team.goals = "robust") are a placement: the nearest cell for each
+        return assign_goals(grid, starts, targets) if team.robust_goals else targets
     pl = off.scenario.planning
     _, cells = meeting_cells(choice, off.random_subareas[area], meeting=pl.meeting,
                              placement=pl.placement, rng=st.placement_rng)

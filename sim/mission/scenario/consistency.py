@@ -209,6 +209,8 @@ def _resolve(
         return None
     if not isinstance(spec, str):
         return spec if _check_positions(spec, f"team.{key}", n, sc.world, blocked, out) else None
+    if spec == "robust":  # chosen by a mission from the comm map (planning.goal_placement)
+        return () if _check_last_area(sc, blocked, out) else None
     free_rows = np.flatnonzero(~blocked[:, column])
     if len(free_rows) < n:
         out.add(f"team.{key}", f"{spec!r} needs team.n = {n} free cells in the {spec} column, "
@@ -217,6 +219,21 @@ def _resolve(
     centres = cell_centres(sc.world)
     return tuple((float(centres[j, column, 0]), float(centres[j, column, 1]))
                  for j in _spread(free_rows, n))
+
+
+def _check_last_area(sc: Any, blocked: NDArray[np.bool_], out: Findings) -> bool:
+    """``team.goals = "robust"`` needs team.n free cells in the last area (every free cell is
+    reachable from the starts: :func:`_check_connected`)."""
+    n, m, nx = sc.team.n, sc.planning.areas, sc.world.grid_size[0]
+    if not out.can("planning.areas") or m > nx:
+        return True  # reported by the area check
+    columns = np.array_split(np.arange(nx), m)[-1]  # planning.grid.Grid.area_columns
+    free = int((~blocked[:, columns]).sum())
+    if free < n:
+        out.add("team.goals", f"'robust' places team.n = {n} robots on distinct free cells of "
+                f"the last area, which has only {free}", "team.n", "planning.areas", "world")
+        return False
+    return True
 
 
 def _check_positions(
@@ -282,7 +299,7 @@ def _check_connected(
     """Every goal must be reachable from every start in the grid's motion graph, and so must
     every free cell (the candidates of every area and every meeting subarea)."""
     start_cells = grid.index_of(np.asarray(starts))
-    goal_cells = grid.index_of(np.asarray(goals))
+    goal_cells = grid.index_of(np.asarray(goals, dtype=float).reshape(-1, 2))
     for k, cell in enumerate(start_cells):
         reach = grid.reachable([int(cell)])
         unreachable = [g for g, goal in enumerate(goal_cells) if not reach[goal]]

@@ -241,7 +241,9 @@ def area_distances(
 
     Area 0 runs from the starts to a subarea of area 0 that can hold the team (the meeting
     place is one of them, eq. 9), area k from such a subarea of area k - 1 to one of area k,
-    the last area to the goals; a path is at least the straight line between its ends.
+    the last area to the goals; a path is at least the straight line between its ends. Goals
+    not chosen yet (``team.goals = "robust"``, an empty ``goals``) lie somewhere in the last
+    area: its bound is 0.
     """
     n = len(starts)
     meet = [grid.centres[c] for c in _meeting_cells(grid, m, f, n)]
@@ -250,7 +252,9 @@ def area_distances(
     out = []
     for area in range(m):
         ends = meet[area] if area < m - 1 else None
-        if area == 0 and ends is None:
+        if ends is None and len(goals) == 0:
+            d = np.zeros(n)
+        elif area == 0 and ends is None:
             d = np.linalg.norm(starts - goals, axis=1)
         elif area == 0:
             d = nearest(starts, ends)

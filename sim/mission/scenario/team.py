@@ -33,19 +33,32 @@ class TeamConfig:
         ``"left"`` (default): spread over the free cells of the left column (column 0), one per
         equal share of the column, centred in it; or an explicit list of n ``[x, y]`` positions.
     goals : str or tuple of (float, float)
-        ``"right"`` (default): spread likewise over the right column; or n explicit positions.
+        ``"right"`` (default): spread likewise over the right column; or n explicit positions;
+        or ``"robust"`` (beyond the paper): n distinct free cells of the last area chosen
+        offline for the highest probability that the final meeting's communication graph is
+        (F+1, F+1)-robust, from the communication GPs' predicted links (paper eq. 6-7), as the
+        meeting subareas are chosen (:mod:`rmipp.planning.goal_placement`). Then
+        ``goal_positions`` stays empty until a mission resolves it
+        (:func:`rmipp.sim.mission.setup.resolve_goals`), and each robot takes the nearest cell
+        of the placement (the linear assignment of the meetings).
     speed : float
         Maximum linear speed, m/s (> 0). Default 0.5.
     start_positions, goal_positions : tuple of (float, float)
-        The n resolved positions (filled by the loader; not keys of the file).
+        The n resolved positions (filled by the loader; not keys of the file). Empty goal
+        positions with ``goals = "robust"`` until a mission chooses them.
     """
 
     n: integer(2, MAX_NODES) = 4
     starts: positions("left") = "left"
-    goals: positions("right") = "right"
+    goals: positions("right", "robust") = "right"
     speed: real(0.0, lo_open=True) = 0.5
     start_positions: tuple[Point, ...] = derived(())
     goal_positions: tuple[Point, ...] = derived(())
+
+    @property
+    def robust_goals(self) -> bool:
+        """``goals = "robust"``: the final goal cells are chosen offline by P_r."""
+        return self.goals == "robust"
 
 
 @table

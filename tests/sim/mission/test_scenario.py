@@ -124,6 +124,9 @@ def test_shipped_scenario_loads_and_round_trips(path):
     # Starts and goals resolved, one per robot, in distinct free cells of a connected grid.
     grid = scenario.grid()
     starts = grid.index_of(np.asarray(scenario.team.start_positions))
+    if scenario.team.robust_goals:  # chosen by a mission (tests/sim/mission/test_goals.py)
+        assert scenario.team.goal_positions == ()
+        return
     goals = grid.index_of(np.asarray(scenario.team.goal_positions))
     assert len(set(starts.tolist())) == len(set(goals.tolist())) == scenario.team.n
     assert grid.free[starts].all()
