@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linear_sum_assignment
 
 from rmipp.planning.grid import Grid
 from rmipp.planning.meeting_plan import AreaMeeting, MeetingError, MeetingPlan, SubareaScore
@@ -379,6 +378,8 @@ def assign_goals(grid: Grid, starts: ArrayLike, cells: ArrayLike) -> NDArray[np.
     ndarray of int, shape (n,)
         ``goals[k]`` is the meeting cell of the robot starting at ``starts[k]``.
     """
+    from scipy.optimize import linear_sum_assignment  # here: validation loads no scipy
+
     s_idx = grid.check_cells(np.asarray(starts).reshape(-1))
     c_idx = grid.check_cells(np.asarray(cells).reshape(-1))
     if s_idx.size != c_idx.size:

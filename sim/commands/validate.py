@@ -9,6 +9,13 @@ cannot fit in memory; a long one only beyond a limit asked for (``--max-hours``,
 ``RMIPP_WORK_LIMIT_HOURS``). All files are checked even when an early one is bad; the exit code
 is 2 when any file is bad (or missing), 0 otherwise. A directory argument stands for the
 ``*.toml`` files in it.
+
+A good file may also get ``warning FILE: ...`` lines on standard output, which do not make it
+bad: one per meeting whose probability of (F+1, F+1)-robust communication is near zero (at most
+:data:`rmipp.sim.mission.outlook.WARN_BELOW`, 0.05) for its best candidate placement, or at the
+fixed goals for the final meeting (:mod:`rmipp.sim.mission.outlook`: the true radio with the
+walls counted in numpy and an exact upper bound of P_r from the in-degrees, so that validation
+stays free of the physics engine and of the communication GPs' survey).
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ if TYPE_CHECKING:  # the scenario stack loads when a command runs, not with the 
     from rmipp.sim.mission.scenario import Scenario
 
 __all__ = ["HELP", "NAME", "add_arguments", "add_work_limit", "check_file", "refuse_work", "run",
-           "summary"]
+           "summary", "warnings"]
 
 NAME = "validate"
 HELP = "check scenario files and print every problem found in each"
@@ -116,6 +123,13 @@ def _predicted(scenario: Scenario) -> str:
     return f"predicted work: {estimate_work(scenario).describe()}; predicted memory: {shown}"
 
 
+def warnings(scenario: Scenario) -> list[str]:
+    """The warning texts of a good scenario: meetings that can hardly be robust."""
+    from rmipp.sim.mission.outlook import outlook_warnings
+
+    return outlook_warnings(scenario)
+
+
 def run(args: argparse.Namespace) -> int:
     from rmipp.sim.mission.scenario.workload import work_limit
 
@@ -129,6 +143,8 @@ def run(args: argparse.Namespace) -> int:
         scenario, problems = check_file(path, args.max_hours)
         if scenario is not None:
             print(f"ok {path}: {summary(scenario)}; {_predicted(scenario)}")
+            for line in warnings(scenario):
+                print(f"warning {path}: {line}")
             continue
         bad += 1
         for line in problems:

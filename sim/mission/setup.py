@@ -21,6 +21,7 @@ from rmipp.planning.meetings import MeetingPlan, select_meetings
 from rmipp.sim.mission.cache import cache_directory, entries, key_data, offline, world_key
 from rmipp.sim.mission.field_source import draw_truth, reference_fit
 from rmipp.sim.mission.goals import goal_placement, goal_placement_key, resolve_goals
+from rmipp.sim.mission.outlook import radio_model  # lives where validation can load it
 from rmipp.sim.mission.plan_cache import cached_plan, link_arrays, plan_key
 from rmipp.sim.mission.scenario import Scenario
 from rmipp.sim.mission.state import Offline, RobotState, Streams, WorldProducts
@@ -53,20 +54,6 @@ def new_world(scenario: Scenario) -> World:
     sc = scenario
     return open_world([o.to_box() for o in sc.world.obstacles], size=tuple(sc.world.size),
                       time_step=sc.motion.time_step)
-
-
-def radio_model(scenario: Scenario) -> RadioModel:
-    """The true radio of the scenario's ``[radio]`` table (COST 231 multi-wall model)."""
-    r = scenario.radio
-    return RadioModel(
-        tx_power_dbm=r.tx_power,
-        sensitivity_dbm=r.sensitivity,
-        reference_loss_db=r.path_loss_d0,
-        reference_distance=r.d0,
-        path_loss_exponent=r.exponent,
-        wall_loss_db=r.wall_loss,
-        shadowing_std_db=max(r.shadowing_std, 1e-6),
-    )
 
 
 # --------------------------------------------------------------------------- offline, lines 1-8

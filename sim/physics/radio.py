@@ -28,7 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.special import ndtr, ndtri
 
 from rmipp.sim.physics.geometry import as_points
 
@@ -161,6 +160,8 @@ class RadioModel:
         self, distance: ArrayLike, walls: ArrayLike = 0
     ) -> NDArray[np.float64]:
         """``Phi(margin / sigma)`` as a function of distance and obstacle count."""
+        from scipy.special import ndtr  # here, so that scenario validation loads no scipy
+
         return ndtr(self.margin(distance, walls) / self.shadowing_std_db)
 
     def link_probability(
@@ -187,6 +188,8 @@ class RadioModel:
         """Distance at which the success probability drops to ``probability`` (inverse of p)."""
         if not 0.0 < probability < 1.0:
             raise ValueError(f"probability={probability!r}: expected 0 < probability < 1")
+        from scipy.special import ndtri
+
         budget = (
             self.tx_power_dbm
             - self.sensitivity_dbm
