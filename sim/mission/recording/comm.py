@@ -23,6 +23,8 @@ entities of that meeting (so that every meeting stays visible at the end of the 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import rerun as rr
 
@@ -119,24 +121,33 @@ def _scale(rec: rr.RecordingStream, entity: str, at: np.ndarray) -> None:
 
 def link_table(labels: list[str], prob: np.ndarray, history: list[tuple[int, np.ndarray]],
                robust: bool) -> str:
-    """Markdown: P[u -> v] in row u (sender), column v (receiver), and the rounds of
-    ``history`` in which the link was realised (``-``: none)."""
+    """Markdown: P[u -> v] in row u (sender), column v (receiver), then the rounds of
+    ``history`` in which each link was realised (``-``: none), as two matrices with one
+    narrow column per robot (numbered; the legend names them) so that a team of six fits
+    beside the drawing without scrolling sideways."""
     n = len(labels)
-    head = ["from \\ to", *map(str, range(n))]  # narrow columns: the rows name the robots
-    rows = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
-    for u in range(n):
-        cells = [f"{u}: {labels[u]}"]
-        for v in range(n):
-            if u == v:
-                cells.append("")
-                continue
-            got = [str(k) for k, mat in history if mat[u, v]]
-            cells.append(f"{prob[u, v]:.2f} ({','.join(got) if got else '-'})")
-        rows.append("| " + " | ".join(cells) + " |")
+    head = "| from \\ to | " + " | ".join(map(str, range(n))) + " |"
+    rule = "|---" * (n + 1) + "|"
+
+    def matrix(cell: Callable[[int, int], str]) -> str:
+        rows = [head, rule]
+        for u in range(n):
+            cells = [str(u)] + ["" if u == v else cell(u, v) for v in range(n)]
+            rows.append("| " + " | ".join(cells) + " |")
+        return "\n".join(rows)
+
+    def rounds(u: int, v: int) -> str:
+        got = [str(k) for k, mat in history if mat[u, v]]
+        return ",".join(got) if got else "-"
+
     verdict = "robust" if robust else "not robust"
+    legend = ", ".join(f"{u}: {label}" for u, label in enumerate(labels))
     return "\n\n".join([
-        f"P[u -> v] at the robots' positions; in parentheses the rounds that realised the link. "
-        f"After {len(history)} round(s) the union is {verdict}.", "\n".join(rows)])
+        f"After {len(history)} round(s) the union is {verdict}. Robots: {legend}.",
+        "**P[u -> v]** at the robots' positions (row: sender u, column: receiver v)",
+        matrix(lambda u, v: f"{prob[u, v]:.2f}"),
+        "**Rounds that realised u -> v**",
+        matrix(rounds)])
 
 
 def log_round(

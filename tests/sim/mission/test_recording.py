@@ -366,11 +366,14 @@ def test_communication(recording) -> None:
     union = _column(ents[f"{base}/rounds/{ROUNDS}/realised"], "Arrows2D:labels")[-1]
     assert "2 -> 0: P = 0.60" in union
     [table] = _column(ents[f"{base}/table"], "TextDocument:text")[-1]
-    rows = {li.split("|")[1].strip(): [c.strip() for c in li.split("|")[2:-1]]
-            for li in table.splitlines() if li.startswith("| ")}
-    assert rows["from \\ to"] == ["0", "1", "2"]
-    assert rows["0: r0"] == ["", "0.60 (0,1,2)", "0.60 (-)"]  # sender row, receiver column
-    assert rows["1: r1 (attacked)"] == ["0.60 (-)", "", "0.60 (0,1,2)"]
+    probs, rounds = ({li.split("|")[1].strip(): [c.strip() for c in li.split("|")[2:-1]]
+                      for li in block.splitlines() if li.startswith("| ")}
+                     for block in table.split("\n\n") if block.startswith("| from"))
+    assert probs["from \\ to"] == rounds["from \\ to"] == ["0", "1", "2"]
+    assert probs["0"] == ["", "0.60", "0.60"]  # sender row, receiver column
+    assert rounds["0"] == ["", "0,1,2", "-"]
+    assert rounds["1"] == ["-", "", "0,1,2"]
+    assert "0: r0, 1: r1 (attacked), 2:" in table
     assert "union is robust" in table
     links = _column(ents["/comm/links"], "LineStrips3D:strips")
     assert len(links[0]) == 6  # every ordered pair has P = 0.6
@@ -928,3 +931,33 @@ def test_meetings_on_sim_time(recording) -> None:
     assert len(markers) == 7  # planned and realised stay apart even when equal
 
 
+
+
+def test_link_table_two_narrow_matrices_hold_every_link():
+    """The communication tab's text: every off-diagonal P[u -> v] and the rounds that realised
+    u -> v, read back from the two Markdown matrices, equal the inputs; rows stay narrow for a
+    team of six (no sideways scrolling beside the drawing)."""
+    from rmipp.sim.mission.recording.comm import link_table
+
+    rng = np.random.default_rng(3)
+    n = 6
+    prob = rng.uniform(0.0, 1.0, (n, n))
+    history = [(k, rng.uniform(size=(n, n)) < 0.5) for k in (1, 2, 3)]
+    labels = [f"robot{i}" + (" (attacker)" if i in (0, 3) else "") for i in range(n)]
+    text = link_table(labels, prob, history, robust=False)
+    tables = [block.splitlines() for block in text.split("\n\n") if block.startswith("| from")]
+    assert len(tables) == 2
+    for table in tables:
+        assert max(len(row) for row in table) <= 60
+    cells = [[row.strip("|").split("|")[1:] for row in table[2:]] for table in tables]
+    for u in range(n):
+        for v in range(n):
+            got_p, got_r = cells[0][u][v].strip(), cells[1][u][v].strip()
+            if u == v:
+                assert got_p == got_r == ""
+                continue
+            assert float(got_p) == pytest.approx(prob[u, v], abs=0.005)
+            want = [str(k) for k, mat in history if mat[u, v]]
+            assert got_r == (",".join(want) if want else "-")
+    assert "not robust" in text
+    assert "3: robot3 (attacker)" in text
