@@ -29,25 +29,34 @@ C. E. Rasmussen and C. K. I. Williams, *Gaussian Processes for Machine Learning*
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
 import logging
-import math
 import os
-from collections import OrderedDict
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from rmipp.planning.gp import Hyperparameters, fit_hyperparameters
-from rmipp.sim.files import atomic_file
-from rmipp.sim.fingerprint import source_fingerprint
+from rmipp.sim.physics.comms_cache import (
+    FIT_MODULES,
+    _cache_key,
+    _load_cached,
+    _store_cached,
+    clear_memory_cache,
+)
+from rmipp.sim.physics.comms_prediction import (
+    _evaluate,
+    _fit_default_hyper,
+    _predict_all,
+    _spacing,
+    _weights,
+)
 from rmipp.sim.physics.geometry import as_points
 from rmipp.sim.physics.radio import ObstacleCounter, RadioModel, _count
 
 __all__ = [
+    "DENSE_MAX_CELLS",
+    "FIT_MODULES",
     "CommunicationMap",
     "ObstacleCounter",
     "RadioModel",
@@ -56,30 +65,11 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-_CACHE_VERSION = 1
-#: Modules whose source enters the cache key (the GP fit of the communication maps).
-FIT_MODULES = ("rmipp.planning.gp", "rmipp.planning.likelihood")
 #: ``storage="auto"`` keeps the dense N x N matrix up to this many free cells (8 MiB of
 #: float64; the shipped worlds have at most 625 cells), and evaluates pairs on demand above.
 DENSE_MAX_CELLS = 1024
 #: Pilot-target keys are drawn this many at a time (64 MiB of float64).
 _KEY_BLOCK = 8 * 1024**2
-_MEMORY_CACHE_SIZE = 8
-_memory_cache: OrderedDict[str, CommunicationMap] = OrderedDict()
-
-
-def clear_memory_cache() -> None:
-    """Forget every communication map kept in memory by :meth:`CommunicationMap.build`."""
-    _memory_cache.clear()
-
-
-# --------------------------------------------------------------------------- communication GPs
-
-
-def _fit_default_hyper(spacing: float, extent: float, pings: int) -> Hyperparameters:
-    return Hyperparameters(
-        signal=0.5, length=max(0.2 * extent, spacing), noise=0.5 / math.sqrt(pings)
-    )
 
 
 class CommunicationMap:
@@ -212,12 +202,8 @@ class CommunicationMap:
         out = np.zeros(ra.shape)
         rows, cols = ra[ok], rb[ok]
         if rows.size:
-            h = self.hyper
-            x = self.centres[self.targets[rows]]  # (k, m, 2)
-            d2 = np.sum((x - self.centres[self.sources[cols]][:, None, :]) ** 2, axis=-1)
-            k = h.signal**2 * np.exp(d2 * (-0.5 / h.length**2))
-            pred = np.einsum("km,km->k", self.weights[rows], k) + self.offsets[rows]
-            out[ok] = np.clip(pred, 0.0, 1.0)
+            out[ok] = _evaluate(self.centres, self.sources, self.targets, self.weights,
+                                self.offsets, self.hyper, rows, cols)
         return out
 
     def __repr__(self) -> str:
@@ -270,21 +256,11 @@ class CommunicationMap:
 
     @classmethod
     def build(
-        cls,
-        centres: ArrayLike,
-        radio: RadioModel,
-        count_obstacles: ObstacleCounter,
-        *,
-        free: ArrayLike | None = None,
-        pilot_samples: int = 64,
-        pings: int = 20,
-        hyper: Hyperparameters | None = None,
-        fit: bool = True,
-        fit_locations: int = 12,
-        mean: str = "zero",
-        seed: int | None = 0,
-        cache_dir: str | os.PathLike[str] | None = None,
-        storage: str = "auto",
+        cls, centres: ArrayLike, radio: RadioModel, count_obstacles: ObstacleCounter, *,
+        free: ArrayLike | None = None, pilot_samples: int = 64, pings: int = 20,
+        hyper: Hyperparameters | None = None, fit: bool = True, fit_locations: int = 12,
+        mean: str = "zero", seed: int | None = 0,
+        cache_dir: str | os.PathLike[str] | None = None, storage: str = "auto",
     ) -> CommunicationMap:
         """Learn the communication GPs of all locations from a simulated pilot survey.
 
@@ -299,28 +275,14 @@ class CommunicationMap:
         pairs of a large world) or ``mean="constant"`` (the mean of location i's observations,
         eq. 7's prior mean). With ``fit`` the hyperparameters (signal, length, noise) are fitted by
         maximum likelihood (planning.gp.fit_hyperparameters) on ``fit_locations`` sources drawn
-        at random and their per-parameter median is shared by all locations; one shared kernel
-        keeps the build to one batched Cholesky solve, and link quality varies over space the
-        same way everywhere in this radio model. ``hyper`` is the warm start (or, without
-        ``fit``, the value used).
+        at random and their per-parameter median is shared by all locations
+        (:mod:`~rmipp.sim.physics.comms_prediction`: one batched Cholesky solve of every location's
+        GP). ``hyper`` is the warm start (or, without ``fit``, the value used).
 
-        Vectorisation: the targets of every source are grid cells, so with one kernel all the
-        GP weight vectors ``alpha_i`` come from one stacked Cholesky solve of (N, m, m). A dense
-        map then predicts all (i, j) in one (N, N) x (N, N) matrix product with the kernel
-        matrix of the grid (cost ``O(N m^3 + N^3)``, memory N^2); an on-demand map keeps only
-        the weights (N x m) and evaluates eq. 7 for the pairs asked for
-        (:meth:`probabilities`, O(m) per pair): the meeting plan and the mission only ask for
-        the cells robots stand on. The two agree to rounding (about 1e-15).
-
-        Caching (only with an int ``seed``): the result is a deterministic function of the
-        centres, free mask, radio, survey settings, hyperparameter settings, seed and the
-        obstacle counts seen by the survey; a SHA-256 of those keys an in-memory cache (last 8
-        maps) and, with ``cache_dir``, an ``.npz`` file there (the N x N matrix of a dense map,
-        only the N x m weights of an on-demand one: 5 MB at 10,000 cells and m = 64).
-        Obstacles therefore enter the key through the counts themselves, so any change of the
-        world that the survey can see invalidates the entry. The survey counts are always taken
-        (one ``count_obstacles`` call of ``N * m`` segments); the GP fit and solve are what the
-        cache saves.
+        Caching (only with an int ``seed``; :mod:`~rmipp.sim.physics.comms_cache`): keyed on
+        every input and on the obstacle counts the survey saw (always taken: one
+        ``count_obstacles`` call of ``N * m`` segments), in memory and, with ``cache_dir``, on
+        disk; the GP fit and solve are what it saves.
 
         Parameters
         ----------
@@ -354,29 +316,10 @@ class CommunicationMap:
             :data:`DENSE_MAX_CELLS` free cells.
         """
         pts = as_points(centres, "centres")
-        n = len(pts)
-        mask = np.ones(n, dtype=bool) if free is None else np.asarray(free, dtype=bool)
-        if mask.shape != (n,):
-            raise ValueError(f"free has shape {np.shape(free)}, expected ({n},)")
-        sources = np.flatnonzero(mask)
+        mask = _check_build(pts, free, radio, pilot_samples, pings, hyper, fit, fit_locations,
+                            mean, seed)
+        n, sources = len(pts), np.flatnonzero(mask)
         nf = len(sources)
-        if nf < 2:
-            raise ValueError(f"need at least 2 free cells for a communication map, got {nf}")
-        for name, value in (("pilot_samples", pilot_samples), ("pings", pings)):
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-                raise ValueError(f"{name}={value!r}: expected a positive int")
-        if isinstance(fit_locations, bool) or not isinstance(fit_locations, int | np.integer):
-            raise ValueError(f"fit_locations={fit_locations!r}: expected a positive int")
-        if fit_locations < 1:
-            raise ValueError(f"fit_locations={fit_locations!r}: expected a positive int")
-        if mean not in ("zero", "constant"):
-            raise ValueError(f"mean={mean!r}: expected 'zero' or 'constant'")
-        if not isinstance(radio, RadioModel):
-            raise ValueError(f"radio must be a RadioModel, got {type(radio).__name__}")
-        if not fit and hyper is None:
-            raise ValueError("fit=False needs hyper (the kernel hyperparameters to use)")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)):
-            raise ValueError(f"seed={seed!r}: expected an int or None")
         m = min(int(pilot_samples), nf - 1)
         dense = _dense(storage, nf)
 
@@ -384,9 +327,7 @@ class CommunicationMap:
 
         local = _pilot_targets(np.random.default_rng(sample_ss), nf, m)
         targets = sources[local]  # (nf, m) cell indices
-
-        a = np.repeat(pts[sources], m, axis=0)
-        b = pts[targets.ravel()]
+        a, b = np.repeat(pts[sources], m, axis=0), pts[targets.ravel()]
         walls = _count(count_obstacles, a, b)
 
         key = None
@@ -395,35 +336,19 @@ class CommunicationMap:
                 pts, mask, radio, m, int(pings), hyper, fit, int(fit_locations), mean, int(seed),
                 walls, dense,
             )
-            cached = _load_cached(key, cache_dir, n, dense)
+            cached = _load_cached(key, cache_dir, n, dense, cls)
             if cached is not None:
                 return cached
 
         true_p = radio.link_probability(a, b, walls)
-        ping_rng = np.random.default_rng(ping_ss)
-        observations = (ping_rng.binomial(int(pings), true_p) / pings).reshape(nf, m)
-
-        spacing = _spacing(pts[sources])
-        extent = float(np.linalg.norm(np.ptp(pts[sources], axis=0)))
-        initial = hyper if hyper is not None else _fit_default_hyper(spacing, extent, int(pings))
-        offsets = (
-            observations.mean(axis=1) if mean == "constant" else np.zeros(nf)
-        )  # mu_i per source
-        if fit:
-            used = _fit_shared(
-                pts, targets, observations - offsets[:, None], initial, spacing, extent,
-                int(fit_locations), fit_ss,
-            )
-        else:
-            used = initial
+        observations = np.random.default_rng(ping_ss).binomial(int(pings), true_p) / pings
+        observations = observations.reshape(nf, m)
+        offsets = observations.mean(axis=1) if mean == "constant" else np.zeros(nf)  # mu_i
+        used = _shared_hyper(pts, sources, targets, observations - offsets[:, None], hyper, fit,
+                             int(pings), int(fit_locations), fit_ss)
 
         weights = _weights(pts[sources], local, observations, offsets, used)
-        if dense:
-            p = np.zeros((n, n))
-            p[np.ix_(sources, sources)] = _predict_all(pts[sources], local, weights, offsets,
-                                                       used)
-        else:
-            p = None
+        p = _predict_all(n, pts, sources, local, weights, offsets, used) if dense else None
         result = cls(pts.copy(), mask.copy(), p, used, targets, observations, mean,
                      weights=weights, offsets=offsets)
         if key is not None:
@@ -431,9 +356,68 @@ class CommunicationMap:
         return result
 
 
-def _spacing(pts: NDArray[np.float64]) -> float:
-    dist, _ = cKDTree(pts).query(pts, k=2)
-    return float(np.median(dist[:, 1]))
+def _check_build(
+    pts: NDArray[np.float64],
+    free: ArrayLike | None,
+    radio: RadioModel,
+    pilot_samples: int,
+    pings: int,
+    hyper: Hyperparameters | None,
+    fit: bool,
+    fit_locations: int,
+    mean: str,
+    seed: int | None,
+) -> NDArray[np.bool_]:
+    """The free mask of :meth:`CommunicationMap.build`'s arguments, or ValueError naming the
+    first bad one."""
+    n = len(pts)
+    mask = np.ones(n, dtype=bool) if free is None else np.asarray(free, dtype=bool)
+    if mask.shape != (n,):
+        raise ValueError(f"free has shape {np.shape(free)}, expected ({n},)")
+    nf = int(np.count_nonzero(mask))
+    if nf < 2:
+        raise ValueError(f"need at least 2 free cells for a communication map, got {nf}")
+    counts = (("pilot_samples", pilot_samples), ("pings", pings), ("fit_locations", fit_locations))
+    for name, value in counts:
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+            raise ValueError(f"{name}={value!r}: expected a positive int")
+    if mean not in ("zero", "constant"):
+        raise ValueError(f"mean={mean!r}: expected 'zero' or 'constant'")
+    if not isinstance(radio, RadioModel):
+        raise ValueError(f"radio must be a RadioModel, got {type(radio).__name__}")
+    if not fit and hyper is None:
+        raise ValueError("fit=False needs hyper (the kernel hyperparameters to use)")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)):
+        raise ValueError(f"seed={seed!r}: expected an int or None")
+    return mask
+
+
+def _shared_hyper(
+    pts: NDArray[np.float64],
+    sources: NDArray[np.int64],
+    targets: NDArray[np.int64],
+    centred: NDArray[np.float64],
+    hyper: Hyperparameters | None,
+    fit: bool,
+    pings: int,
+    fit_locations: int,
+    fit_ss: np.random.SeedSequence,
+) -> Hyperparameters:
+    """The kernel hyperparameters of every location: ``hyper`` (or the default warm start),
+    fitted to the centred observations when ``fit`` (:func:`_fit_shared`)."""
+    spacing = _spacing(pts[sources])
+    extent = float(np.linalg.norm(np.ptp(pts[sources], axis=0)))
+    initial = hyper if hyper is not None else _fit_default_hyper(spacing, extent, pings)
+    if not fit:
+        return initial
+    return _fit_shared(pts, targets, centred, initial, spacing, extent, fit_locations, fit_ss)
+
+
+def _dense(storage: str, nf: int) -> bool:
+    """Whether the map keeps the full N x N matrix (``storage``, see :meth:`build`)."""
+    if storage not in ("auto", "dense", "on_demand"):
+        raise ValueError(f"storage={storage!r}: expected 'auto', 'dense' or 'on_demand'")
+    return storage == "dense" or (storage == "auto" and nf <= DENSE_MAX_CELLS)
 
 
 def _fit_shared(
@@ -446,7 +430,11 @@ def _fit_shared(
     fit_locations: int,
     fit_ss: np.random.SeedSequence,
 ) -> Hyperparameters:
-    """Median of per-location ML fits over a random subset of sources."""
+    """Median of per-location ML fits over a random subset of sources.
+
+    One kernel shared by all locations keeps the build to one batched Cholesky solve
+    (:func:`_weights`), and link quality varies over space the same way everywhere in this
+    radio model."""
     nf = len(targets)
     rng = np.random.default_rng(fit_ss)
     chosen = np.sort(rng.choice(nf, size=min(fit_locations, nf), replace=False))
@@ -490,148 +478,3 @@ def _pilot_targets(rng: np.random.Generator, nf: int, m: int) -> NDArray[np.int6
             out[lo : lo + len(rows)] = np.argsort(keys, axis=1)[:, :m]
     out.sort(axis=1)
     return out
-
-
-def _dense(storage: str, nf: int) -> bool:
-    """Whether the map keeps the full N x N matrix (``storage``, see :meth:`build`)."""
-    if storage not in ("auto", "dense", "on_demand"):
-        raise ValueError(f"storage={storage!r}: expected 'auto', 'dense' or 'on_demand'")
-    return storage == "dense" or (storage == "auto" and nf <= DENSE_MAX_CELLS)
-
-
-def _weights(
-    free_pts: NDArray[np.float64],
-    local: NDArray[np.int64],
-    observations: NDArray[np.float64],
-    offsets: NDArray[np.float64],
-    hyper: Hyperparameters,
-) -> NDArray[np.float64]:
-    """alpha_i = K_{A_i A_i}^-1 (z_{A_i} - mu_i) of every source, one batched solve (eq. 7)."""
-    _, m = local.shape
-    scale = -0.5 / hyper.length**2
-    x = free_pts[local]  # (nf, m, 2)
-    d2 = np.sum((x[:, :, None, :] - x[:, None, :, :]) ** 2, axis=-1)
-    k = hyper.signal**2 * np.exp(d2 * scale)
-    k[:, np.arange(m), np.arange(m)] += hyper.noise**2
-    chol = np.linalg.cholesky(k)
-    resid = (observations - offsets[:, None])[:, :, None]
-    # alpha = L^T \ (L \ y), batched
-    return np.linalg.solve(np.swapaxes(chol, 1, 2), np.linalg.solve(chol, resid))[:, :, 0]
-
-
-def _predict_all(
-    free_pts: NDArray[np.float64],
-    local: NDArray[np.int64],
-    alpha: NDArray[np.float64],
-    offsets: NDArray[np.float64],
-    hyper: Hyperparameters,
-) -> NDArray[np.float64]:
-    """Eq. 7 for every source at every free cell: one (nf, nf) x (nf, nf) product."""
-    nf, _ = local.shape
-    scale = -0.5 / hyper.length**2
-    weights = np.zeros((nf, nf))
-    np.put_along_axis(weights, local, alpha, axis=1)
-    sq = np.sum(free_pts**2, axis=1)
-    d2_grid = np.maximum(sq[:, None] + sq[None, :] - 2.0 * free_pts @ free_pts.T, 0.0)
-    k_grid = hyper.signal**2 * np.exp(d2_grid * scale)
-    pred = weights @ k_grid + offsets[:, None]
-    return np.clip(pred, 0.0, 1.0)
-
-
-# --------------------------------------------------------------------------- caching
-
-
-def _cache_key(
-    pts: NDArray[np.float64],
-    mask: NDArray[np.bool_],
-    radio: RadioModel,
-    m: int,
-    pings: int,
-    hyper: Hyperparameters | None,
-    fit: bool,
-    fit_locations: int,
-    mean: str,
-    seed: int,
-    walls: NDArray[np.int64],
-    dense: bool = True,
-) -> str:
-    h = hashlib.sha256()
-    settings = (
-        _CACHE_VERSION, dataclasses.astuple(radio), m, pings,
-        None if hyper is None else tuple(hyper.as_array().tolist()), fit, fit_locations, mean,
-        seed, pts.shape,
-    )
-    if not dense:  # dense maps keep the key (and the cache files) of before
-        settings = (*settings, "on_demand")
-    h.update(repr(settings).encode())
-    # the communication GPs are fitted by this code: a change of it is a miss
-    h.update(source_fingerprint(FIT_MODULES).encode())
-    h.update(np.ascontiguousarray(pts, dtype="<f8").tobytes())
-    h.update(np.ascontiguousarray(mask, dtype=np.uint8).tobytes())
-    h.update(np.ascontiguousarray(walls, dtype="<i8").tobytes())
-    return h.hexdigest()
-
-
-def _load_cached(
-    key: str, cache_dir: str | os.PathLike[str] | None, n: int, dense: bool = True
-) -> CommunicationMap | None:
-    hit = _memory_cache.get(key)
-    if hit is not None:
-        _memory_cache.move_to_end(key)
-        log.debug("communication map %s from memory", key[:12])
-        return hit
-    if cache_dir is None:
-        return None
-    path = Path(cache_dir) / f"commmap-{key[:32]}.npz"
-    if not path.exists():
-        return None
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            if str(data["key"]) != key or data["centres"].shape != (n, 2):
-                return None
-            if dense:
-                if data["p"].shape != (n, n):
-                    return None
-                extra = {"p": data["p"]}
-            else:
-                extra = {"p": None, "weights": data["weights"], "offsets": data["offsets"]}
-            p = extra.pop("p")
-            result = CommunicationMap(
-                data["centres"], data["free"], p, Hyperparameters.from_array(data["hyper"]),
-                data["targets"], data["observations"], str(data["mean"]), **extra,
-            )
-    except (OSError, KeyError, ValueError) as exc:
-        log.warning("ignoring unreadable communication-map cache %s: %s", path, exc)
-        return None
-    log.info("communication map loaded from %s", path)
-    _remember(key, result)
-    return result
-
-
-def _remember(key: str, result: CommunicationMap) -> None:
-    _memory_cache[key] = result
-    _memory_cache.move_to_end(key)
-    while len(_memory_cache) > _MEMORY_CACHE_SIZE:
-        _memory_cache.popitem(last=False)
-
-
-def _store_cached(
-    key: str, cache_dir: str | os.PathLike[str] | None, result: CommunicationMap
-) -> None:
-    _remember(key, result)
-    if cache_dir is None:
-        return
-    directory = Path(cache_dir)
-    directory.mkdir(parents=True, exist_ok=True)
-    path = directory / f"commmap-{key[:32]}.npz"
-    # Written whole or not at all, so concurrent builds never see a partial file.
-    with atomic_file(path, "wb") as fh:
-        # A dense map stores its N x N matrix (as before); an on-demand one its weights.
-        arrays = {"p": result.p} if result.dense else {
-            "weights": result.weights, "offsets": result.offsets}
-        np.savez(
-            fh, key=np.array(key), centres=result.centres, free=result.free,
-            hyper=result.hyper.as_array(), targets=result.targets,
-            observations=result.observations, mean=np.array(result.mean), **arrays,
-        )
-    log.info("communication map cached in %s", path)
