@@ -244,21 +244,15 @@ def _scenario(args: argparse.Namespace) -> tuple[Any, Path]:
     return scenario, source
 
 
-def run(args: argparse.Namespace) -> int:
-    scenario, source = _scenario(args)
-    from rmipp.sim.commands.validate import refuse_work
+def _check_targets(
+    args: argparse.Namespace, scenario: Any, source: Path, seed: int
+) -> tuple[bool, Path, str]:
+    """Whether to record, the recording's path and its id's prefix, after checking the seed and
+    the output options against the scenario and every target's writability (ValueError naming
+    the offending option otherwise)."""
+    from rmipp.sim.commands.outputs import check_directory, check_writable
+    from rmipp.sim.mission.loop import cache_directory
 
-    refuse_work(scenario, args.max_hours)  # only with --max-hours or RMIPP_WORK_LIMIT_HOURS
-    from rmipp.sim.commands.outputs import (
-        check_directory,
-        check_writable,
-        remove_stale_parts,
-    )
-    from rmipp.sim.mission.loop import cache_directory, run_mission
-    from rmipp.sim.mission.observer import NullObserver
-    from rmipp.sim.mission.results import write_json
-
-    seed = scenario.seed if args.seed is None else args.seed
     if seed < 0:
         raise ValueError(f"--seed must be a non-negative integer, got {seed}")
     if args.no_record and args.out is not None:
@@ -271,7 +265,6 @@ def run(args: argparse.Namespace) -> int:
     record = not args.no_record and scenario.recording.enabled
     default, prefix = default_recording(source, seed)
     out = args.out or default
-    rule = args.rule or scenario.consensus.rule
     if record and out.suffix != ".rrd":
         raise ValueError(f"--out must name a .rrd file, got {out}")
     if args.json is not None and args.json.suffix != ".json":
@@ -285,6 +278,22 @@ def run(args: argparse.Namespace) -> int:
         check_writable(args.json, "--json")
     if scenario.survey.cache:
         check_directory(cache_directory(), "the survey cache (RMIPP_CACHE)")
+    return record, out, prefix
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario, source = _scenario(args)
+    from rmipp.sim.commands.validate import refuse_work
+
+    refuse_work(scenario, args.max_hours)  # only with --max-hours or RMIPP_WORK_LIMIT_HOURS
+    from rmipp.sim.commands.outputs import remove_stale_parts
+    from rmipp.sim.mission.loop import run_mission
+    from rmipp.sim.mission.observer import NullObserver
+    from rmipp.sim.mission.results import write_json
+
+    seed = scenario.seed if args.seed is None else args.seed
+    record, out, prefix = _check_targets(args, scenario, source, seed)
+    rule = args.rule or scenario.consensus.rule
 
     started = time.perf_counter()
     bar = None

@@ -30,7 +30,7 @@ from rmipp.sim.physics.pursuit import (
     polyline_distance,
 )
 from rmipp.sim.physics.robot import KinematicRobot, PhysicsRobot
-from rmipp.sim.physics.team_drive import Replanner, TeamDrive
+from rmipp.sim.physics.team_drive import Replanner, TeamDrive, Track
 
 __all__ = [
     "PROJECTION_WINDOW",
@@ -175,31 +175,29 @@ def drive(
         publish=on_tick is not None, replan=replan,
     )
     team.run(on_waypoint, on_tick)
-    tracks = team.tracks
+    return [_report(tr) for tr in team.tracks]
 
-    reports = []
-    for tr in tracks:
-        ticks = max(tr.ticks, 1)
-        xy, true_traj, est_traj, xte = tr.positions, tr.true, tr.est, tr.cross_track
-        distance = float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
-        reports.append(
-            DriveReport(
-                status=tr.status,  # type: ignore[arg-type]
-                time=tr.end_time,
-                times=np.asarray(tr.times, dtype=float),
-                true_trajectory=true_traj,
-                est_trajectory=est_traj,
-                cross_track_mean=float(xte.mean()) if xte.size else 0.0,
-                cross_track_max=float(xte.max()) if xte.size else 0.0,
-                localization_error_mean=tr.loc_sum / ticks,
-                localization_error_final=tr.loc_last,
-                distance=distance,
-                waypoints_passed=tuple(tr.passed),
-                waypoints_skipped=tuple(tr.skipped),
-                recoveries=tr.recoveries,
-                robot_contacts=tr.contacts,
-                final_pose=true_traj[-1].copy() if len(true_traj) else np.full(3, np.nan),
-                final_est_pose=est_traj[-1].copy() if len(est_traj) else np.full(3, np.nan),
-            )
-        )
-    return reports
+
+def _report(tr: Track) -> DriveReport:
+    """The :class:`DriveReport` of one robot's track of a finished drive."""
+    ticks = max(tr.ticks, 1)
+    xy, true_traj, est_traj, xte = tr.positions, tr.true, tr.est, tr.cross_track
+    distance = float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
+    return DriveReport(
+        status=tr.status,  # type: ignore[arg-type]
+        time=tr.end_time,
+        times=np.asarray(tr.times, dtype=float),
+        true_trajectory=true_traj,
+        est_trajectory=est_traj,
+        cross_track_mean=float(xte.mean()) if xte.size else 0.0,
+        cross_track_max=float(xte.max()) if xte.size else 0.0,
+        localization_error_mean=tr.loc_sum / ticks,
+        localization_error_final=tr.loc_last,
+        distance=distance,
+        waypoints_passed=tuple(tr.passed),
+        waypoints_skipped=tuple(tr.skipped),
+        recoveries=tr.recoveries,
+        robot_contacts=tr.contacts,
+        final_pose=true_traj[-1].copy() if len(true_traj) else np.full(3, np.nan),
+        final_est_pose=est_traj[-1].copy() if len(est_traj) else np.full(3, np.nan),
+    )

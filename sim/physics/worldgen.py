@@ -348,30 +348,11 @@ def generate_world(
     rng = np.random.default_rng(np.random.SeedSequence(seed))
     xs, ys = (np.arange(nx) + 0.5) * cell, (np.arange(ny) + 0.5) * cell
     centres = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-    kept_rc = np.argwhere(keep)
-
-    def candidates() -> list[list[Box]]:
-        if kind == "blocks":
-            return _block_candidates(rng, width, height, feature)
-        pitch = max(2, round(feature / cell))
-        if kind == "maze":
-            walls = _maze_candidates(rng, nx, ny, pitch)
-        else:
-            walls = _office_candidates(rng, nx, ny, pitch, max(1, round(pitch / 3)))
-        out = []
-        for wall in walls:  # carve the kept cells out of the walls that cross them
-            on_line = kept_rc[kept_rc[:, 0 if wall.horizontal else 1] == wall.line]
-            gaps = set(on_line[:, 1 if wall.horizontal else 0].tolist())
-            boxes = _wall_boxes(wall, gaps, cell, nx if wall.horizontal else ny)
-            if boxes:
-                out.append(boxes)
-        return out
-
     blocked = np.zeros((ny, nx), bool)
     chosen: list[Box] = []
     rejected = 0
     total = nx * ny
-    for boxes in candidates():
+    for boxes in _candidates(kind, rng, width, height, feature, cell, nx, ny, keep):
         if blocked.sum() >= target * total:
             break
         mask = obstacle_mask(centres, boxes, clearance).reshape(ny, nx)
@@ -388,6 +369,37 @@ def generate_world(
     _verify(blocked, nx, ny, cell)
     blocked.setflags(write=False)
     return GeneratedWorld(kind, seed, tuple(chosen), blocked, reached, rejected)
+
+
+def _candidates(
+    kind: str,
+    rng: np.random.Generator,
+    width: float,
+    height: float,
+    feature: float,
+    cell: float,
+    nx: int,
+    ny: int,
+    keep: NDArray[np.bool_],
+) -> list[list[Box]]:
+    """The candidate obstacles of ``kind`` in the order they are tried, each a list of boxes
+    (a wall of a maze or an office as its boxes, with the kept cells carved out)."""
+    kept_rc = np.argwhere(keep)
+    if kind == "blocks":
+        return _block_candidates(rng, width, height, feature)
+    pitch = max(2, round(feature / cell))
+    if kind == "maze":
+        walls = _maze_candidates(rng, nx, ny, pitch)
+    else:
+        walls = _office_candidates(rng, nx, ny, pitch, max(1, round(pitch / 3)))
+    out = []
+    for wall in walls:  # carve the kept cells out of the walls that cross them
+        on_line = kept_rc[kept_rc[:, 0 if wall.horizontal else 1] == wall.line]
+        gaps = set(on_line[:, 1 if wall.horizontal else 0].tolist())
+        boxes = _wall_boxes(wall, gaps, cell, nx if wall.horizontal else ny)
+        if boxes:
+            out.append(boxes)
+    return out
 
 
 def _verify(blocked: NDArray[np.bool_], nx: int, ny: int, cell: float) -> None:
