@@ -1,11 +1,11 @@
 """Compiling the kernel: numba's ``njit`` with an on-disk cache keyed on the whole kernel's source.
 
 numba keys the cache entry of a compiled function (``cache=True``) on the source file that
-defines it (its SHA-256 since numba 0.68, its modification time and size before), and a
-caller's compiled code contains the code of the callees it was compiled with. A caller cached
-from one file would therefore keep the old code of a callee defined in another file after an
-edit of that file only. :func:`package_jit` closes the gap: the functions of a package are
-cached in a directory named by the fingerprint of every module of the package
+defines it (the file's SHA-256 in numba 0.68, its modification time and size in older
+releases), and a caller's compiled code contains the code of the callees it was compiled with.
+A caller cached from one file would therefore keep the old code of a callee defined in another
+file after an edit of that file only. :func:`package_jit` closes the gap: the functions of a
+package are cached in a directory named by the fingerprint of every module of the package
 (:func:`rmipp.sim.fingerprint.source_fingerprint`), so an edit of any of them makes every
 function of the package miss and compile anew. :func:`kernel_jit` is that decorator for
 :mod:`rmipp.sim.physics.kernel`; ``tests/sim/physics/test_kernel_cache.py`` edits a callee of a
