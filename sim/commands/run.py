@@ -82,7 +82,8 @@ def _fmt(x: float | None) -> str:
 
 def robot_roles(result: Any) -> list[str]:
     """Per robot: ``ATTACKED`` or ``normal``, then ``failed at T s`` or ``stuck in K area(s)``
-    from the record's fault log and stuck counts."""
+    from the record's fault log and stuck counts, and the areas in which it parked short of its
+    goal."""
     failed = {int(e["robot"]): float(e["t"]) for e in getattr(result, "faults", [])
               if e.get("kind") == "failure"}
     roles = []
@@ -92,6 +93,8 @@ def robot_roles(result: Any) -> list[str]:
             parts.append(f"failed {failed[j]:.0f}s")
         elif r.stuck:
             parts.append(f"stuck x{r.stuck}")
+        if r.parked:
+            parts.append(f"parked x{r.parked}")
         roles.append(", ".join(parts))
     return roles
 

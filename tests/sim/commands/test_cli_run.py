@@ -125,22 +125,23 @@ def test_a_folder_that_refuses_files_is_found_before_the_mission(fake_mission, t
     assert list(tmp_path.iterdir()) == []  # and leaves no file
 
 
-def _robot(name, attacked=False, stuck=0, tracking=0.25):
+def _robot(name, attacked=False, stuck=0, tracking=0.25, parked=0):
     return SimpleNamespace(name=name, attacked=attacked, signal=1.0, length=2.0, err_signal=0.1,
                            err_length=0.2, err_field=0.3, rmse=0.4, path_length=10.0,
-                           tracking_error=tracking, localization_error=0.5, stuck=stuck)
+                           tracking_error=tracking, localization_error=0.5, stuck=stuck,
+                           parked=parked)
 
 
 def test_failed_and_stuck_robots_are_labelled():
     result = SimpleNamespace(
         scenario="s", seed=1, rule="wmsr", backend="kinematic", n=3, F=1, true_signal=1.0,
         true_length=2.0, meetings=[], timings={},
-        robots=[_robot("robot0", attacked=True), _robot("robot1", stuck=2),
+        robots=[_robot("robot0", attacked=True, parked=1), _robot("robot1", stuck=2),
                 _robot("robot2", tracking=1.924)],
         faults=[{"kind": "failure", "robot": 2, "t": 15.0, "position": [0, 0]}],
         summary={"err_signal": 0.1, "err_length": 0.2, "err_field": 0.3},
     )
-    assert run_command.robot_roles(result) == ["ATTACKED", "normal, stuck x2",
+    assert run_command.robot_roles(result) == ["ATTACKED, parked x1", "normal, stuck x2",
                                                "normal, failed 15s"]
     rows = {line.split()[0]: line for line in run_command.format_summary(result).splitlines()
             if line.startswith("robot")}
