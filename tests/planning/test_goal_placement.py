@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from rmipp.planning.goal_placement import place_goals
 from rmipp.planning.grid import Grid
 from rmipp.resilience.robustness import is_rs_robust
+from tests.resilience.brute_force import weighted_digraphs
 
 #: A 6 x 4 grid with a wall of blocked cells in column 3 except a door in row 0.
 BLOCKED = np.zeros((4, 6), bool)
@@ -37,14 +38,7 @@ def brute_force_pr(cells, r, s):
     """P_r by enumeration of all 2**(n(n-1)) graphs, each checked exactly."""
     pos = GRID.centres[list(cells)]
     p = links(pos, pos)
-    n = len(cells)
-    edges = [(u, v) for u in range(n) for v in range(n) if u != v]
-    bits = np.array(list(itertools.product((False, True), repeat=len(edges))))
-    adj = np.zeros((len(bits), n, n), bool)
-    weight = np.ones(len(bits))
-    for k, (u, v) in enumerate(edges):
-        adj[:, u, v] = bits[:, k]
-        weight *= np.where(bits[:, k], p[u, v], 1.0 - p[u, v])
+    adj, weight = weighted_digraphs(p)
     return float(weight[np.asarray(is_rs_robust(adj, r, s))].sum())
 
 

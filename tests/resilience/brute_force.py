@@ -55,6 +55,15 @@ def all_digraphs(n: int) -> np.ndarray:
     return graphs
 
 
+def weighted_digraphs(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every digraph on ``len(P)`` nodes (:func:`all_digraphs`) with its probability under
+    independent edges ``P[u, v]`` (paper Assumption 1), vectorised over the graphs."""
+    graphs = all_digraphs(len(P))
+    off = ~np.eye(len(P), dtype=bool)
+    weight = np.where(graphs, P, 1.0 - P)[:, off].prod(axis=1)
+    return graphs, weight
+
+
 def graph_probability(graph: np.ndarray, P: np.ndarray) -> float:
     """Probability of one realised graph under independent edges (paper Assumption 1)."""
     n = len(P)

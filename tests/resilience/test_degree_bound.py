@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -12,19 +10,12 @@ from hypothesis import strategies as st
 from rmipp.resilience.degree_bound import degree_bound, indegree_tail
 from rmipp.resilience.probability import probability_rs_robust
 from rmipp.resilience.robustness import is_rs_robust
+from tests.resilience.brute_force import weighted_digraphs
 
 
 def _graphs(p):
     """Every digraph on n nodes as a stack, with its probability under independent links."""
-    n = p.shape[0]
-    edges = [(u, v) for u in range(n) for v in range(n) if u != v]
-    bits = np.array(list(itertools.product((False, True), repeat=len(edges))))
-    adj = np.zeros((len(bits), n, n), bool)
-    weight = np.ones(len(bits))
-    for k, (u, v) in enumerate(edges):
-        adj[:, u, v] = bits[:, k]
-        weight *= np.where(bits[:, k], p[u, v], 1.0 - p[u, v])
-    return adj, weight
+    return weighted_digraphs(p)
 
 
 def _matrices(n):

@@ -214,6 +214,17 @@ def _cross_track(PF, off, npts, px, py):
     return best
 
 
+
+@_jit
+def _record(F, N, REC, i, t):
+    """Append robot i's sample to its record: time, true pose, estimated pose."""
+    r = N[i, NREC]
+    REC[i, r, 0] = t
+    for c in range(3):
+        REC[i, r, 1 + c] = F[i, X + c]
+        REC[i, r, 4 + c] = F[i, MX + c]
+    N[i, NREC] = r + 1
+
 @_jit
 def _control(F, N, C, PF, PI, prm, i, t, tick, L, EVI, EVF, POS, REC):
     """Robot i's statistics, pursuit (or timeout) and wheel command, and its record when due
@@ -243,12 +254,7 @@ def _control(F, N, C, PF, PI, prm, i, t, tick, L, EVI, EVF, POS, REC):
     F[i, VCMD], F[i, WCMD] = v, omega
     F[i, CL], F[i, CR] = wheel_command(v, omega, C[i, LIM], C[i, RADIUS], C[i, TRACK])
     if done or tick % L[RECORD_N] == 0:
-        r = N[i, NREC]
-        REC[i, r, 0] = t
-        for c in range(3):
-            REC[i, r, 1 + c] = F[i, X + c]
-            REC[i, r, 4 + c] = F[i, MX + c]
-        N[i, NREC] = r + 1
+        _record(F, N, REC, i, t)
     return nev
 
 
@@ -258,12 +264,7 @@ def _settle(F, N, n, t, REC):
     (where it stands now) and stops."""
     for i in range(n):
         if N[i, YIELDED]:
-            r = N[i, NREC]
-            REC[i, r, 0] = t
-            for c in range(3):
-                REC[i, r, 1 + c] = F[i, X + c]
-                REC[i, r, 4 + c] = F[i, MX + c]
-            N[i, NREC] = r + 1
+            _record(F, N, REC, i, t)
             F[i, CL], F[i, CR] = 0.0, 0.0
 
 
