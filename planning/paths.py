@@ -43,6 +43,7 @@ __all__ = [
     "Path",
     "PlanFlag",
     "RobotPlan",
+    "RobotPlans",
     "TeamPlan",
     "UnreachableError",
     "path_cost",
@@ -111,14 +112,11 @@ class RobotPlan:
     flags: tuple[PlanFlag, ...] = ()
 
 
-@dataclass(frozen=True, eq=False)
-class TeamPlan:
-    """Result of :func:`plan_team`: per-robot plans in planning order."""
+class RobotPlans:
+    """What a team's plan derives from its ``robots`` (a tuple of :class:`RobotPlan`): shared
+    by :class:`TeamPlan` and the planners' :class:`rmipp.planning.planners.request.AreaPlan`."""
 
     robots: tuple[RobotPlan, ...]
-    alpha: float
-    budget: float | None
-    edge_costs: EdgeCosts = field(repr=False)
 
     @property
     def paths(self) -> list[NDArray[np.intp]]:
@@ -131,14 +129,25 @@ class TeamPlan:
         return float(sum(r.cost for r in self.robots))
 
     @property
+    def planned_cells(self) -> NDArray[np.intp]:
+        """Union of every robot's path cells, sorted."""
+        return np.unique(np.concatenate(self.paths)).astype(np.intp)
+
+
+@dataclass(frozen=True, eq=False)
+class TeamPlan(RobotPlans):
+    """Result of :func:`plan_team`: per-robot plans in planning order."""
+
+    robots: tuple[RobotPlan, ...]
+    alpha: float
+    budget: float | None
+    edge_costs: EdgeCosts = field(repr=False)
+
+    @property
     def total_inflated_cost(self) -> float:
         """Sum over robots of the inflated path costs."""
         return float(sum(r.inflated_cost for r in self.robots))
 
-    @property
-    def planned_cells(self) -> NDArray[np.intp]:
-        """Union of every robot's path cells, sorted."""
-        return np.unique(np.concatenate(self.paths)).astype(np.intp)
 
 
 def _cell_list(grid: Grid, values: ArrayLike, name: str) -> NDArray[np.intp]:

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rmipp.planning.grid import Grid
-from rmipp.planning.paths import RobotPlan
+from rmipp.planning.paths import RobotPlan, RobotPlans
 from rmipp.planning.planners.motion import MotionGraph, TravelTime, motion_graph
 
 __all__ = ["AreaPlan", "AreaRequest", "GainFunction", "path_length"]
@@ -211,7 +211,7 @@ def path_length(grid: Grid, cells: ArrayLike) -> float:
 
 
 @dataclass(frozen=True, eq=False)
-class AreaPlan:
+class AreaPlan(RobotPlans):
     """Result of an area planner: one plan per robot in planning order.
 
     Attributes
@@ -230,17 +230,3 @@ class AreaPlan:
     planner: str
     waypoints: tuple[NDArray[np.intp], ...] = ()
 
-    @property
-    def paths(self) -> list[NDArray[np.intp]]:
-        """Path cells of each robot."""
-        return [r.cells for r in self.robots]
-
-    @property
-    def total_cost(self) -> float:
-        """Sum of the robots' Euclidean path lengths (eq. 10's left side)."""
-        return float(sum(r.cost for r in self.robots))
-
-    @property
-    def planned_cells(self) -> NDArray[np.intp]:
-        """Union of every robot's path cells, sorted."""
-        return np.unique(np.concatenate(self.paths)).astype(np.intp)
